@@ -1,0 +1,67 @@
+# Helpers shared by every folder: one rule per target kind (COLMAP's COLMAP_ADD_LIBRARY, Ceres' CERES_TEST).
+
+function(idm_setup_ccache)
+  if(IDM_USE_CCACHE)
+    find_program(IDM_CCACHE ccache)
+    if(IDM_CCACHE)
+      set(CMAKE_C_COMPILER_LAUNCHER "${IDM_CCACHE}" PARENT_SCOPE)
+      set(CMAKE_CXX_COMPILER_LAUNCHER "${IDM_CCACHE}" PARENT_SCOPE)
+      message(STATUS "ccache: ${IDM_CCACHE}")
+    endif()
+  endif()
+endfunction()
+
+function(_idm_target_defaults target)
+  target_compile_options(${target} PRIVATE
+    $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>)
+  if(IDM_WARNINGS_AS_ERRORS)
+    target_compile_options(${target} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Werror>)
+  endif()
+endfunction()
+
+# idm_add_library(NAME name SRCS a.cpp ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...] [PCH header ...])
+# Creates idm_<name> (alias idm::<name>); headers are included as "<folder>/<file>.h" from the root.
+function(idm_add_library)
+  cmake_parse_arguments(ARG "" "NAME" "SRCS;PUBLIC_DEPS;PRIVATE_DEPS;PCH" ${ARGN})
+  set(target idm_${ARG_NAME})
+  add_library(${target} STATIC ${ARG_SRCS})
+  add_library(idm::${ARG_NAME} ALIAS ${target})
+  target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+  if(ARG_PCH)
+    target_precompile_headers(${target} PRIVATE ${ARG_PCH})
+  endif()
+  _idm_target_defaults(${target})
+endfunction()
+
+# idm_add_test(NAME name SRCS a_test.cpp ... DEPS ... [LABELS ...] [TIMEOUT s])
+# One GoogleTest executable per call, each TEST registered with CTest (gtest_discover_tests).
+function(idm_add_test)
+  cmake_parse_arguments(ARG "" "NAME;TIMEOUT" "SRCS;DEPS;LABELS" ${ARGN})
+  set(target test_${ARG_NAME})
+  add_executable(${target} ${ARG_SRCS})
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    IDM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    IDM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+    IDM_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  _idm_target_defaults(${target})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  include(GoogleTest)
+  gtest_discover_tests(${target}
+    PROPERTIES LABELS "${ARG_NAME};${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
+    DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# idm_add_bench(NAME name SRCS a.cpp ... DEPS ...)
+function(idm_add_bench)
+  cmake_parse_arguments(ARG "" "NAME" "SRCS;DEPS" ${ARGN})
+  set(target bench_${ARG_NAME})
+  add_executable(${target} ${ARG_SRCS})
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+  target_compile_definitions(${target} PRIVATE
+    IDM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" IDM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  _idm_target_defaults(${target})
+endfunction()

@@ -1,0 +1,5 @@
+add_subdirectory(geometry)
+add_subdirectory(viz)
+add_subdirectory(datasets)
+add_subdirectory(libidm)
+add_subdirectory(apps)
