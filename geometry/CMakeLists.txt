@@ -1,4 +1,9 @@
 # geometry: robot model (URDF, meshes), kinematics, camera, built-in robot. No torch, no OpenGL.
+# urdfdom's own XML parser (TinyXML 1) and logger (console_bridge): used directly for document
+# order, line numbers in XML errors and capturing urdfdom's messages.
+find_library(IDM_TINYXML_LIB tinyxml REQUIRED)
+find_library(IDM_CONSOLE_BRIDGE_LIB console_bridge REQUIRED)
+
 idm_add_library(NAME geometry
   SRCS
     error.cpp
@@ -12,6 +17,7 @@ idm_add_library(NAME geometry
     builtin_robot.cpp
     io.cpp
   PUBLIC_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE_DEPS assimp::assimp urdfdom::urdfdom_model CGAL::CGAL spdlog::spdlog)
+  PRIVATE_DEPS assimp::assimp urdfdom::urdfdom_model ${IDM_TINYXML_LIB} ${IDM_CONSOLE_BRIDGE_LIB}
+    CGAL::CGAL spdlog::spdlog)
 target_compile_definitions(idm_geometry PRIVATE
   IDM_BUILTIN_ROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/robots/stableidm_dual_arm")

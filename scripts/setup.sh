@@ -13,7 +13,7 @@ PACKAGES=(
   libtorch-dev libopenblas0-pthread
   libeigen3-dev libopencv-dev ffmpeg
   libpcl-dev libcgal-dev libgmp-dev libmpfr-dev liboctomap-dev
-  libassimp-dev liburdfdom-dev liburdfdom-headers-dev libconsole-bridge-dev
+  libassimp-dev liburdfdom-dev liburdfdom-headers-dev libconsole-bridge-dev libtinyxml-dev
   libhdf5-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libepoxy-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
