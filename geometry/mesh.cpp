@@ -10,7 +10,6 @@
 #include <unistd.h>
 
 #include <assimp/config.h>
-#include <assimp/metadata.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 #include <spdlog/spdlog.h>
@@ -55,7 +54,8 @@ void TriangleMesh::ComputeNormals() {
   normals.resize(vertices.size());
   for (size_t i = 0; i < sum.size(); ++i) {
     const double len = sum[i].norm();
-    normals[i] = len > 0.0 ? (sum[i] / len).cast<float>() : Eigen::Vector3f::UnitZ();
+    normals[i] =
+        len > 0.0 ? Eigen::Vector3f((sum[i] / len).cast<float>()) : Eigen::Vector3f::UnitZ();
   }
 }
 
@@ -82,7 +82,7 @@ void TriangleMesh::Scale(const Eigen::Vector3d& scale) {
   for (auto& n : normals) {
     const Eigen::Vector3d m = n.cast<double>().cwiseProduct(inv);
     const double len = m.norm();
-    n = len > 0.0 ? (m / len).cast<float>() : Eigen::Vector3f::UnitZ();
+    n = len > 0.0 ? Eigen::Vector3f((m / len).cast<float>()) : Eigen::Vector3f::UnitZ();
   }
 }
 

@@ -294,6 +294,7 @@ uniform mat4 u_camera_from_mesh;
 uniform mat3 u_normal_matrix;
 out vec3 v_position;
 out vec3 v_normal;
+invariant gl_Position;
 void main() {
   v_position = (u_camera_from_mesh * vec4(a_position, 1.0)).xyz;
   v_normal = u_normal_matrix * a_normal;
@@ -769,15 +770,27 @@ RenderResult OffscreenRenderer::Render(const RenderScene& scene, const Camera& c
   for (const Draw& d : opaque) draw(d);
   if (!translucent.empty()) {
     // Colour only: translucent geometry is depth-tested against opaque geometry but writes neither
-    // id, metric depth nor the depth buffer.
+    // the id nor the metric depth attachment. Per instance, a depth-only pass first keeps its
+    // nearest surface, which is then blended once (no self-overlap of back faces). The depth
+    // buffer it leaves behind is only read by the (nearer, back-to-front) translucent instances
+    // that follow.
     const GLenum color_only[] = {GL_COLOR_ATTACHMENT0, GL_NONE, GL_NONE};
     glDrawBuffers(3, color_only);
-    glDepthMask(GL_FALSE);
-    glEnablei(GL_BLEND, 0);
     glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ZERO, GL_ONE);
-    for (const Draw& d : translucent) draw(d);
-    glDisablei(GL_BLEND, 0);
+    for (const Draw& d : translucent) {
+      glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+      glDepthMask(GL_TRUE);
+      glDepthFunc(GL_LESS);
+      draw(d);
+      glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+      glDepthMask(GL_FALSE);
+      glDepthFunc(GL_LEQUAL);
+      glEnablei(GL_BLEND, 0);
+      draw(d);
+      glDisablei(GL_BLEND, 0);
+    }
     glDepthMask(GL_TRUE);
+    glDepthFunc(GL_LESS);
   }
   glBindVertexArray(0);
   CheckGl("Render (draw)");

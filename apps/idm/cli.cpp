@@ -1,1 +1,93 @@
-// placeholder, being written
+#include "apps/idm/cli.h"
+
+#include <cstring>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "geometry/error.h"
+
+namespace idm::cli {
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> table = {
+      {"demo", "render the built-in robot from its head camera and report arm occupancy", RunDemo},
+      {"robot", "inspect, pose and render robot descriptions (info, render, export-builtin)",
+       RunRobot},
+  };
+  return table;
+}
+
+namespace {
+
+void PrintTable(std::ostream& os, const std::string& program, const std::string& description,
+                const std::vector<Command>& table) {
+  os << description << "\n\nUsage: " << program << " <command> [options]\n\nCommands:\n";
+  size_t width = 0;
+  for (const auto& c : table) width = std::max(width, c.name.size());
+  for (const auto& c : table) {
+    os << "  " << c.name << std::string(width - c.name.size() + 2, ' ') << c.summary << "\n";
+  }
+  os << "\nRun '" << program << " <command> --help' for the options of a command.\n";
+}
+
+}  // namespace
+
+int Dispatch(const std::string& program, const std::string& description,
+             const std::vector<Command>& table, int argc, char** argv) {
+  if (argc < 2) {
+    PrintTable(std::cerr, program, description, table);
+    return kExitUsage;
+  }
+  const std::string name = argv[1];
+  if (name == "--help" || name == "-h" || name == "help") {
+    PrintTable(std::cout, program, description, table);
+    return kExitOk;
+  }
+  for (const auto& c : table) {
+    if (c.name == name) {
+      // The command sees argv[0] = "<program> <name>" so its usage line is right.
+      std::string sub = program + " " + name;
+      std::vector<char*> args(argv + 1, argv + argc);
+      args[0] = sub.data();
+      return c.run(static_cast<int>(args.size()), args.data());
+    }
+  }
+  std::cerr << "error: unknown command '" << name << "' for " << program << "\n";
+  std::string names;
+  for (const auto& c : table) names += (names.empty() ? "" : ", ") + c.name;
+  std::cerr << "known commands: " << names << "\nRun '" << program << " --help' for more.\n";
+  return kExitUsage;
+}
+
+int Main(int argc, char** argv) {
+  return Dispatch("idm",
+                  "idm: StableIDM Toolkit, visual inverse dynamics for truncated robot arms",
+                  Commands(), argc, argv);
+}
+
+int RunApp(CLI::App& app, int argc, char** argv, const std::function<int()>& body) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    std::cout << app.help();
+    return kExitOk;
+  } catch (const CLI::CallForAllHelp&) {
+    std::cout << app.help("", CLI::AppFormatMode::All);
+    return kExitOk;
+  } catch (const CLI::ParseError& e) {
+    std::cerr << "error: " << e.what() << "\nRun '" << app.get_name() << " --help' for usage.\n";
+    return kExitUsage;
+  }
+  try {
+    return body();
+  } catch (const InputError& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return kExitFailure;
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return kExitFailure;
+  }
+}
+
+}  // namespace idm::cli
