@@ -54,7 +54,9 @@ std::string Num(double value) {
   return s;
 }
 
-std::string Vec(const Eigen::Vector3d& v) { return Num(v.x()) + " " + Num(v.y()) + " " + Num(v.z()); }
+std::string Vec(const Eigen::Vector3d& v) {
+  return Num(v.x()) + " " + Num(v.y()) + " " + Num(v.z());
+}
 
 // ---- Geometry description ------------------------------------------------------------------
 
@@ -74,9 +76,15 @@ struct Part {
 Eigen::Matrix3d AxisRotation(Axis axis) {
   Eigen::Matrix3d r;
   switch (axis) {
-    case Axis::kX: r << 0, 0, 1, 0, 1, 0, -1, 0, 0; break;  // Ry(+90 deg)
-    case Axis::kY: r << 1, 0, 0, 0, 0, -1, 0, 1, 0; break;  // Rx(-90 deg)
-    case Axis::kZ: r.setIdentity(); break;
+    case Axis::kX:
+      r << 0, 0, 1, 0, 1, 0, -1, 0, 0;
+      break;  // Ry(+90 deg)
+    case Axis::kY:
+      r << 1, 0, 0, 0, 0, -1, 0, 1, 0;
+      break;  // Rx(-90 deg)
+    case Axis::kZ:
+      r.setIdentity();
+      break;
   }
   return r;
 }
@@ -84,9 +92,12 @@ Eigen::Matrix3d AxisRotation(Axis axis) {
 // URDF rpy of AxisRotation().
 Eigen::Vector3d AxisRpy(Axis axis) {
   switch (axis) {
-    case Axis::kX: return {0, kHalfPi, 0};
-    case Axis::kY: return {-kHalfPi, 0, 0};
-    case Axis::kZ: break;
+    case Axis::kX:
+      return {0, kHalfPi, 0};
+    case Axis::kY:
+      return {-kHalfPi, 0, 0};
+    case Axis::kZ:
+      break;
   }
   return {0, 0, 0};
 }
@@ -135,8 +146,12 @@ Eigen::Isometry3d PartPose(const Part& p) {
 TriangleMesh PartMesh(const Part& p) {
   TriangleMesh mesh;
   switch (p.kind) {
-    case Part::kBox: mesh = MakeBox(p.size); break;
-    case Part::kCylinder: mesh = MakeCylinder(p.size[0], p.size[1], p.segments); break;
+    case Part::kBox:
+      mesh = MakeBox(p.size);
+      break;
+    case Part::kCylinder:
+      mesh = MakeCylinder(p.size[0], p.size[1], p.segments);
+      break;
     case Part::kCapsule:
       mesh = MakeCapsule(p.size[0], std::max(0.0, p.size[1] - 2 * p.size[0]), 2, p.segments);
       break;
@@ -219,32 +234,49 @@ void AddArm(RobotSpec* robot, char side) {
 
   // Links: shapes follow the G1 arm link envelopes in each link frame.
   robot->links.push_back({base, 0.4, kLightGrey, {Cyl(Axis::kZ, 0.05, -0.015, 0.076, 16)}});
-  robot->links.push_back({link + "1", 0.5, kWhite,
-                          {Cyl(Axis::kZ, 0.045, -0.124, 0.0, 16),
-                           Cyl(Axis::kX, 0.043, -0.046, 0.046, 16)}});
-  robot->links.push_back({link + "2", 0.45, kWhite,
-                          {Cyl(Axis::kZ, 0.048, -0.052, 0.052, 16),
-                           Cap(Axis::kY, 0.044, -0.15, 0.02, 12)}});
-  robot->links.push_back({link + "3", 0.5, kWhite,
-                          {Cap(Axis::kZ, 0.046, -0.19, 0.02, 12),
-                           Cyl(Axis::kY, 0.04, -0.05, 0.05, 12)}});
-  robot->links.push_back({link + "4", 0.3, kLightGrey,
-                          {Cyl(Axis::kZ, 0.044, -0.048, 0.048, 16),
-                           Cap(Axis::kY, 0.04, -0.125, 0.02, 12)}});
-  robot->links.push_back({link + "5", 0.25, kWhite,
-                          {Cap(Axis::kZ, 0.04, -0.11, 0.02, 12),
-                           Cyl(Axis::kY, 0.035, -0.042, 0.042, 12)}});
-  robot->links.push_back({link + "6", 0.27, kLightGrey,
-                          {Cyl(Axis::kZ, 0.036, -0.04, 0.04, 12),
-                           Cap(Axis::kY, 0.033, -0.15, 0.015, 12)}});
+  robot->links.push_back(
+      {link + "1",
+       0.5,
+       kWhite,
+       {Cyl(Axis::kZ, 0.045, -0.124, 0.0, 16), Cyl(Axis::kX, 0.043, -0.046, 0.046, 16)}});
+  robot->links.push_back(
+      {link + "2",
+       0.45,
+       kWhite,
+       {Cyl(Axis::kZ, 0.048, -0.052, 0.052, 16), Cap(Axis::kY, 0.044, -0.15, 0.02, 12)}});
+  robot->links.push_back(
+      {link + "3",
+       0.5,
+       kWhite,
+       {Cap(Axis::kZ, 0.046, -0.19, 0.02, 12), Cyl(Axis::kY, 0.04, -0.05, 0.05, 12)}});
+  robot->links.push_back(
+      {link + "4",
+       0.3,
+       kLightGrey,
+       {Cyl(Axis::kZ, 0.044, -0.048, 0.048, 16), Cap(Axis::kY, 0.04, -0.125, 0.02, 12)}});
+  robot->links.push_back(
+      {link + "5",
+       0.25,
+       kWhite,
+       {Cap(Axis::kZ, 0.04, -0.11, 0.02, 12), Cyl(Axis::kY, 0.035, -0.042, 0.042, 12)}});
+  robot->links.push_back(
+      {link + "6",
+       0.27,
+       kLightGrey,
+       {Cyl(Axis::kZ, 0.036, -0.04, 0.04, 12), Cap(Axis::kY, 0.033, -0.15, 0.015, 12)}});
   robot->links.push_back({end, 0.06, kGrey, {Cyl(Axis::kZ, 0.031, -0.046, 0.0, 16)}});
   // Gripper: flange, palm (~8 cm wide, like the OmniPicker), two fingers (~6.5 cm long).
-  robot->links.push_back({gripper, 0.3, kDarkGrey,
-                          {Cyl(Axis::kZ, 0.033, 0.0, 0.012, 16),
-                           Box({0.056, 0.088, kFingerJointZ - 0.012}, {0, 0, 0.5 * (kFingerJointZ + 0.012)})}});
+  robot->links.push_back(
+      {gripper,
+       0.3,
+       kDarkGrey,
+       {Cyl(Axis::kZ, 0.033, 0.0, 0.012, 16),
+        Box({0.056, 0.088, kFingerJointZ - 0.012}, {0, 0, 0.5 * (kFingerJointZ + 0.012)})}});
   for (int f = 1; f <= 2; ++f) {
     const double sy = f == 1 ? 1.0 : -1.0;  // finger 1 on +y, finger 2 on -y
-    robot->links.push_back({"gripper_" + s + "_finger" + std::to_string(f), 0.03, kDarkGrey,
+    robot->links.push_back({"gripper_" + s + "_finger" + std::to_string(f),
+                            0.03,
+                            kDarkGrey,
                             {Box({0.03, 0.02, 0.02}, {0, sy * 0.012, 0.01}),
                              Box({0.022, 0.01, 0.065}, {0, sy * 0.005, 0.0325})}});
   }
@@ -253,16 +285,18 @@ void AddArm(RobotSpec* robot, char side) {
   // Joints.
   const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
   robot->joints.push_back(Moving(joint_name(1), "revolute", base, link + "1",
-                                 {0, 0, left ? 0.1859 : 0.188}, {0, 0, 0}, z, -3.14, 3.14, 60, 3.14));
+                                 {0, 0, left ? 0.1859 : 0.188}, {0, 0, 0}, z, -3.14, 3.14, 60,
+                                 3.14));
   robot->joints.push_back(Moving(joint_name(2), "revolute", link + "1", link + "2", {0, 0, 0},
                                  {-kHalfPi, 0, left ? kHalfPi : -kHalfPi}, z, left ? -2.09 : -1.48,
                                  left ? 1.48 : 2.09, 60, 3.14));
   robot->joints.push_back(Moving(joint_name(3), "revolute", link + "2", link + "3", {0, -0.305, 0},
-                                 {-kHalfPi, left ? kHalfPi : -kHalfPi, kPi}, z, -3.1, 3.1, 60, 3.14));
+                                 {-kHalfPi, left ? kHalfPi : -kHalfPi, kPi}, z, -3.1, 3.1, 60,
+                                 3.14));
   robot->joints.push_back(Moving(joint_name(4), "revolute", link + "3", link + "4", {0, 0, 0},
                                  {-kHalfPi, 0, kPi}, z, -1.48, 1.48, 60, 3.14));
-  robot->joints.push_back(Moving(joint_name(5), "revolute", link + "4", link + "5",
-                                 {0, -0.1975, 0}, {-kHalfPi, 0, -kPi}, z, -3.1, 3.1, 30, 3.14));
+  robot->joints.push_back(Moving(joint_name(5), "revolute", link + "4", link + "5", {0, -0.1975, 0},
+                                 {-kHalfPi, 0, -kPi}, z, -3.1, 3.1, 30, 3.14));
   robot->joints.push_back(Moving(joint_name(6), "revolute", link + "5", link + "6", {0, 0, 0},
                                  {-kHalfPi, 0, 0}, z, -1.74, 1.74, 30, 3.14));
   robot->joints.push_back(Moving(joint_name(7), "revolute", link + "6", end, {0, -0.1805, 0},
@@ -273,14 +307,14 @@ void AddArm(RobotSpec* robot, char side) {
   robot->joints.push_back(Moving(g + "_joint", "prismatic", gripper, g + "_finger1",
                                  {0, 0, kFingerJointZ}, {0, 0, 0}, Eigen::Vector3d::UnitY(), 0,
                                  kGripperOpen, 40, 0.2));
-  JointSpec mimic = Moving(g + "_mimic_joint", "prismatic", gripper, g + "_finger2",
-                           {0, 0, kFingerJointZ}, {0, 0, 0}, -Eigen::Vector3d::UnitY(), 0,
-                           kGripperOpen, 40, 0.2);
+  JointSpec mimic =
+      Moving(g + "_mimic_joint", "prismatic", gripper, g + "_finger2", {0, 0, kFingerJointZ},
+             {0, 0, 0}, -Eigen::Vector3d::UnitY(), 0, kGripperOpen, 40, 0.2);
   mimic.mimic = g + "_joint";
   robot->joints.push_back(mimic);
-  robot->joints.push_back(Fixed(left ? "idx52_gripper_l_center_joint" : "idx92_gripper_r_center_joint",
-                                gripper, g + "_center_link", {0, 0, 0.14308},
-                                {0, 0, -kHalfPi}));
+  robot->joints.push_back(
+      Fixed(left ? "idx52_gripper_l_center_joint" : "idx92_gripper_r_center_joint", gripper,
+            g + "_center_link", {0, 0, 0.14308}, {0, 0, -kHalfPi}));
 }
 
 // Head camera mount: head_link2 (x forward, y down, z left at zero head angles) -> optical frame
@@ -294,29 +328,39 @@ RobotSpec BuildSpec() {
   RobotSpec robot;
   const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
   // Mobile base with the lift column (base_link), lift carriage (body_link1), torso (body_link2).
-  robot.links.push_back({"base_link", 25.0, kGrey,
-                         {Box({0.6, 0.45, 0.26}, {0, 0, 0.16}),
-                          Box({0.23, 0.3, 0.72}, {-0.145, 0, 0.65}),
-                          Cyl(Axis::kY, 0.07, -0.24, -0.2, 12, {0.16, 0, 0.07}),
-                          Cyl(Axis::kY, 0.07, 0.2, 0.24, 12, {0.16, 0, 0.07}),
-                          Cyl(Axis::kY, 0.07, -0.24, -0.2, 12, {-0.16, 0, 0.07}),
-                          Cyl(Axis::kY, 0.07, 0.2, 0.24, 12, {-0.16, 0, 0.07})}});
-  robot.links.push_back({"body_link1", 3.3, kDarkGrey,
-                         {Box({0.06, 0.27, 0.16}, {-0.005, 0, 0}),
-                          Box({0.16, 0.04, 0.14}, {0.1, 0.115, 0}),
-                          Box({0.16, 0.04, 0.14}, {0.1, -0.115, 0})}});
+  robot.links.push_back(
+      {"base_link",
+       25.0,
+       kGrey,
+       {Box({0.6, 0.45, 0.26}, {0, 0, 0.16}), Box({0.23, 0.3, 0.72}, {-0.145, 0, 0.65}),
+        Cyl(Axis::kY, 0.07, -0.24, -0.2, 12, {0.16, 0, 0.07}),
+        Cyl(Axis::kY, 0.07, 0.2, 0.24, 12, {0.16, 0, 0.07}),
+        Cyl(Axis::kY, 0.07, -0.24, -0.2, 12, {-0.16, 0, 0.07}),
+        Cyl(Axis::kY, 0.07, 0.2, 0.24, 12, {-0.16, 0, 0.07})}});
+  robot.links.push_back(
+      {"body_link1",
+       3.3,
+       kDarkGrey,
+       {Box({0.06, 0.27, 0.16}, {-0.005, 0, 0}), Box({0.16, 0.04, 0.14}, {0.1, 0.115, 0}),
+        Box({0.16, 0.04, 0.14}, {0.1, -0.115, 0})}});
   // body_link2: x forward, -y up (along the torso), z left.
-  robot.links.push_back({"body_link2", 7.5, kWhite,
-                         {Cyl(Axis::kZ, 0.085, -0.095, 0.095, 16),
-                          Box({0.16, 0.12, 0.2}, {0.0, -0.09, 0}),
-                          Box({0.18, 0.27, 0.3}, {0.01, -0.285, 0}),
-                          Cyl(Axis::kZ, 0.06, -0.15, 0.15, 16, {0.01, -0.36, 0})}});
+  robot.links.push_back(
+      {"body_link2",
+       7.5,
+       kWhite,
+       {Cyl(Axis::kZ, 0.085, -0.095, 0.095, 16), Box({0.16, 0.12, 0.2}, {0.0, -0.09, 0}),
+        Box({0.18, 0.27, 0.3}, {0.01, -0.285, 0}),
+        Cyl(Axis::kZ, 0.06, -0.15, 0.15, 16, {0.01, -0.36, 0})}});
   // head_link1 (neck, yaw): x forward, z up along the torso.
-  robot.links.push_back({"head_link1", 0.4, kDarkGrey,
+  robot.links.push_back({"head_link1",
+                         0.4,
+                         kDarkGrey,
                          {Cyl(Axis::kZ, 0.035, 0.0, 0.05, 12, {0.02, 0, 0}),
                           Cyl(Axis::kY, 0.03, -0.05, 0.05, 12, {0.05, 0, 0.06})}});
   // head_link2 (pitch): x forward, y down, z left. Everything stays behind the lens (x < 0.1).
-  robot.links.push_back({"head_link2", 0.7, kWhite,
+  robot.links.push_back({"head_link2",
+                         0.7,
+                         kWhite,
                          {Box({0.16, 0.17, 0.16}, {-0.005, -0.04, 0}),
                           Box({0.012, 0.035, 0.12}, {0.081, -0.04, 0})}});
   robot.links.push_back({kBuiltinHeadCameraLink, 0, kDarkGrey, {}});
@@ -354,15 +398,18 @@ std::string ObjText(const std::string& link, const TriangleMesh& mesh) {
   std::ostringstream os;
   os << "# " << kRobotName << " link " << link
      << ": generated by idm::WriteBuiltinRobot (geometry/builtin_robot.cpp), do not edit\n";
-  os << "# " << mesh.NumVertices() << " vertices, " << mesh.NumTriangles() << " triangles, metres\n";
+  os << "# " << mesh.NumVertices() << " vertices, " << mesh.NumTriangles()
+     << " triangles, metres\n";
   os << "o " << link << "\n";
   for (const auto& v : mesh.vertices) {
-    os << "v " << FixedText(v.x(), 6) << " " << FixedText(v.y(), 6) << " " << FixedText(v.z(), 6) << "\n";
+    os << "v " << FixedText(v.x(), 6) << " " << FixedText(v.y(), 6) << " " << FixedText(v.z(), 6)
+       << "\n";
   }
   const bool normals = mesh.normals.size() == mesh.vertices.size();
   if (normals) {
     for (const auto& n : mesh.normals) {
-      os << "vn " << FixedText(n.x(), 5) << " " << FixedText(n.y(), 5) << " " << FixedText(n.z(), 5) << "\n";
+      os << "vn " << FixedText(n.x(), 5) << " " << FixedText(n.y(), 5) << " " << FixedText(n.z(), 5)
+         << "\n";
     }
   }
   for (const auto& t : mesh.triangles) {
@@ -475,9 +522,11 @@ const char* const kReadme =
     "joint/link names (lift idx01_body_joint1, waist pitch idx02_body_joint2, head\n"
     "idx11_head_joint1/idx12_head_joint2, arms idx21..idx27 and idx61..idx67), so AgiBot World\n"
     "joint data maps onto it directly. Its own parts: one parallel gripper per arm driven by\n"
-    "`gripper_l_joint` / `gripper_r_joint` (finger opening in metres, 0 = closed, 0.04 = open; the\n"
+    "`gripper_l_joint` / `gripper_r_joint` (finger opening in metres, 0 = closed, 0.04 = open; "
+    "the\n"
     "second finger follows through a mimic joint), the head camera link `head_camera_link` whose\n"
-    "frame is the OpenCV optical frame (z forward, x right, y down), and low-poly meshes built from\n"
+    "frame is the OpenCV optical frame (z forward, x right, y down), and low-poly meshes built "
+    "from\n"
     "boxes, cylinders and capsules.\n";
 
 }  // namespace
@@ -486,8 +535,7 @@ std::string BuiltinRobotUrdfPath() {
   std::vector<std::string> tried;
   std::error_code ec;
   if (const char* data = std::getenv("IDM_DATA_DIR"); data != nullptr && *data != '\0') {
-    const std::string p =
-        (fs::path(data) / "robots" / kRobotName / kUrdfFile).string();
+    const std::string p = (fs::path(data) / "robots" / kRobotName / kUrdfFile).string();
     if (fs::is_regular_file(p, ec)) return p;
     tried.push_back(p);
   }
@@ -496,10 +544,10 @@ std::string BuiltinRobotUrdfPath() {
   tried.push_back(p);
   std::string found;
   for (const auto& t : tried) found += (found.empty() ? "" : ", ") + t;
-  ThrowInputError("built-in robot", "",
-                  std::string(kUrdfFile) + " in $IDM_DATA_DIR/robots/" + kRobotName +
-                      " or in the source tree",
-                  "no such file (tried " + found + ")");
+  ThrowInputError(
+      "built-in robot", "",
+      std::string(kUrdfFile) + " in $IDM_DATA_DIR/robots/" + kRobotName + " or in the source tree",
+      "no such file (tried " + found + ")");
 }
 
 void WriteBuiltinRobot(const std::string& dir) {
@@ -508,13 +556,15 @@ void WriteBuiltinRobot(const std::string& dir) {
   urdf << "<?xml version=\"1.0\"?>\n";
   urdf << "<!-- " << kRobotName
        << ": the StableIDM built-in dual-arm robot (AgiBot G1 kinematics).\n"
-          "     Generated by idm::WriteBuiltinRobot (geometry/builtin_robot.cpp); do not edit. -->\n";
+          "     Generated by idm::WriteBuiltinRobot (geometry/builtin_robot.cpp); do not edit. "
+          "-->\n";
   urdf << "<robot name=\"" << kRobotName << "\">\n";
   std::vector<std::pair<std::string, std::string>> files;
   for (const LinkSpec& link : robot.links) {
     const TriangleMesh mesh = LinkMesh(link);
     urdf << LinkXml(link, mesh);
-    if (!link.parts.empty()) files.emplace_back("meshes/" + link.name + ".obj", ObjText(link.name, mesh));
+    if (!link.parts.empty())
+      files.emplace_back("meshes/" + link.name + ".obj", ObjText(link.name, mesh));
   }
   for (const JointSpec& joint : robot.joints) urdf << JointXml(joint);
   urdf << "</robot>\n";
@@ -559,14 +609,12 @@ const JointValues& G1HomeValues() {
                      {"idx02_body_joint2", 0.54},
                      {"idx11_head_joint1", 0.0},
                      {"idx12_head_joint2", 0.436}};
-    static const char* const kLeft[7] = {"idx21_arm_l_joint1", "idx22_arm_l_joint2",
-                                         "idx23_arm_l_joint3", "idx24_arm_l_joint4",
-                                         "idx25_arm_l_joint5", "idx26_arm_l_joint6",
-                                         "idx27_arm_l_joint7"};
-    static const char* const kRight[7] = {"idx61_arm_r_joint1", "idx62_arm_r_joint2",
-                                          "idx63_arm_r_joint3", "idx64_arm_r_joint4",
-                                          "idx65_arm_r_joint5", "idx66_arm_r_joint6",
-                                          "idx67_arm_r_joint7"};
+    static const char* const kLeft[7] = {
+        "idx21_arm_l_joint1", "idx22_arm_l_joint2", "idx23_arm_l_joint3", "idx24_arm_l_joint4",
+        "idx25_arm_l_joint5", "idx26_arm_l_joint6", "idx27_arm_l_joint7"};
+    static const char* const kRight[7] = {
+        "idx61_arm_r_joint1", "idx62_arm_r_joint2", "idx63_arm_r_joint3", "idx64_arm_r_joint4",
+        "idx65_arm_r_joint5", "idx66_arm_r_joint6", "idx67_arm_r_joint7"};
     const double arm[7] = {-1.334, 0.846, 0.567, -0.680, 0.963, 1.526, 0.360};
     for (int i = 0; i < 7; ++i) v.emplace_back(kLeft[i], arm[i]);
     for (int i = 0; i < 7; ++i) v.emplace_back(kRight[i], -arm[i]);
@@ -582,9 +630,9 @@ const JointValues& G1HomeValues() {
 
 const JointValues& PandaReadyValues() {
   static const JointValues values = {
-      {"panda_joint1", 0.0},   {"panda_joint2", -0.785},       {"panda_joint3", 0.0},
+      {"panda_joint1", 0.0},    {"panda_joint2", -0.785},      {"panda_joint3", 0.0},
       {"panda_joint4", -2.356}, {"panda_joint5", 0.0},         {"panda_joint6", 1.571},
-      {"panda_joint7", 0.785}, {"panda_finger_joint1", 0.04}, {"panda_finger_joint2", 0.04}};
+      {"panda_joint7", 0.785},  {"panda_finger_joint1", 0.04}, {"panda_finger_joint2", 0.04}};
   return values;
 }
 
@@ -652,22 +700,21 @@ Eigen::VectorXd NamedPose(const RobotModel& model, const std::string& name) {
   if (name == "zero") return model.NeutralQ();
   if (name == "home" && HasG1Arms(model)) return ApplyValues(model, G1HomeValues());
   if (name == "ready" && HasPandaArm(model)) return ApplyValues(model, PandaReadyValues());
-  ThrowInputError(ModelSource(model), "pose", "a named pose of this robot (" +
-                                                  Join(NamedPoseNames(model)) + ")",
+  ThrowInputError(ModelSource(model), "pose",
+                  "a named pose of this robot (" + Join(NamedPoseNames(model)) + ")",
                   "'" + name + "'");
 }
 
 Eigen::VectorXd ParseConfiguration(const RobotModel& model, const std::string& text) {
   const std::string t = Trim(text);
   const std::string expected = "a named pose (" + Join(NamedPoseNames(model)) + "), " +
-                               std::to_string(model.num_q()) +
-                               " comma-separated joint values or " + std::to_string(kActionDim) +
-                               " action values";
+                               std::to_string(model.num_q()) + " comma-separated joint values or " +
+                               std::to_string(kActionDim) + " action values";
   if (t.empty()) ThrowInputError("configuration", "", expected, "an empty text");
   // A single token that does not start like a number is a pose name.
   const char c0 = t[0];
-  const bool numeric_start = std::isdigit(static_cast<unsigned char>(c0)) || c0 == '-' ||
-                             c0 == '+' || c0 == '.';
+  const bool numeric_start =
+      std::isdigit(static_cast<unsigned char>(c0)) || c0 == '-' || c0 == '+' || c0 == '.';
   if (t.find(',') == std::string::npos && !numeric_start) return NamedPose(model, t);
 
   std::vector<double> values;
@@ -699,8 +746,7 @@ Eigen::VectorXd ParseConfiguration(const RobotModel& model, const std::string& t
                           "robot with an action layout)",
                       "16 values; " + std::string(e.what()));
     }
-    const Eigen::VectorXd base =
-        HasG1Arms(model) ? NamedPose(model, "home") : model.NeutralQ();
+    const Eigen::VectorXd base = HasG1Arms(model) ? NamedPose(model, "home") : model.NeutralQ();
     return layout.QFromAction(model, v, base);
   }
   ThrowInputError("configuration '" + t + "'", "", expected, std::to_string(n) + " values");

@@ -1,1 +1,129 @@
+// End-to-end tests of the `idm` executable: exit codes, help texts, robot info/render, demo.
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+namespace {
+namespace fs = std::filesystem;
+
+struct Run {
+  int code = -1;
+  std::string out;  // stdout + stderr
+};
+
+Run Idm(const std::string& args) {
+  const fs::path log = fs::temp_directory_path() / "idm_cli_test.log";
+  const std::string cmd = std::string(IDM_EXE) + " " + args + " > " + log.string() + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  Run r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(log);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  r.out = ss.str();
+  return r;
+}
+
+bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+TEST(Cli, HelpListsCommands) {
+  const Run r = Idm("--help");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(Contains(r.out, "robot")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "demo")) << r.out;
+  EXPECT_EQ(Idm("").code, 2);
+}
+
+TEST(Cli, EveryCommandHasHelp) {
+  for (const char* c : {"demo", "robot", "robot info", "robot render", "robot export-builtin"}) {
+    const Run r = Idm(std::string(c) + " --help");
+    EXPECT_EQ(r.code, 0) << c << ": " << r.out;
+    EXPECT_TRUE(Contains(r.out, "Usage") || Contains(r.out, "usage")) << c << ": " << r.out;
+  }
+}
+
+TEST(Cli, UnknownCommandsAndFlagsExitWithTwo) {
+  Run r = Idm("fly");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(Contains(r.out, "unknown command 'fly'")) << r.out;
+  r = Idm("robot fly");
+  EXPECT_EQ(r.code, 2);
+  r = Idm("robot info --no-such-flag");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(Contains(r.out, "--no-such-flag")) << r.out;
+  r = Idm("robot render");  // --out is required
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(Contains(r.out, "--out")) << r.out;
+}
+
+TEST(Cli, BadInputExitsWithOneAndNamesTheProblem) {
+  Run r = Idm("robot info --robot /nonexistent/robot.urdf");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_TRUE(Contains(r.out, "/nonexistent/robot.urdf")) << r.out;
+  r = Idm("robot render --out /tmp/x.png --size 64by64");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_TRUE(Contains(r.out, "--size")) << r.out;
+  r = Idm("robot render --out /tmp/x.png --q nope");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_TRUE(Contains(r.out, "nope")) << r.out;
+}
+
+TEST(Cli, RobotInfoBuiltin) {
+  Run r = Idm("robot info");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(Contains(r.out, "idx21_arm_l_joint1")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "left_gripper")) << r.out;
+  r = Idm("robot info --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["action_layout"]["name"], "builtin");
+  EXPECT_GT(j["dof"].get<int>(), 16);
+  EXPECT_EQ(j["meshes_loaded"], j["mesh_visuals"]);
+}
+
+TEST(Cli, RobotRenderWritesRgbMaskAndDepth) {
+  const fs::path dir = fs::temp_directory_path() / "idm_cli_render";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const Run r = Idm("robot render --size 160x120 --out " + (dir / "rgb.png").string() + " --mask " +
+                    (dir / "mask.png").string() + " --depth " + (dir / "depth.tiff").string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const cv::Mat rgb = cv::imread((dir / "rgb.png").string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat mask = cv::imread((dir / "mask.png").string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat depth = cv::imread((dir / "depth.tiff").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(rgb.type(), CV_8UC3);
+  ASSERT_EQ(mask.type(), CV_16UC1);
+  ASSERT_EQ(depth.type(), CV_32FC1);
+  EXPECT_EQ(mask.cols, 160);
+  EXPECT_EQ(mask.rows, 120);
+  const int robot = cv::countNonZero(mask);
+  EXPECT_GT(robot, 0);
+  EXPECT_LT(robot, 160 * 120);
+  EXPECT_EQ(cv::countNonZero(depth > 0), robot) << "depth is valid exactly on the mask";
+  // Only complete files: no temporaries left behind.
+  for (const auto& e : fs::directory_iterator(dir)) EXPECT_NE(e.path().filename().string()[0], '.');
+  fs::remove_all(dir);
+}
+
+TEST(Cli, DemoReportsOccupancy) {
+  const fs::path dir = fs::temp_directory_path() / "idm_cli_demo";
+  fs::remove_all(dir);
+  const Run r = Idm("demo --size 128x128 --out " + dir.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(Contains(r.out, "arm pixel occupancy")) << r.out;
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "summary.json"));
+  const double occ = j["occupancy"];
+  EXPECT_GT(occ, 0.0);
+  EXPECT_LT(occ, 1.0);
+  EXPECT_NEAR(occ, j["occupancy_left_arm"].get<double>() + j["occupancy_right_arm"].get<double>(), 1e-12);
+  fs::remove_all(dir);
+}
+
+}  // namespace
