@@ -214,6 +214,9 @@ TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options) {
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
                               aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   importer.SetPropertyBool(AI_CONFIG_PP_FD_REMOVE, true);
+  // assimp's area check drops triangles under 1e-6 square units, i.e. every triangle below 1 mm^2
+  // in a metric file (thousands in a G1 link): only faces with repeated positions are dropped.
+  importer.SetPropertyBool(AI_CONFIG_PP_FD_CHECKAREA, false);
   // Only positions and normals are kept: drop the rest before joining vertices so that texture
   // seams and vertex colours do not split vertices.
   importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS,

@@ -220,7 +220,8 @@ struct FaceCountStop {
   template <typename F, typename Profile>
   bool operator()(const F& /*cost*/, const Profile& profile, std::size_t /*initial_edges*/,
                   std::size_t /*current_edges*/) const {
-    return CGAL::num_faces(profile.surface_mesh()) <= max_faces;
+    // number_of_faces() excludes removed faces (CGAL::num_faces() counts them for Surface_mesh).
+    return profile.surface_mesh().number_of_faces() <= max_faces;
   }
 };
 

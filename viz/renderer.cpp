@@ -22,22 +22,38 @@ namespace {
 
 const char* EglErrorName(EGLint error) {
   switch (error) {
-    case EGL_SUCCESS: return "EGL_SUCCESS";
-    case EGL_NOT_INITIALIZED: return "EGL_NOT_INITIALIZED";
-    case EGL_BAD_ACCESS: return "EGL_BAD_ACCESS";
-    case EGL_BAD_ALLOC: return "EGL_BAD_ALLOC";
-    case EGL_BAD_ATTRIBUTE: return "EGL_BAD_ATTRIBUTE";
-    case EGL_BAD_CONTEXT: return "EGL_BAD_CONTEXT";
-    case EGL_BAD_CONFIG: return "EGL_BAD_CONFIG";
-    case EGL_BAD_CURRENT_SURFACE: return "EGL_BAD_CURRENT_SURFACE";
-    case EGL_BAD_DISPLAY: return "EGL_BAD_DISPLAY";
-    case EGL_BAD_SURFACE: return "EGL_BAD_SURFACE";
-    case EGL_BAD_MATCH: return "EGL_BAD_MATCH";
-    case EGL_BAD_PARAMETER: return "EGL_BAD_PARAMETER";
-    case EGL_BAD_NATIVE_PIXMAP: return "EGL_BAD_NATIVE_PIXMAP";
-    case EGL_BAD_NATIVE_WINDOW: return "EGL_BAD_NATIVE_WINDOW";
-    case EGL_CONTEXT_LOST: return "EGL_CONTEXT_LOST";
-    default: return "unknown EGL error";
+    case EGL_SUCCESS:
+      return "EGL_SUCCESS";
+    case EGL_NOT_INITIALIZED:
+      return "EGL_NOT_INITIALIZED";
+    case EGL_BAD_ACCESS:
+      return "EGL_BAD_ACCESS";
+    case EGL_BAD_ALLOC:
+      return "EGL_BAD_ALLOC";
+    case EGL_BAD_ATTRIBUTE:
+      return "EGL_BAD_ATTRIBUTE";
+    case EGL_BAD_CONTEXT:
+      return "EGL_BAD_CONTEXT";
+    case EGL_BAD_CONFIG:
+      return "EGL_BAD_CONFIG";
+    case EGL_BAD_CURRENT_SURFACE:
+      return "EGL_BAD_CURRENT_SURFACE";
+    case EGL_BAD_DISPLAY:
+      return "EGL_BAD_DISPLAY";
+    case EGL_BAD_SURFACE:
+      return "EGL_BAD_SURFACE";
+    case EGL_BAD_MATCH:
+      return "EGL_BAD_MATCH";
+    case EGL_BAD_PARAMETER:
+      return "EGL_BAD_PARAMETER";
+    case EGL_BAD_NATIVE_PIXMAP:
+      return "EGL_BAD_NATIVE_PIXMAP";
+    case EGL_BAD_NATIVE_WINDOW:
+      return "EGL_BAD_NATIVE_WINDOW";
+    case EGL_CONTEXT_LOST:
+      return "EGL_CONTEXT_LOST";
+    default:
+      return "unknown EGL error";
   }
 }
 
@@ -230,8 +246,9 @@ bool TrySurfacelessPlatform(const char* client_extensions, EglSetup* out,
                             std::vector<std::string>* log) {
   if (!HasExtension(client_extensions, "EGL_EXT_platform_base") ||
       !HasExtension(client_extensions, "EGL_MESA_platform_surfaceless")) {
-    log->push_back("Mesa surfaceless platform: not supported (client extensions lack "
-                   "EGL_MESA_platform_surfaceless)");
+    log->push_back(
+        "Mesa surfaceless platform: not supported (client extensions lack "
+        "EGL_MESA_platform_surfaceless)");
     return false;
   }
   EGLDisplay display =
@@ -405,12 +422,18 @@ Eigen::Vector3f HsvToRgb(float h, float s, float v) {
   const float f = hh - std::floor(hh);
   const float p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
   switch (sector) {
-    case 0: return {v, t, p};
-    case 1: return {q, v, p};
-    case 2: return {p, v, t};
-    case 3: return {p, q, v};
-    case 4: return {t, p, v};
-    default: return {v, p, q};
+    case 0:
+      return {v, t, p};
+    case 1:
+      return {q, v, p};
+    case 2:
+      return {p, v, t};
+    case 3:
+      return {p, q, v};
+    case 4:
+      return {t, p, v};
+    default:
+      return {v, p, q};
   }
 }
 
@@ -474,15 +497,14 @@ struct OffscreenRenderer::Impl {
 
   void MakeCurrent() const {
     if (!eglMakeCurrent(egl.display, EGL_NO_SURFACE, EGL_NO_SURFACE, egl.context)) {
-      throw std::runtime_error("OffscreenRenderer: eglMakeCurrent failed (" + LastEglError() +
-                               ")");
+      throw std::runtime_error("OffscreenRenderer: eglMakeCurrent failed (" + LastEglError() + ")");
     }
   }
 
   void Init(const RendererOptions& options) {
     egl = CreateEglContext(options.egl_platform);
-    description = GlString(GL_RENDERER) + ", OpenGL " + GlString(GL_VERSION) + " (" + egl.label +
-                  ")";
+    description =
+        GlString(GL_RENDERER) + ", OpenGL " + GlString(GL_VERSION) + " (" + egl.label + ")";
     program = LinkProgram();
     loc_clip_from_mesh = glGetUniformLocation(program, "u_clip_from_mesh");
     loc_camera_from_mesh = glGetUniformLocation(program, "u_camera_from_mesh");
@@ -572,9 +594,9 @@ struct OffscreenRenderer::Impl {
     }
     for (const auto& t : m.triangles) {
       if (t[0] >= nv || t[1] >= nv || t[2] >= nv) {
-        ThrowInputError("RenderScene", field, "vertex indices < " + ToString(nv),
-                        "triangle (" + ToString(t[0]) + ", " + ToString(t[1]) + ", " +
-                            ToString(t[2]) + ")");
+        ThrowInputError(
+            "RenderScene", field, "vertex indices < " + ToString(nv),
+            "triangle (" + ToString(t[0]) + ", " + ToString(t[1]) + ", " + ToString(t[2]) + ")");
       }
     }
     // Interleaved position + normal. Without normals, each triangle gets its own three vertices
@@ -679,8 +701,8 @@ RenderResult OffscreenRenderer::Render(const RenderScene& scene, const Camera& c
   if (k.width <= 0 || k.height <= 0 || !(k.fx > 0) || !(k.fy > 0)) {
     ThrowInputError("OffscreenRenderer::Render", "camera.intrinsics",
                     "positive fx, fy, width and height",
-                    "fx " + ToString(k.fx) + ", fy " + ToString(k.fy) + ", " +
-                        ToString(k.width) + "x" + ToString(k.height));
+                    "fx " + ToString(k.fx) + ", fy " + ToString(k.fy) + ", " + ToString(k.width) +
+                        "x" + ToString(k.height));
   }
   if (k.width > impl_->max_size || k.height > impl_->max_size) {
     ThrowInputError("OffscreenRenderer::Render", "camera.intrinsics",

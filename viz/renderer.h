@@ -51,7 +51,7 @@ struct MeshInstance {
   std::shared_ptr<const TriangleMesh> mesh;
   Eigen::Isometry3d world_from_mesh = Eigen::Isometry3d::Identity();
   Eigen::Vector4f rgba{0.7f, 0.7f, 0.7f, 1.0f};  ///< alpha < 1 blends (drawn after opaque ones)
-  uint16_t id = 0;  ///< written to the id image; 0 = not in the mask
+  uint16_t id = 0;                               ///< written to the id image; 0 = not in the mask
 };
 
 struct RenderScene {

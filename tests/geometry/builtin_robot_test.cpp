@@ -238,6 +238,7 @@ TEST(BuiltinRobot, KinematicsEqualTheAgiBotG1) {
   if (!fs::exists(kG1Urdf)) GTEST_SKIP() << "no " << kG1Urdf;
   UrdfLoadOptions opt;
   opt.load_meshes = false;
+  opt.allow_missing_meshes = true;  // the G1 chassis mesh is not in the snapshot
   const RobotModel g1 = LoadUrdf(kG1Urdf, opt);
   const RobotModel& m = Builtin();
   int compared = 0;
@@ -299,7 +300,7 @@ TEST(BuiltinRobot, MeshesAreLoadedLowPolyAndSized) {
   EXPECT_GT(box.max().z(), 1.2);
   EXPECT_LT(box.max().z(), 1.8);
   EXPECT_LT(box.sizes().x(), 1.5);
-  EXPECT_LT(box.sizes().y(), 1.8);
+  EXPECT_LT(box.sizes().y(), 2.2);  // zero pose: arms stretched out sideways (span ~2.1 m)
   EXPECT_NEAR(box.center().y(), 0.0, 0.01);  // left/right symmetric
 }
 
@@ -405,6 +406,7 @@ TEST(BuiltinRobot, NamedPoses) {
 TEST(BuiltinRobot, NamedPosesOfTheRealRobots) {
   UrdfLoadOptions opt;
   opt.load_meshes = false;
+  opt.allow_missing_meshes = true;  // the G1 chassis mesh is not in the snapshot
   if (fs::exists(kG1Urdf)) {
     const RobotModel g1 = LoadUrdf(kG1Urdf, opt);
     EXPECT_EQ(NamedPoseNames(g1), (std::vector<std::string>{"zero", "home"}));

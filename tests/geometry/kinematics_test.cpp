@@ -191,7 +191,7 @@ TEST(InverseKinematics, UnreachableTargetStopsAtLimitsWithoutConverging) {
   options.orientation_weight = 0;
   const IkResult r = SolveIk(model, model.LinkIndex("tool"), target, Eigen::Vector2d(0.2, 0.2), options);
   EXPECT_FALSE(r.converged);
-  EXPECT_NEAR(r.position_error, 1.5, 1e-3);
+  EXPECT_NEAR(r.position_error, 1.5, 1e-2);  // fully stretched: singular, DLS creeps
 }
 
 TEST(InverseKinematics, ActiveQRestrictsTheJointsThatMove) {

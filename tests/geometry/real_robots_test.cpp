@@ -52,10 +52,10 @@ TEST(AgibotG1, LoadsWithAllowMissingMeshesAtMetreScale) {
   EXPECT_EQ(m.joints()[mimic.mimic.master].name, "idx41_gripper_l_outer_joint1");
   EXPECT_DOUBLE_EQ(mimic.mimic.multiplier, -1.0);
 
-  // 57 mesh references, one of them (the chassis) missing: the other 56 load; every loaded
-  // mesh is metre-scale (a link is centimetres to a metre, not 100x off).
-  EXPECT_EQ(m.NumMeshVisuals(), 57);
-  EXPECT_EQ(m.NumLoadedMeshes(), 56);
+  // 39 visual mesh references to 30 files, one of them (the chassis) missing: the other 38
+  // load; every loaded mesh is metre-scale (a link is centimetres to a metre, not 100x off).
+  EXPECT_EQ(m.NumMeshVisuals(), 39);
+  EXPECT_EQ(m.NumLoadedMeshes(), 38);
   std::set<std::string> files;
   for (const Link& link : m.links()) {
     for (const Visual& v : link.visuals) {
@@ -79,7 +79,7 @@ TEST(AgibotG1, PackageUriVariantResolvesWithAPackageMap) {
   int resolved = 0;
   for (const Link& link : m.links())
     for (const Visual& v : link.visuals) resolved += !v.mesh_path.empty();
-  EXPECT_EQ(resolved, 56);
+  EXPECT_EQ(resolved, 38);
 }
 
 TEST(AgibotG1, JointNamesMapOntoTheActionVector) {

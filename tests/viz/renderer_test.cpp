@@ -49,8 +49,9 @@ std::shared_ptr<const TriangleMesh> Box(double size) {
   return std::make_shared<TriangleMesh>(MakeBox(Eigen::Vector3d::Constant(size)));
 }
 
-Eigen::Isometry3d Pose(const Eigen::Vector3d& t, const Eigen::AngleAxisd& r = Eigen::AngleAxisd(
-                                                     0, Eigen::Vector3d::UnitZ())) {
+Eigen::Isometry3d Pose(const Eigen::Vector3d& t,
+                       const Eigen::AngleAxisd& r = Eigen::AngleAxisd(0,
+                                                                      Eigen::Vector3d::UnitZ())) {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.linear() = r.toRotationMatrix();
   pose.translation() = t;
@@ -487,8 +488,8 @@ TEST(RendererTest, AddRobotMakesOneInstancePerLoadedVisual) {
   const Camera camera = TestCamera();
   const RenderResult r = renderer->Render(per_link, camera);
   for (int link = 0; link < 2; ++link) {
-    const auto uv = camera.Project(data.world_from_link[link].translation() +
-                                   Eigen::Vector3d(0, 0, -0.1));
+    const auto uv =
+        camera.Project(data.world_from_link[link].translation() + Eigen::Vector3d(0, 0, -0.1));
     ASSERT_TRUE(uv.has_value());
     EXPECT_EQ(r.id.at<uint16_t>(static_cast<int>(std::lround(uv->y())),
                                 static_cast<int>(std::lround(uv->x()))),
