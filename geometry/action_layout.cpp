@@ -153,9 +153,11 @@ ActionLayout DetectActionLayout(const RobotModel& model) {
   std::vector<ActionLayout> candidates;
   // Built-in robot: G1 arm joints, one prismatic finger joint per gripper (0.04 m open, 0 closed).
   candidates.push_back(G1Arms("builtin", "gripper_l_joint", "gripper_r_joint", 0.04, 0.0));
-  // AgiBot G1 with OmniPicker: the outer finger joint drives the gripper (0 open, pi/4 closed).
-  candidates.push_back(
-      G1Arms("agibot_g1", "idx41_gripper_l_outer_joint1", "idx81_gripper_r_outer_joint1", 0.0, 0.7853981633974483));
+  // AgiBot G1 with OmniPicker: the outer finger joint drives the gripper. Its upper limit pi/4
+  // spreads the fingers (GenieSim's G1 config: opened_positions 0.95 clamped by the URDF limit,
+  // negative closing velocities), 0 brings the pads together.
+  candidates.push_back(G1Arms("agibot_g1", "idx41_gripper_l_outer_joint1",
+                              "idx81_gripper_r_outer_joint1", 0.7853981633974483, 0.0));
   // Franka Panda: one arm, mapped to the left half.
   ActionLayout panda;
   panda.name = "franka_panda";

@@ -167,7 +167,7 @@ struct Material {
 constexpr Material kWhite{"white", 0.92, 0.92, 0.9};
 constexpr Material kLightGrey{"light_grey", 0.68, 0.69, 0.7};
 constexpr Material kGrey{"grey", 0.42, 0.43, 0.45};
-constexpr Material kDarkGrey{"dark_grey", 0.16, 0.16, 0.17};
+constexpr Material kDarkGrey{"dark_grey", 0.2, 0.2, 0.21};
 
 struct LinkSpec {
   std::string name;
@@ -265,20 +265,22 @@ void AddArm(RobotSpec* robot, char side) {
        kLightGrey,
        {Cyl(Axis::kZ, 0.036, -0.04, 0.04, 12), Cap(Axis::kY, 0.033, -0.15, 0.015, 12)}});
   robot->links.push_back({end, 0.06, kGrey, {Cyl(Axis::kZ, 0.031, -0.046, 0.0, 16)}});
-  // Gripper: flange, palm (~8 cm wide, like the OmniPicker), two fingers (~6.5 cm long).
+  // Gripper, sized like the OmniPicker: flange, palm 7.7 cm long (approach) x 10 x 5.8 cm, two
+  // fingers 6.5 cm long on carriages; fully open (0.04 m each) their outer faces are flush with
+  // the palm sides, closed (0) they meet in the middle.
   robot->links.push_back(
       {gripper,
        0.3,
        kDarkGrey,
-       {Cyl(Axis::kZ, 0.033, 0.0, 0.012, 16),
-        Box({0.056, 0.088, kFingerJointZ - 0.012}, {0, 0, 0.5 * (kFingerJointZ + 0.012)})}});
+       {Cyl(Axis::kZ, 0.034, 0.0, 0.012, 16),
+        Box({0.058, 0.1, kFingerJointZ - 0.012}, {0, 0, 0.5 * (kFingerJointZ + 0.012)})}});
   for (int f = 1; f <= 2; ++f) {
     const double sy = f == 1 ? 1.0 : -1.0;  // finger 1 on +y, finger 2 on -y
     robot->links.push_back({"gripper_" + s + "_finger" + std::to_string(f),
                             0.03,
                             kDarkGrey,
-                            {Box({0.03, 0.02, 0.02}, {0, sy * 0.012, 0.01}),
-                             Box({0.022, 0.01, 0.065}, {0, sy * 0.005, 0.0325})}});
+                            {Box({0.044, 0.01, 0.012}, {0, sy * 0.005, 0.006}),
+                             Box({0.032, 0.01, 0.065}, {0, sy * 0.005, 0.0325})}});
   }
   robot->links.push_back({"gripper_" + s + "_center_link", 0, kDarkGrey, {}});
 
@@ -599,10 +601,12 @@ namespace {
 
 using JointValues = std::vector<std::pair<const char*, double>>;
 
-// Upper body and arms at "home": waist pitch and head pitch of a real AgiBot World episode, arms
-// from its first frame made left/right symmetric (the G1 arms mirror with q_r = -q_l), so both
-// grippers hang in front of the head camera near the left and right image borders. Lift 0 puts
-// the head camera near the AgiBot World head extrinsic [0.52, -0.01, 1.02].
+// Upper body and arms at "home": waist pitch 0.54 rad and head pitch 0.436 rad as in a real
+// AgiBot World episode; arms close to that episode's first frame, adjusted (IK on the built-in
+// robot) so the gripper flange sits on the image border at v ~ 315 px, 0.29 m deep, approach
+// pointing into the image and 20 deg away from the camera, rolled 25 deg to show the palm top, as
+// in the real head frames. The right arm mirrors the left (the G1 arms mirror with q_r = -q_l).
+// Lift 0 puts the head camera near the AgiBot World head extrinsic [0.52, -0.01, 1.02].
 const JointValues& G1HomeValues() {
   static const JointValues values = [] {
     JointValues v = {{"idx01_body_joint1", 0.0},
@@ -615,14 +619,9 @@ const JointValues& G1HomeValues() {
     static const char* const kRight[7] = {
         "idx61_arm_r_joint1", "idx62_arm_r_joint2", "idx63_arm_r_joint3", "idx64_arm_r_joint4",
         "idx65_arm_r_joint5", "idx66_arm_r_joint6", "idx67_arm_r_joint7"};
-    const double arm[7] = {-1.334, 0.846, 0.567, -0.680, 0.963, 1.526, 0.360};
+    const double arm[7] = {-1.198, 0.717, 0.392, -1.181, 0.964, 1.464, 0.907};
     for (int i = 0; i < 7; ++i) v.emplace_back(kLeft[i], arm[i]);
     for (int i = 0; i < 7; ++i) v.emplace_back(kRight[i], -arm[i]);
-    // Grippers open: built-in parallel gripper 0.04 m per finger; OmniPicker outer joint 0.
-    v.emplace_back("gripper_l_joint", kGripperOpen);
-    v.emplace_back("gripper_r_joint", kGripperOpen);
-    v.emplace_back("idx41_gripper_l_outer_joint1", 0.0);
-    v.emplace_back("idx81_gripper_r_outer_joint1", 0.0);
     return v;
   }();
   return values;
@@ -698,7 +697,21 @@ std::vector<std::string> NamedPoseNames(const RobotModel& model) {
 
 Eigen::VectorXd NamedPose(const RobotModel& model, const std::string& name) {
   if (name == "zero") return model.NeutralQ();
-  if (name == "home" && HasG1Arms(model)) return ApplyValues(model, G1HomeValues());
+  if (name == "home" && HasG1Arms(model)) {
+    // Grippers open, at the open value of the robot's action layout (built-in: 0.04 m per
+    // finger; AgiBot G1: the OmniPicker outer joints), so "home" and action gripper 0 agree.
+    Eigen::VectorXd q = ApplyValues(model, G1HomeValues());
+    try {
+      const ActionLayout layout = DetectActionLayout(model);
+      for (const GripperMapping* g : {&layout.left.gripper, &layout.right.gripper}) {
+        if (!g->joint.empty())
+          q[model.joints()[model.JointIndex(g->joint)].q_index] = g->open_value;
+      }
+    } catch (const InputError&) {
+      // G1 arm names without a known gripper: leave the grippers at their neutral values.
+    }
+    return model.ClampQ(q);
+  }
   if (name == "ready" && HasPandaArm(model)) return ApplyValues(model, PandaReadyValues());
   ThrowInputError(ModelSource(model), "pose",
                   "a named pose of this robot (" + Join(NamedPoseNames(model)) + ")",

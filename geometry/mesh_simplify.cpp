@@ -19,9 +19,12 @@
 #include <CGAL/Polygon_mesh_processing/repair_polygon_soup.h>
 #include <CGAL/Simple_cartesian.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/Bounded_distance_placement.h>
 #include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/Bounded_normal_change_filter.h>
+#include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/Edge_length_cost.h>
 #include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/LindstromTurk_cost.h>
 #include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/LindstromTurk_placement.h>
+#include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/Midpoint_placement.h>
 #include <CGAL/Surface_mesh_simplification/edge_collapse.h>
 #include <spdlog/spdlog.h>
 
@@ -44,6 +47,12 @@ constexpr int kCacheFormatVersion = 1;
 // Normals are smoothed across edges whose faces meet at less than this angle; sharper edges
 // (machined parts) keep split vertices so they stay sharp when rendered.
 constexpr double kCreaseAngleDeg = 60.0;
+// Edge-collapse placements may move at most this fraction of the bounding-box diagonal away from
+// the input surface.
+constexpr double kMaxPlacementDistance = 0.01;
+// When edge collapse cannot reach the budget (tiny or cut-apart components cannot collapse),
+// whole components are dropped, smallest area first, up to this fraction of the total area.
+constexpr double kMaxDroppedAreaFraction = 0.05;
 
 // ---------------------------------------------------------------------------------------------
 // Position welding, crease-aware normals and vertex clustering (plain C++, deterministic).
@@ -212,6 +221,69 @@ TriangleMesh ClusterToBudget(const TriangleMesh& welded, int max_triangles) {
   return TriangleMesh{};
 }
 
+// Drops connected components (sharing vertices), smallest area first, until the mesh fits
+// `max_triangles` or the next one would take the dropped area past `max_area_fraction`.
+TriangleMesh DropSmallComponents(const TriangleMesh& welded, int max_triangles,
+                                 double max_area_fraction) {
+  const size_t nv = welded.vertices.size();
+  std::vector<uint32_t> parent(nv);
+  for (size_t i = 0; i < nv; ++i) parent[i] = static_cast<uint32_t>(i);
+  const auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (const auto& t : welded.triangles) {
+    for (int k = 1; k < 3; ++k) {
+      const uint32_t a = find(t[0]), b = find(t[k]);
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+  }
+  struct Component {
+    double area = 0.0;
+    int triangles = 0;
+    uint32_t root = 0;
+  };
+  std::map<uint32_t, Component> by_root;
+  double total_area = 0.0;
+  for (const auto& t : welded.triangles) {
+    const Eigen::Vector3d a = welded.vertices[t[0]].cast<double>();
+    const Eigen::Vector3d b = welded.vertices[t[1]].cast<double>();
+    const Eigen::Vector3d c = welded.vertices[t[2]].cast<double>();
+    const double area = 0.5 * (b - a).cross(c - a).norm();
+    Component& comp = by_root[find(t[0])];
+    comp.root = find(t[0]);
+    comp.area += area;
+    ++comp.triangles;
+    total_area += area;
+  }
+  std::vector<Component> comps;
+  for (const auto& [root, comp] : by_root) comps.push_back(comp);
+  std::stable_sort(comps.begin(), comps.end(),
+                   [](const Component& a, const Component& b) { return a.area < b.area; });
+  std::vector<bool> drop_root(nv, false);
+  int remaining = welded.NumTriangles();
+  double dropped_area = 0.0;
+  for (const Component& comp : comps) {
+    if (remaining <= max_triangles || comps.size() <= 1) break;
+    if (dropped_area + comp.area > max_area_fraction * total_area) break;
+    drop_root[comp.root] = true;
+    dropped_area += comp.area;
+    remaining -= comp.triangles;
+  }
+  TriangleMesh out;
+  out.vertices = welded.vertices;
+  for (const auto& t : welded.triangles) {
+    if (!drop_root[find(t[0])]) out.triangles.push_back(t);
+  }
+  if (remaining != welded.NumTriangles()) {
+    spdlog::debug(
+        "mesh simplification: dropped {} small components ({} triangles, {:.2f}% of area)",
+        std::count(drop_root.begin(), drop_root.end(), true), welded.NumTriangles() - remaining,
+        100.0 * dropped_area / total_area);
+  }
+  return out;
+}
+
 // ---------------------------------------------------------------------------------------------
 // CGAL edge collapse
 
@@ -251,10 +323,25 @@ bool CgalCollapse(const TriangleMesh& welded, int max_triangles, TriangleMesh* o
 
   if (static_cast<int>(sm.number_of_faces()) > max_triangles) {
     FaceCountStop stop{static_cast<size_t>(max_triangles)};
+    // Lindstrom-Turk placement can throw vertices far away around cut (non-manifold) borders:
+    // placements farther than kMaxPlacementDistance x diagonal from the input are refused.
+    using Placement = SMS::LindstromTurk_placement<SurfaceMesh>;
+    const double diagonal = welded.Bounds().diagonal().norm();
+    SMS::Bounded_distance_placement<Placement, Kernel> placement(kMaxPlacementDistance * diagonal);
     SMS::edge_collapse(sm, stop,
                        CGAL::parameters::get_cost(SMS::LindstromTurk_cost<SurfaceMesh>())
-                           .get_placement(SMS::LindstromTurk_placement<SurfaceMesh>())
+                           .get_placement(placement)
                            .filter(SMS::Bounded_normal_change_filter<>()));
+    if (static_cast<int>(sm.number_of_faces()) > max_triangles) {
+      // Lindstrom-Turk finds no placement for many edges of CAD tessellations with open or cut
+      // borders; a second pass collapses the shortest of those to their midpoints.
+      using Midpoint = SMS::Midpoint_placement<SurfaceMesh>;
+      SMS::Bounded_distance_placement<Midpoint, Kernel> midpoint(kMaxPlacementDistance * diagonal);
+      SMS::edge_collapse(sm, stop,
+                         CGAL::parameters::get_cost(SMS::Edge_length_cost<SurfaceMesh>())
+                             .get_placement(midpoint)
+                             .filter(SMS::Bounded_normal_change_filter<>()));
+    }
   }
   sm.collect_garbage();
 
@@ -433,27 +520,23 @@ TriangleMesh SimplifyMesh(const TriangleMesh& mesh, int max_triangles) {
     return same;
   }
   const TriangleMesh welded = Weld(mesh);
-  TriangleMesh reduced;
-  bool ok = false;
-  if (welded.NumTriangles() <= max_triangles) {
-    reduced = welded;
-    ok = true;
-  } else {
+  TriangleMesh reduced = welded;
+  if (welded.NumTriangles() > max_triangles) {
     try {
-      ok = CgalCollapse(welded, max_triangles, &reduced);
+      if (!CgalCollapse(welded, max_triangles, &reduced)) reduced = welded;
     } catch (const std::exception& e) {
-      spdlog::warn("mesh simplification: CGAL edge collapse failed ({}); using vertex clustering",
-                   e.what());
-      ok = false;
+      spdlog::warn("mesh simplification: CGAL edge collapse failed ({})", e.what());
+      reduced = welded;
     }
   }
-  if (!ok) {
-    reduced = ClusterToBudget(welded, max_triangles);
-  } else if (reduced.NumTriangles() > max_triangles) {
+  if (reduced.NumTriangles() > max_triangles) {
+    reduced = DropSmallComponents(Weld(reduced), max_triangles, kMaxDroppedAreaFraction);
+  }
+  if (reduced.NumTriangles() > max_triangles) {
     spdlog::warn(
-        "mesh simplification: edge collapse stopped at {} triangles (budget {}); clustering the "
-        "rest",
-        reduced.NumTriangles(), max_triangles);
+        "mesh simplification: edge collapse stopped at {} of {} triangles (budget {}); using "
+        "vertex clustering",
+        reduced.NumTriangles(), mesh.NumTriangles(), max_triangles);
     reduced = ClusterToBudget(Weld(reduced), max_triangles);
   }
   if (reduced.Empty()) {
@@ -461,7 +544,7 @@ TriangleMesh SimplifyMesh(const TriangleMesh& mesh, int max_triangles) {
                  mesh.NumTriangles(), max_triangles);
     return TriangleMesh{};
   }
-  TriangleMesh result = WithCreaseNormals(reduced);
+  TriangleMesh result = WithCreaseNormals(reduced);  // also drops unused vertices
   result.CheckValid();
   return result;
 }

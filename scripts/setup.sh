@@ -44,4 +44,4 @@ if [[ ! -f "$BUILD_DIR/CMakeCache.txt" ]]; then
   cmake -S . -B "$BUILD_DIR" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release ${CMAKE_ARGS:-}
 fi
 cmake --build "$BUILD_DIR" -j "$(nproc)"
-echo "setup: built into $BUILD_DIR/ (try: $BUILD_DIR/apps/idm --help)"
+echo "setup: built into $BUILD_DIR/ (try: $BUILD_DIR/bin/idm --help)"

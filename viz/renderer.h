@@ -17,7 +17,8 @@
 // and have depth, but read 0 in the id image). Translucent instances (0 < alpha < 1) are drawn
 // after the opaque ones, back to front by their centre depth, blended into rgb only: they are
 // hidden by nearer opaque geometry and write neither id nor depth, so the id mask and the depth
-// image show opaque geometry only. Instances with alpha <= 0 or without a mesh are skipped.
+// image show opaque geometry only. Each translucent instance blends its nearest surface once
+// (no doubling by its own back faces). Instances with alpha <= 0 or without a mesh are skipped.
 // Meshes without normals are drawn with flat (per-triangle) normals; triangles are seen from both
 // sides (no culling), their winding (CCW = outside) decides which side a normal belongs to.
 //

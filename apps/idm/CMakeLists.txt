@@ -6,3 +6,5 @@ idm_add_library(NAME cli
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})
 add_executable(idm main.cpp)
 target_link_libraries(idm PRIVATE idm::cli)
+# build/bin/idm, the path the README uses.
+set_target_properties(idm PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")

@@ -94,7 +94,7 @@ int RunRobotInfo(int argc, char** argv) {
     std::cout << "joints (q index, type, limits):\n";
     for (const Joint& jt : model.joints()) {
       if (!jt.IsMovable()) continue;
-      std::cout << "  " << std::setw(3) << jt.q_index << "  " << std::left << std::setw(34) << jt.name
+      std::cout << "  " << std::setw(3) << (jt.q_index >= 0 ? std::to_string(jt.q_index) : "-") << "  " << std::left << std::setw(34) << jt.name
                 << std::right << std::setw(11) << JointTypeName(jt.type);
       if (jt.limits.has_position_limits) {
         std::cout << "  [" << std::setprecision(3) << jt.limits.lower << ", " << jt.limits.upper << "]";

@@ -13,16 +13,16 @@
 namespace {
 namespace fs = std::filesystem;
 
-struct Run {
+struct CmdResult {
   int code = -1;
   std::string out;  // stdout + stderr
 };
 
-Run Idm(const std::string& args) {
+CmdResult Idm(const std::string& args) {
   const fs::path log = fs::temp_directory_path() / "idm_cli_test.log";
   const std::string cmd = std::string(IDM_EXE) + " " + args + " > " + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
-  Run r;
+  CmdResult r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   std::ifstream in(log);
   std::stringstream ss;
@@ -34,7 +34,7 @@ Run Idm(const std::string& args) {
 bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
 TEST(Cli, HelpListsCommands) {
-  const Run r = Idm("--help");
+  const CmdResult r = Idm("--help");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(Contains(r.out, "robot")) << r.out;
   EXPECT_TRUE(Contains(r.out, "demo")) << r.out;
@@ -43,14 +43,14 @@ TEST(Cli, HelpListsCommands) {
 
 TEST(Cli, EveryCommandHasHelp) {
   for (const char* c : {"demo", "robot", "robot info", "robot render", "robot export-builtin"}) {
-    const Run r = Idm(std::string(c) + " --help");
+    const CmdResult r = Idm(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c << ": " << r.out;
     EXPECT_TRUE(Contains(r.out, "Usage") || Contains(r.out, "usage")) << c << ": " << r.out;
   }
 }
 
 TEST(Cli, UnknownCommandsAndFlagsExitWithTwo) {
-  Run r = Idm("fly");
+  CmdResult r = Idm("fly");
   EXPECT_EQ(r.code, 2);
   EXPECT_TRUE(Contains(r.out, "unknown command 'fly'")) << r.out;
   r = Idm("robot fly");
@@ -64,7 +64,7 @@ TEST(Cli, UnknownCommandsAndFlagsExitWithTwo) {
 }
 
 TEST(Cli, BadInputExitsWithOneAndNamesTheProblem) {
-  Run r = Idm("robot info --robot /nonexistent/robot.urdf");
+  CmdResult r = Idm("robot info --robot /nonexistent/robot.urdf");
   EXPECT_EQ(r.code, 1);
   EXPECT_TRUE(Contains(r.out, "/nonexistent/robot.urdf")) << r.out;
   r = Idm("robot render --out /tmp/x.png --size 64by64");
@@ -76,7 +76,7 @@ TEST(Cli, BadInputExitsWithOneAndNamesTheProblem) {
 }
 
 TEST(Cli, RobotInfoBuiltin) {
-  Run r = Idm("robot info");
+  CmdResult r = Idm("robot info");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(Contains(r.out, "idx21_arm_l_joint1")) << r.out;
   EXPECT_TRUE(Contains(r.out, "left_gripper")) << r.out;
@@ -92,7 +92,7 @@ TEST(Cli, RobotRenderWritesRgbMaskAndDepth) {
   const fs::path dir = fs::temp_directory_path() / "idm_cli_render";
   fs::remove_all(dir);
   fs::create_directories(dir);
-  const Run r = Idm("robot render --size 160x120 --out " + (dir / "rgb.png").string() + " --mask " +
+  const CmdResult r = Idm("robot render --size 160x120 --out " + (dir / "rgb.png").string() + " --mask " +
                     (dir / "mask.png").string() + " --depth " + (dir / "depth.tiff").string());
   ASSERT_EQ(r.code, 0) << r.out;
   const cv::Mat rgb = cv::imread((dir / "rgb.png").string(), cv::IMREAD_UNCHANGED);
@@ -115,7 +115,7 @@ TEST(Cli, RobotRenderWritesRgbMaskAndDepth) {
 TEST(Cli, DemoReportsOccupancy) {
   const fs::path dir = fs::temp_directory_path() / "idm_cli_demo";
   fs::remove_all(dir);
-  const Run r = Idm("demo --size 128x128 --out " + dir.string());
+  const CmdResult r = Idm("demo --size 128x128 --out " + dir.string());
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(Contains(r.out, "arm pixel occupancy")) << r.out;
   const auto j = nlohmann::json::parse(std::ifstream(dir / "summary.json"));

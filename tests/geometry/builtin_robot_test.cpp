@@ -111,6 +111,7 @@ TEST(BuiltinRobot, GeneratorIsDeterministic) {
 }
 
 TEST(BuiltinRobot, UrdfPathPrefersDataDir) {
+  const int num_q = Builtin().num_q();  // loaded before IDM_DATA_DIR changes
   const char* old = std::getenv("IDM_DATA_DIR");
   const std::string saved = old ? old : "";
   TempDir data;
@@ -121,7 +122,7 @@ TEST(BuiltinRobot, UrdfPathPrefersDataDir) {
   EXPECT_EQ(fs::path(BuiltinRobotUrdfPath()),
             fs::path(data.str()) / "robots/stableidm_dual_arm/stableidm_dual_arm.urdf");
   const RobotModel m = LoadRobot("builtin", {});
-  EXPECT_EQ(m.num_q(), Builtin().num_q());
+  EXPECT_EQ(m.num_q(), num_q);
   if (old) {
     ::setenv("IDM_DATA_DIR", saved.c_str(), 1);
   } else {
@@ -300,7 +301,7 @@ TEST(BuiltinRobot, MeshesAreLoadedLowPolyAndSized) {
   EXPECT_GT(box.max().z(), 1.2);
   EXPECT_LT(box.max().z(), 1.8);
   EXPECT_LT(box.sizes().x(), 1.5);
-  EXPECT_LT(box.sizes().y(), 2.2);  // zero pose: arms stretched out sideways (span ~2.1 m)
+  EXPECT_LT(box.sizes().y(), 2.2);           // zero pose: arms stretched out sideways (span ~2.1 m)
   EXPECT_NEAR(box.center().y(), 0.0, 0.01);  // left/right symmetric
 }
 
@@ -411,8 +412,14 @@ TEST(BuiltinRobot, NamedPosesOfTheRealRobots) {
     const RobotModel g1 = LoadUrdf(kG1Urdf, opt);
     EXPECT_EQ(NamedPoseNames(g1), (std::vector<std::string>{"zero", "home"}));
     const Eigen::VectorXd home = NamedPose(g1, "home");
-    EXPECT_DOUBLE_EQ(QOf(g1, home, "idx41_gripper_l_outer_joint1"), 0.0);  // OmniPicker open
-    EXPECT_DOUBLE_EQ(QOf(g1, home, "idx81_gripper_r_outer_joint1"), 0.0);
+    // OmniPicker open, as the action layout defines open (gripper action 0).
+    const ActionLayout layout = DetectActionLayout(g1);
+    EXPECT_EQ(layout.left.gripper.joint, "idx41_gripper_l_outer_joint1");
+    EXPECT_DOUBLE_EQ(QOf(g1, home, "idx41_gripper_l_outer_joint1"), layout.left.gripper.open_value);
+    EXPECT_DOUBLE_EQ(QOf(g1, home, "idx81_gripper_r_outer_joint1"),
+                     layout.right.gripper.open_value);
+    EXPECT_TRUE(layout.ActionFromQ(g1, home).segment(7, 1).isZero());
+    EXPECT_TRUE(layout.ActionFromQ(g1, home).segment(15, 1).isZero());
     // Same arm and upper-body joints as the built-in robot.
     const Eigen::VectorXd bhome = Home();
     for (const std::string& name : Builtin().QNames()) {

@@ -66,7 +66,7 @@
         <mesh filename="meshes/body_link1.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
@@ -140,7 +140,7 @@
         <mesh filename="meshes/head_link1.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
@@ -402,7 +402,7 @@
     <inertial>
       <origin xyz="0 0 0.0385" rpy="0 0 0"/>
       <mass value="0.3"/>
-      <inertia ixx="0.000341825" ixy="0" ixz="0" iyy="0.000257125" iyz="0" izz="0.0003025"/>
+      <inertia ixx="0.000398225" ixy="0" ixz="0" iyy="0.000263825" iyz="0" izz="0.0003656"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -410,27 +410,27 @@
         <mesh filename="meshes/gripper_l_base_link.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
       <origin xyz="0 0 0.006" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.033" length="0.012"/>
+        <cylinder radius="0.034" length="0.012"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="0 0 0.0445" rpy="0 0 0"/>
       <geometry>
-        <box size="0.056 0.088 0.065"/>
+        <box size="0.058 0.1 0.065"/>
       </geometry>
     </collision>
   </link>
   <link name="gripper_l_finger1">
     <inertial>
-      <origin xyz="0 0.011 0.0325" rpy="0 0 0"/>
+      <origin xyz="0 0.005 0.0325" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="0.000011772" ixy="0" ixz="0" iyy="0.000012812" iyz="0" izz="0.00000346"/>
+      <inertia ixx="0.000010812" ixy="0" ixz="0" iyy="0.000015402" iyz="0" izz="0.00000509"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -438,27 +438,27 @@
         <mesh filename="meshes/gripper_l_finger1.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
-      <origin xyz="0 0.012 0.01" rpy="0 0 0"/>
+      <origin xyz="0 0.005 0.006" rpy="0 0 0"/>
       <geometry>
-        <box size="0.03 0.02 0.02"/>
+        <box size="0.044 0.01 0.012"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="0 0.005 0.0325" rpy="0 0 0"/>
       <geometry>
-        <box size="0.022 0.01 0.065"/>
+        <box size="0.032 0.01 0.065"/>
       </geometry>
     </collision>
   </link>
   <link name="gripper_l_finger2">
     <inertial>
-      <origin xyz="0 -0.011 0.0325" rpy="0 0 0"/>
+      <origin xyz="0 -0.005 0.0325" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="0.000011772" ixy="0" ixz="0" iyy="0.000012812" iyz="0" izz="0.00000346"/>
+      <inertia ixx="0.000010812" ixy="0" ixz="0" iyy="0.000015402" iyz="0" izz="0.00000509"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -466,19 +466,19 @@
         <mesh filename="meshes/gripper_l_finger2.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
-      <origin xyz="0 -0.012 0.01" rpy="0 0 0"/>
+      <origin xyz="0 -0.005 0.006" rpy="0 0 0"/>
       <geometry>
-        <box size="0.03 0.02 0.02"/>
+        <box size="0.044 0.01 0.012"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="0 -0.005 0.0325" rpy="0 0 0"/>
       <geometry>
-        <box size="0.022 0.01 0.065"/>
+        <box size="0.032 0.01 0.065"/>
       </geometry>
     </collision>
   </link>
@@ -699,7 +699,7 @@
     <inertial>
       <origin xyz="0 0 0.0385" rpy="0 0 0"/>
       <mass value="0.3"/>
-      <inertia ixx="0.000341825" ixy="0" ixz="0" iyy="0.000257125" iyz="0" izz="0.0003025"/>
+      <inertia ixx="0.000398225" ixy="0" ixz="0" iyy="0.000263825" iyz="0" izz="0.0003656"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -707,27 +707,27 @@
         <mesh filename="meshes/gripper_r_base_link.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
       <origin xyz="0 0 0.006" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.033" length="0.012"/>
+        <cylinder radius="0.034" length="0.012"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="0 0 0.0445" rpy="0 0 0"/>
       <geometry>
-        <box size="0.056 0.088 0.065"/>
+        <box size="0.058 0.1 0.065"/>
       </geometry>
     </collision>
   </link>
   <link name="gripper_r_finger1">
     <inertial>
-      <origin xyz="0 0.011 0.0325" rpy="0 0 0"/>
+      <origin xyz="0 0.005 0.0325" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="0.000011772" ixy="0" ixz="0" iyy="0.000012812" iyz="0" izz="0.00000346"/>
+      <inertia ixx="0.000010812" ixy="0" ixz="0" iyy="0.000015402" iyz="0" izz="0.00000509"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -735,27 +735,27 @@
         <mesh filename="meshes/gripper_r_finger1.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
-      <origin xyz="0 0.012 0.01" rpy="0 0 0"/>
+      <origin xyz="0 0.005 0.006" rpy="0 0 0"/>
       <geometry>
-        <box size="0.03 0.02 0.02"/>
+        <box size="0.044 0.01 0.012"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="0 0.005 0.0325" rpy="0 0 0"/>
       <geometry>
-        <box size="0.022 0.01 0.065"/>
+        <box size="0.032 0.01 0.065"/>
       </geometry>
     </collision>
   </link>
   <link name="gripper_r_finger2">
     <inertial>
-      <origin xyz="0 -0.011 0.0325" rpy="0 0 0"/>
+      <origin xyz="0 -0.005 0.0325" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="0.000011772" ixy="0" ixz="0" iyy="0.000012812" iyz="0" izz="0.00000346"/>
+      <inertia ixx="0.000010812" ixy="0" ixz="0" iyy="0.000015402" iyz="0" izz="0.00000509"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -763,19 +763,19 @@
         <mesh filename="meshes/gripper_r_finger2.obj"/>
       </geometry>
       <material name="dark_grey">
-        <color rgba="0.16 0.16 0.17 1"/>
+        <color rgba="0.2 0.2 0.21 1"/>
       </material>
     </visual>
     <collision>
-      <origin xyz="0 -0.012 0.01" rpy="0 0 0"/>
+      <origin xyz="0 -0.005 0.006" rpy="0 0 0"/>
       <geometry>
-        <box size="0.03 0.02 0.02"/>
+        <box size="0.044 0.01 0.012"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="0 -0.005 0.0325" rpy="0 0 0"/>
       <geometry>
-        <box size="0.022 0.01 0.065"/>
+        <box size="0.032 0.01 0.065"/>
       </geometry>
     </collision>
   </link>
