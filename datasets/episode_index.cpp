@@ -16,7 +16,8 @@ std::vector<EpisodeEntry> EpisodeIndex::Split(const std::string& split) const {
   return out;
 }
 
-std::vector<std::string> SplitCsvLine(const std::string& line, const std::string& source, int line_no) {
+std::vector<std::string> SplitCsvLine(const std::string& line, const std::string& source,
+                                      int line_no) {
   std::vector<std::string> fields(1);
   bool quoted = false;
   for (size_t i = 0; i < line.size(); ++i) {
@@ -38,7 +39,8 @@ std::vector<std::string> SplitCsvLine(const std::string& line, const std::string
       fields.back() += c;
     }
   }
-  if (quoted) ThrowInputError(source, "line " + std::to_string(line_no), "closed quotes", "an open quote");
+  if (quoted)
+    ThrowInputError(source, "line " + std::to_string(line_no), "closed quotes", "an open quote");
   return fields;
 }
 
@@ -112,7 +114,8 @@ EpisodeIndex LoadEpisodeIndex(const std::string& path) {
 
 void SaveEpisodeIndex(const EpisodeIndex& index, const std::string& path) {
   std::string out = "episode_id,task,split\n";
-  for (const auto& e : index.entries) out += Quote(e.episode_id) + "," + Quote(e.task) + "," + Quote(e.split) + "\n";
+  for (const auto& e : index.entries)
+    out += Quote(e.episode_id) + "," + Quote(e.task) + "," + Quote(e.split) + "\n";
   WriteFileAtomic(path, out);
 }
 

@@ -32,6 +32,7 @@ EpisodeIndex LoadEpisodeIndex(const std::string& path);
 void SaveEpisodeIndex(const EpisodeIndex& index, const std::string& path);
 
 /// Splits one CSV line (RFC 4180 quotes). Throws InputError(source, "line N") on an open quote.
-std::vector<std::string> SplitCsvLine(const std::string& line, const std::string& source, int line_no);
+std::vector<std::string> SplitCsvLine(const std::string& line, const std::string& source,
+                                      int line_no);
 
 }  // namespace idm

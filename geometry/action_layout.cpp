@@ -12,7 +12,8 @@ namespace {
 std::vector<std::string> NumberedNames(const std::string& prefix, const std::string& suffix,
                                        int first) {
   std::vector<std::string> names;
-  for (int i = 0; i < 7; ++i) names.push_back(prefix + std::to_string(first + i) + suffix + std::to_string(i + 1));
+  for (int i = 0; i < 7; ++i)
+    names.push_back(prefix + std::to_string(first + i) + suffix + std::to_string(i + 1));
   return names;
 }
 
@@ -37,8 +38,8 @@ ActionLayout G1Arms(const std::string& name, const std::string& left_gripper,
 void CheckJoint(const RobotModel& model, const std::string& joint, const std::string& what) {
   const int j = model.FindJoint(joint);
   if (j < 0) {
-    ThrowInputError(model.source(), "action layout " + what, "a joint of robot '" + model.name() + "'",
-                    "'" + joint + "'");
+    ThrowInputError(model.source(), "action layout " + what,
+                    "a joint of robot '" + model.name() + "'", "'" + joint + "'");
   }
   if (model.joints()[j].q_index < 0) {
     ThrowInputError(model.source(), "action layout " + what,
@@ -46,7 +47,8 @@ void CheckJoint(const RobotModel& model, const std::string& joint, const std::st
   }
 }
 
-ArmMapping ArmFromJson(const nlohmann::json& j, const std::string& source, const std::string& side) {
+ArmMapping ArmFromJson(const nlohmann::json& j, const std::string& source,
+                       const std::string& side) {
   ArmMapping arm;
   if (!j.is_object()) ThrowInputError(source, side, "an object", j.type_name());
   if (j.contains("joints")) {
@@ -63,10 +65,11 @@ ArmMapping ArmFromJson(const nlohmann::json& j, const std::string& source, const
     const auto& g = j["gripper"];
     if (!g.is_object() || !g.contains("joint") || !g["joint"].is_string() || !g.contains("open") ||
         !g["open"].is_number() || !g.contains("closed") || !g["closed"].is_number()) {
-      ThrowInputError(source, side + ".gripper", "{\"joint\": name, \"open\": number, \"closed\": number}",
-                      g.dump());
+      ThrowInputError(source, side + ".gripper",
+                      "{\"joint\": name, \"open\": number, \"closed\": number}", g.dump());
     }
-    arm.gripper = {g["joint"].get<std::string>(), g["open"].get<double>(), g["closed"].get<double>()};
+    arm.gripper = {g["joint"].get<std::string>(), g["open"].get<double>(),
+                   g["closed"].get<double>()};
     if (arm.gripper.open_value == arm.gripper.closed_value) {
       ThrowInputError(source, side + ".gripper", "open != closed", g.dump());
     }
@@ -117,11 +120,13 @@ Eigen::VectorXd ActionLayout::ActionFromQ(const RobotModel& model, const Eigen::
   for (int side = 0; side < 2; ++side) {
     const ArmMapping& arm = *arms[side];
     for (size_t i = 0; i < arm.joints.size(); ++i) {
-      a[side * 8 + static_cast<int>(i)] = q[model.joints()[model.JointIndex(arm.joints[i])].q_index];
+      a[side * 8 + static_cast<int>(i)] =
+          q[model.joints()[model.JointIndex(arm.joints[i])].q_index];
     }
     if (!arm.gripper.joint.empty()) {
       const double v = q[model.joints()[model.JointIndex(arm.gripper.joint)].q_index];
-      const double g = (v - arm.gripper.open_value) / (arm.gripper.closed_value - arm.gripper.open_value);
+      const double g =
+          (v - arm.gripper.open_value) / (arm.gripper.closed_value - arm.gripper.open_value);
       a[side * 8 + 7] = std::clamp(g, 0.0, 1.0);
     }
   }
@@ -138,7 +143,8 @@ Eigen::VectorXd ActionLayout::QFromAction(const RobotModel& model, const Eigen::
   for (int side = 0; side < 2; ++side) {
     const ArmMapping& arm = *arms[side];
     for (size_t i = 0; i < arm.joints.size(); ++i) {
-      q[model.joints()[model.JointIndex(arm.joints[i])].q_index] = action[side * 8 + static_cast<int>(i)];
+      q[model.joints()[model.JointIndex(arm.joints[i])].q_index] =
+          action[side * 8 + static_cast<int>(i)];
     }
     if (!arm.gripper.joint.empty()) {
       const double g = action[side * 8 + 7];
@@ -192,7 +198,8 @@ ActionLayout ActionLayoutFromJson(const nlohmann::json& j, const std::string& so
 }
 
 nlohmann::json ActionLayoutToJson(const ActionLayout& layout) {
-  return {{"name", layout.name}, {"left", ArmToJson(layout.left)}, {"right", ArmToJson(layout.right)}};
+  return {
+      {"name", layout.name}, {"left", ArmToJson(layout.left)}, {"right", ArmToJson(layout.right)}};
 }
 
 }  // namespace idm

@@ -40,7 +40,8 @@ void PinholeIntrinsics::Check(const std::string& source) const {
   positive(width, "width");
   positive(height, "height");
   if (!std::isfinite(cx) || !std::isfinite(cy)) {
-    ThrowInputError(source, "intrinsics.cx/cy", "finite numbers", ToString(cx) + ", " + ToString(cy));
+    ThrowInputError(source, "intrinsics.cx/cy", "finite numbers",
+                    ToString(cx) + ", " + ToString(cy));
   }
 }
 
@@ -100,16 +101,20 @@ namespace {
 Eigen::Isometry3d MatrixFromJson(const nlohmann::json& j, const std::string& source,
                                  const std::string& field) {
   if (!j.is_array() || j.size() != 16) {
-    ThrowInputError(source, field, "16 numbers (row-major 4x4)", j.is_array() ? std::to_string(j.size()) + " entries" : std::string(j.type_name()));
+    ThrowInputError(
+        source, field, "16 numbers (row-major 4x4)",
+        j.is_array() ? std::to_string(j.size()) + " entries" : std::string(j.type_name()));
   }
   Eigen::Matrix4d m;
   for (int i = 0; i < 16; ++i) {
-    if (!j[i].is_number()) ThrowInputError(source, field + "[" + std::to_string(i) + "]", "a number", j[i].dump());
+    if (!j[i].is_number())
+      ThrowInputError(source, field + "[" + std::to_string(i) + "]", "a number", j[i].dump());
     m(i / 4, i % 4) = j[i].get<double>();
   }
   const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
   if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4 ||
-      std::abs(R.determinant() - 1) > 1e-4 || (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
+      std::abs(R.determinant() - 1) > 1e-4 ||
+      (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
     ThrowInputError(source, field, "a rigid transform (rotation + translation, last row 0 0 0 1)",
                     "a matrix that is not");
   }
@@ -161,11 +166,13 @@ Camera CameraFromJson(const nlohmann::json& j, const std::string& source) {
     ThrowInputError(source, "camera_from_world / mount", "exactly one of the two",
                     fixed ? "both" : "neither");
   }
-  if (fixed) c.camera_from_world = MatrixFromJson(j["camera_from_world"], source, "camera_from_world");
+  if (fixed)
+    c.camera_from_world = MatrixFromJson(j["camera_from_world"], source, "camera_from_world");
   if (mounted) {
     const auto& m = j["mount"];
     if (!m.contains("link") || !m["link"].is_string()) {
-      ThrowInputError(source, "mount.link", "a link name", m.contains("link") ? m["link"].dump() : "missing");
+      ThrowInputError(source, "mount.link", "a link name",
+                      m.contains("link") ? m["link"].dump() : "missing");
     }
     c.mount_link = m["link"].get<std::string>();
     if (m.contains("link_from_camera")) {
@@ -175,7 +182,8 @@ Camera CameraFromJson(const nlohmann::json& j, const std::string& source) {
   if (j.contains("near")) c.near = NumberField(j, "near", source, "");
   if (j.contains("far")) c.far = NumberField(j, "far", source, "");
   if (!(c.near > 0 && c.far > c.near)) {
-    ThrowInputError(source, "near/far", "0 < near < far", ToString(c.near) + ", " + ToString(c.far));
+    ThrowInputError(source, "near/far", "0 < near < far",
+                    ToString(c.near) + ", " + ToString(c.far));
   }
   return c;
 }
@@ -183,7 +191,7 @@ Camera CameraFromJson(const nlohmann::json& j, const std::string& source) {
 nlohmann::json CameraToJson(const Camera& camera) {
   nlohmann::json j;
   const auto& in = camera.intrinsics;
-  j["intrinsics"] = {{"fx", in.fx}, {"fy", in.fy}, {"cx", in.cx},
+  j["intrinsics"] = {{"fx", in.fx}, {"fy", in.fy},       {"cx", in.cx},
                      {"cy", in.cy}, {"width", in.width}, {"height", in.height}};
   if (camera.mount_link.empty()) {
     j["camera_from_world"] = MatrixToJson(camera.camera_from_world);

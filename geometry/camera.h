@@ -19,8 +19,8 @@
 namespace idm {
 
 struct PinholeIntrinsics {
-  double fx = 0, fy = 0;  ///< focal lengths [px]
-  double cx = 0, cy = 0;  ///< principal point [px]
+  double fx = 0, fy = 0;      ///< focal lengths [px]
+  double cx = 0, cy = 0;      ///< principal point [px]
   int width = 0, height = 0;  ///< image size [px]
 
   Eigen::Matrix3d K() const;

@@ -22,16 +22,15 @@ std::string FormatInputError(const std::string& file, const std::string& field,
 
 }  // namespace
 
-InputError::InputError(std::string file, std::string field, std::string expected,
-                       std::string found)
+InputError::InputError(std::string file, std::string field, std::string expected, std::string found)
     : std::runtime_error(FormatInputError(file, field, expected, found)),
       file_(std::move(file)),
       field_(std::move(field)),
       expected_(std::move(expected)),
       found_(std::move(found)) {}
 
-void ThrowInputError(const std::string& file, const std::string& field,
-                     const std::string& expected, const std::string& found) {
+void ThrowInputError(const std::string& file, const std::string& field, const std::string& expected,
+                     const std::string& found) {
   throw InputError(file, field, expected, found);
 }
 

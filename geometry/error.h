@@ -55,11 +55,11 @@ std::string ToString(const T& value) {
 
 /// Checks an internal invariant; on failure throws idm::InternalError with the expression, the
 /// source location and an optional message (streamed).
-#define IDM_ASSERT(cond, ...)                                                       \
-  do {                                                                              \
-    if (!(cond)) {                                                                  \
-      std::ostringstream idm_assert_os__;                                           \
-      idm_assert_os__ << "" __VA_ARGS__;                                            \
+#define IDM_ASSERT(cond, ...)                                                        \
+  do {                                                                               \
+    if (!(cond)) {                                                                   \
+      std::ostringstream idm_assert_os__;                                            \
+      idm_assert_os__ << "" __VA_ARGS__;                                             \
       ::idm::internal::AssertFail(#cond, __FILE__, __LINE__, idm_assert_os__.str()); \
-    }                                                                               \
+    }                                                                                \
   } while (false)

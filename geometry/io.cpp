@@ -17,7 +17,8 @@ namespace fs = std::filesystem;
 std::string ReadTextFile(const std::string& path) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) {
-    ThrowInputError(path, "", "an existing file", fs::exists(path, ec) ? "not a regular file" : "no such file");
+    ThrowInputError(path, "", "an existing file",
+                    fs::exists(path, ec) ? "not a regular file" : "no such file");
   }
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowInputError(path, "", "a readable file", "cannot open");
@@ -45,7 +46,8 @@ void WriteAtomicWith(const std::string& path,
   const std::string tmp = TempPathFor(path);
   try {
     write(tmp);
-    if (!fs::exists(tmp)) ThrowInputError(path, "", "the writer to produce a file", "nothing written");
+    if (!fs::exists(tmp))
+      ThrowInputError(path, "", "the writer to produce a file", "nothing written");
     fs::rename(tmp, p);
   } catch (...) {
     std::error_code ec;

@@ -158,7 +158,8 @@ IkResult SolveIk(const RobotModel& model, int end_link, const Eigen::Isometry3d&
     Eigen::Matrix<double, 6, 1> e_new;
     for (int tries = 0; tries < 6; ++tries, scale *= 0.5) {
       q_new = result.q;
-      for (size_t k = 0; k < active.size(); ++k) q_new[active[k]] += scale * step[static_cast<int>(k)];
+      for (size_t k = 0; k < active.size(); ++k)
+        q_new[active[k]] += scale * step[static_cast<int>(k)];
       if (options.respect_limits) q_new = q_new.cwiseMax(lo).cwiseMin(hi);
       e_new = evaluate(q_new);
       if (e_new.norm() <= e.norm()) break;

@@ -41,8 +41,8 @@ Eigen::Matrix<double, 6, Eigen::Dynamic> LinkJacobian(
 
 struct IkOptions {
   int max_iterations = 300;
-  double damping = 1e-2;             ///< lambda of (J J^T + lambda^2 I)^-1
-  double position_tolerance = 1e-4;  ///< m
+  double damping = 1e-2;                ///< lambda of (J J^T + lambda^2 I)^-1
+  double position_tolerance = 1e-4;     ///< m
   double orientation_tolerance = 1e-3;  ///< rad
   /// Weight of the orientation residual; 0 solves position only.
   double orientation_weight = 0.3;

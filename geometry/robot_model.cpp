@@ -10,10 +10,14 @@ namespace idm {
 
 const char* JointTypeName(JointType type) {
   switch (type) {
-    case JointType::kFixed: return "fixed";
-    case JointType::kRevolute: return "revolute";
-    case JointType::kContinuous: return "continuous";
-    case JointType::kPrismatic: return "prismatic";
+    case JointType::kFixed:
+      return "fixed";
+    case JointType::kRevolute:
+      return "revolute";
+    case JointType::kContinuous:
+      return "continuous";
+    case JointType::kPrismatic:
+      return "prismatic";
   }
   return "unknown";
 }
@@ -81,9 +85,8 @@ RobotModel RobotModel::Create(std::string name, std::vector<Link> links, std::ve
       joint.axis /= n;
     }
     if (joint.limits.has_position_limits && joint.limits.lower > joint.limits.upper) {
-      ThrowInputError(src, "joint '" + joint.name + "' limit",
-                      "lower <= upper", ToString(joint.limits.lower) + " > " +
-                                            ToString(joint.limits.upper));
+      ThrowInputError(src, "joint '" + joint.name + "' limit", "lower <= upper",
+                      ToString(joint.limits.lower) + " > " + ToString(joint.limits.upper));
     }
   }
 
@@ -165,13 +168,17 @@ int RobotModel::FindJoint(const std::string& name) const {
 
 int RobotModel::LinkIndex(const std::string& name) const {
   const int i = FindLink(name);
-  if (i < 0) ThrowInputError(source_.empty() ? name_ : source_, "link", "one of " + JoinNames(link_by_name_), "'" + name + "'");
+  if (i < 0)
+    ThrowInputError(source_.empty() ? name_ : source_, "link", "one of " + JoinNames(link_by_name_),
+                    "'" + name + "'");
   return i;
 }
 
 int RobotModel::JointIndex(const std::string& name) const {
   const int i = FindJoint(name);
-  if (i < 0) ThrowInputError(source_.empty() ? name_ : source_, "joint", "one of " + JoinNames(joint_by_name_), "'" + name + "'");
+  if (i < 0)
+    ThrowInputError(source_.empty() ? name_ : source_, "joint",
+                    "one of " + JoinNames(joint_by_name_), "'" + name + "'");
   return i;
 }
 
@@ -186,8 +193,8 @@ Eigen::VectorXd RobotModel::QLower() const {
   Eigen::VectorXd lo(num_q());
   for (int i = 0; i < num_q(); ++i) {
     const Joint& j = joints_[q_joints_[i]];
-    lo[i] = j.limits.has_position_limits ? j.limits.lower
-                                         : -std::numeric_limits<double>::infinity();
+    lo[i] =
+        j.limits.has_position_limits ? j.limits.lower : -std::numeric_limits<double>::infinity();
   }
   return lo;
 }
@@ -196,8 +203,7 @@ Eigen::VectorXd RobotModel::QUpper() const {
   Eigen::VectorXd hi(num_q());
   for (int i = 0; i < num_q(); ++i) {
     const Joint& j = joints_[q_joints_[i]];
-    hi[i] = j.limits.has_position_limits ? j.limits.upper
-                                         : std::numeric_limits<double>::infinity();
+    hi[i] = j.limits.has_position_limits ? j.limits.upper : std::numeric_limits<double>::infinity();
   }
   return hi;
 }
@@ -217,8 +223,8 @@ Eigen::VectorXd RobotModel::JointValues(const Eigen::VectorXd& q) const {
     if (joint.q_index >= 0) {
       values[j] = q[joint.q_index];
     } else if (joint.mimic.master >= 0) {
-      values[j] = joint.mimic.multiplier * q[joints_[joint.mimic.master].q_index] +
-                  joint.mimic.offset;
+      values[j] =
+          joint.mimic.multiplier * q[joints_[joint.mimic.master].q_index] + joint.mimic.offset;
     }
   }
   return values;

@@ -28,15 +28,15 @@ enum class GeometryKind { kMesh, kBox, kCylinder, kSphere };
 
 struct Visual {
   GeometryKind kind = GeometryKind::kMesh;
-  std::string mesh_uri;              ///< as written in the URDF (kMesh only)
-  std::string mesh_path;             ///< resolved file path; empty when missing and allowed
-  Eigen::Vector3d scale{1, 1, 1};    ///< URDF <mesh scale>, already applied to `mesh`
+  std::string mesh_uri;               ///< as written in the URDF (kMesh only)
+  std::string mesh_path;              ///< resolved file path; empty when missing and allowed
+  Eigen::Vector3d scale{1, 1, 1};     ///< URDF <mesh scale>, already applied to `mesh`
   Eigen::Vector3d box_size{0, 0, 0};  ///< kBox [m]
-  double radius = 0, length = 0;     ///< kCylinder / kSphere [m]
+  double radius = 0, length = 0;      ///< kCylinder / kSphere [m]
   Eigen::Isometry3d link_from_visual = Eigen::Isometry3d::Identity();
-  std::string material;              ///< material name ("" if none)
+  std::string material;                          ///< material name ("" if none)
   Eigen::Vector4f rgba{0.7f, 0.7f, 0.7f, 1.0f};  ///< colour in [0,1]
-  bool has_color = false;            ///< rgba came from the URDF
+  bool has_color = false;                        ///< rgba came from the URDF
   /// Geometry in the visual frame [m], scale applied; null when the mesh is missing (allowed) or
   /// meshes were not loaded.
   std::shared_ptr<const TriangleMesh> mesh;
@@ -44,8 +44,8 @@ struct Visual {
 
 struct Link {
   std::string name;
-  int parent_joint = -1;           ///< index into joints(); -1 for the root
-  std::vector<int> child_joints;   ///< indices into joints()
+  int parent_joint = -1;          ///< index into joints(); -1 for the root
+  std::vector<int> child_joints;  ///< indices into joints()
   std::vector<Visual> visuals;
 };
 
@@ -119,9 +119,9 @@ class RobotModel {
   /// q indices of the joints on the path root -> link.
   std::vector<int> ChainQ(int link) const;
 
-  int NumMeshVisuals() const;    ///< visuals of kind kMesh
-  int NumLoadedMeshes() const;   ///< of which have geometry loaded
-  int NumTriangles() const;      ///< over all loaded visuals
+  int NumMeshVisuals() const;   ///< visuals of kind kMesh
+  int NumLoadedMeshes() const;  ///< of which have geometry loaded
+  int NumTriangles() const;     ///< over all loaded visuals
 
  private:
   RobotModel() = default;
@@ -162,6 +162,7 @@ RobotModel ParseUrdf(const std::string& xml, const std::string& source_name,
 /// Resolves a URDF mesh URI (package://, file://, absolute or relative) to an existing file, or
 /// returns "" when none of the candidates exists. `tried` (optional) receives the candidates.
 std::string ResolveMeshUri(const std::string& uri, const std::string& urdf_dir,
-                           const UrdfLoadOptions& options, std::vector<std::string>* tried = nullptr);
+                           const UrdfLoadOptions& options,
+                           std::vector<std::string>* tried = nullptr);
 
 }  // namespace idm

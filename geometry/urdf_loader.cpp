@@ -88,7 +88,8 @@ DocumentOrder CheckXml(const std::string& xml, const std::string& source) {
       const char* type = e->Attribute("type");
       static const std::set<std::string> kKnown = {"revolute", "continuous", "prismatic", "fixed"};
       if (type == nullptr || !kKnown.count(type)) {
-        ThrowInputError(source, "joint '" + jname + "' type (line " + std::to_string(e->Row()) + ")",
+        ThrowInputError(source,
+                        "joint '" + jname + "' type (line " + std::to_string(e->Row()) + ")",
                         "revolute, continuous, prismatic or fixed",
                         type ? "'" + std::string(type) + "'" : "no type attribute");
       }
@@ -129,8 +130,9 @@ class MeshCache {
   std::map<std::string, std::shared_ptr<const TriangleMesh>> cache_;
 };
 
-Visual ConvertVisual(const urdf::Visual& uv, const std::string& link_name, const std::string& source,
-                     const std::string& urdf_dir, const UrdfLoadOptions& options, MeshCache* meshes) {
+Visual ConvertVisual(const urdf::Visual& uv, const std::string& link_name,
+                     const std::string& source, const std::string& urdf_dir,
+                     const UrdfLoadOptions& options, MeshCache* meshes) {
   Visual v;
   v.link_from_visual = ToIsometry(uv.origin);
   v.material = uv.material_name;
@@ -235,7 +237,8 @@ std::string ResolveMeshUri(const std::string& uri, const std::string& urdf_dir,
       candidates.push_back(path);
     } else {
       candidates.push_back((fs::path(urdf_dir) / path).string());
-      for (const auto& s : options.mesh_search_paths) candidates.push_back((fs::path(s) / path).string());
+      for (const auto& s : options.mesh_search_paths)
+        candidates.push_back((fs::path(s) / path).string());
     }
   }
   for (const auto& c : candidates) {
@@ -264,7 +267,8 @@ RobotModel ParseUrdf(const std::string& xml, const std::string& source_name,
     Link link;
     link.name = name;
     for (const auto& uv : it->second->visual_array) {
-      if (uv) link.visuals.push_back(ConvertVisual(*uv, name, source_name, base_dir, options, &meshes));
+      if (uv)
+        link.visuals.push_back(ConvertVisual(*uv, name, source_name, base_dir, options, &meshes));
     }
     link_index[name] = static_cast<int>(links.size());
     links.push_back(std::move(link));
@@ -279,10 +283,18 @@ RobotModel ParseUrdf(const std::string& xml, const std::string& source_name,
     Joint j;
     j.name = name;
     switch (uj.type) {
-      case urdf::Joint::REVOLUTE: j.type = JointType::kRevolute; break;
-      case urdf::Joint::CONTINUOUS: j.type = JointType::kContinuous; break;
-      case urdf::Joint::PRISMATIC: j.type = JointType::kPrismatic; break;
-      case urdf::Joint::FIXED: j.type = JointType::kFixed; break;
+      case urdf::Joint::REVOLUTE:
+        j.type = JointType::kRevolute;
+        break;
+      case urdf::Joint::CONTINUOUS:
+        j.type = JointType::kContinuous;
+        break;
+      case urdf::Joint::PRISMATIC:
+        j.type = JointType::kPrismatic;
+        break;
+      case urdf::Joint::FIXED:
+        j.type = JointType::kFixed;
+        break;
       default:
         ThrowInputError(source_name, "joint '" + name + "' type",
                         "revolute, continuous, prismatic or fixed", "an unsupported type");

@@ -32,8 +32,11 @@ std::string ResolveDevice(const std::string& spec, const std::string& flag) {
       index = std::stoi(digits);
     }
     if (!cuda) {
-      ThrowInputError(flag, "", "a device this libtorch can use (it was built without CUDA or no GPU is visible; "
-                      "build against a CUDA libtorch with -DTorch_DIR=...)", "'" + spec + "'");
+      ThrowInputError(
+          flag, "",
+          "a device this libtorch can use (it was built without CUDA or no GPU is visible; "
+          "build against a CUDA libtorch with -DTorch_DIR=...)",
+          "'" + spec + "'");
     }
     const int count = static_cast<int>(torch::cuda::device_count());
     if (index >= count) {

@@ -7,10 +7,10 @@
 namespace idm {
 
 struct TorchRuntimeInfo {
-  std::string version;       ///< libtorch version, e.g. "1.13.1"
+  std::string version;  ///< libtorch version, e.g. "1.13.1"
   bool cuda_available = false;
   int cuda_devices = 0;
-  int intra_op_threads = 0;  ///< at::get_num_threads()
+  int intra_op_threads = 0;   ///< at::get_num_threads()
   std::string parallel_info;  ///< at::get_parallel_info() (OpenMP, BLAS, MKL-DNN)
 };
 

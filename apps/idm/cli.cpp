@@ -61,8 +61,7 @@ int Dispatch(const std::string& program, const std::string& description,
 }
 
 int Main(int argc, char** argv) {
-  return Dispatch("idm",
-                  "idm: StableIDM Toolkit, visual inverse dynamics for truncated robot arms",
+  return Dispatch("idm", "idm: StableIDM Toolkit, visual inverse dynamics for truncated robot arms",
                   Commands(), argc, argv);
 }
 

@@ -56,7 +56,8 @@ int RunDemo(int argc, char** argv) {
     viz::AddRobot(model, data, &scene);
     const viz::RenderResult r = renderer.Render(scene, camera);
 
-    const std::vector<char> left = ArmLinks(model, layout.left), right = ArmLinks(model, layout.right);
+    const std::vector<char> left = ArmLinks(model, layout.left),
+                            right = ArmLinks(model, layout.right);
     int64_t n_left = 0, n_right = 0, n_robot = 0;
     for (int y = 0; y < r.id.rows; ++y) {
       for (int x = 0; x < r.id.cols; ++x) {

@@ -94,14 +94,16 @@ int RunRobotInfo(int argc, char** argv) {
     std::cout << "joints (q index, type, limits):\n";
     for (const Joint& jt : model.joints()) {
       if (!jt.IsMovable()) continue;
-      std::cout << "  " << std::setw(3) << (jt.q_index >= 0 ? std::to_string(jt.q_index) : "-") << "  " << std::left << std::setw(34) << jt.name
-                << std::right << std::setw(11) << JointTypeName(jt.type);
+      std::cout << "  " << std::setw(3) << (jt.q_index >= 0 ? std::to_string(jt.q_index) : "-")
+                << "  " << std::left << std::setw(34) << jt.name << std::right << std::setw(11)
+                << JointTypeName(jt.type);
       if (jt.limits.has_position_limits) {
-        std::cout << "  [" << std::setprecision(3) << jt.limits.lower << ", " << jt.limits.upper << "]";
+        std::cout << "  [" << std::setprecision(3) << jt.limits.lower << ", " << jt.limits.upper
+                  << "]";
       }
       if (jt.mimic.master >= 0) {
-        std::cout << "  mimic " << jt.mimic.multiplier << " * " << model.joints()[jt.mimic.master].name
-                  << " + " << jt.mimic.offset;
+        std::cout << "  mimic " << jt.mimic.multiplier << " * "
+                  << model.joints()[jt.mimic.master].name << " + " << jt.mimic.offset;
       }
       std::cout << "\n";
     }
@@ -161,7 +163,9 @@ int RunRobotRender(int argc, char** argv) {
   app.add_option("--q", pose,
                  "a named pose (zero, home, ready) or comma-separated values: num_q joint values "
                  "or the 16-dim action (default: home where the robot has it, else zero)");
-  app.add_option("--camera", camera_spec, "auto (head where the robot has one, else front) | head | front | camera.json")->capture_default_str();
+  app.add_option("--camera", camera_spec,
+                 "auto (head where the robot has one, else front) | head | front | camera.json")
+      ->capture_default_str();
   app.add_option("--out", out, "RGB image (.png, .jpg)")->required();
   app.add_option("--mask", mask_out, "link-ID mask, 16-bit PNG: 0 background, link index + 1");
   app.add_option("--depth", depth_out, "metric depth [m] as 32-bit float .tiff or .exr; 0 = none");
@@ -173,7 +177,8 @@ int RunRobotRender(int argc, char** argv) {
     if (!depth_out.empty()) {
       const std::string ext = LowerExtension(depth_out);
       if (ext != ".tiff" && ext != ".tif" && ext != ".exr") {
-        ThrowInputError("--depth", depth_out, "a .tiff or .exr file (32-bit float)", "'" + ext + "'");
+        ThrowInputError("--depth", depth_out, "a .tiff or .exr file (32-bit float)",
+                        "'" + ext + "'");
       }
     }
     const RobotModel model = flags.Load();

@@ -16,8 +16,7 @@ void RobotFlags::Add(CLI::App& app) {
   app.add_option("--robot", robot, "'builtin' or a URDF file")->capture_default_str();
   app.add_flag("--allow-missing-meshes", allow_missing_meshes,
                "load links whose mesh file is missing without geometry (a warning each)");
-  app.add_option("--package", packages,
-                 "map a package:// name to a folder, NAME=DIR (repeatable)");
+  app.add_option("--package", packages, "map a package:// name to a folder, NAME=DIR (repeatable)");
   app.add_option("--mesh-path", mesh_paths, "extra folder to resolve relative meshes (repeatable)");
   app.add_option("--simplify", simplify,
                  "simplify each mesh to at most N triangles (CGAL, cached on disk); 0 = off")
@@ -76,15 +75,17 @@ Camera MakeCamera(const std::string& spec, const RobotModel& model, const Kinema
   }
   if (spec == "head") {
     if (model.FindLink(kBuiltinHeadCameraLink) < 0) {
-      ThrowInputError("--camera", "head", std::string("a robot with a '") + kBuiltinHeadCameraLink +
-                                              "' link (the built-in robot)",
-                      "robot '" + model.name() + "' has none; use --camera front or a camera JSON");
+      ThrowInputError(
+          "--camera", "head",
+          std::string("a robot with a '") + kBuiltinHeadCameraLink + "' link (the built-in robot)",
+          "robot '" + model.name() + "' has none; use --camera front or a camera JSON");
     }
     camera = BuiltinHeadCamera(width > 0 ? width : 640, height > 0 ? height : 480);
   } else if (spec == "front") {
     const int w = width > 0 ? width : 640, h = height > 0 ? height : 480;
     const Eigen::AlignedBox3d box = PosedBounds(model, data);
-    const Eigen::Vector3d centre = box.isEmpty() ? Eigen::Vector3d(Eigen::Vector3d::Zero()) : Eigen::Vector3d(box.center());
+    const Eigen::Vector3d centre =
+        box.isEmpty() ? Eigen::Vector3d(Eigen::Vector3d::Zero()) : Eigen::Vector3d(box.center());
     const double radius = box.isEmpty() ? 1.0 : std::max(0.5 * box.diagonal().norm(), 0.05);
     PinholeIntrinsics k;
     const double fov = 40.0 * M_PI / 180.0;  // of the shorter image side
@@ -100,7 +101,8 @@ Camera MakeCamera(const std::string& spec, const RobotModel& model, const Kinema
     camera.far = distance + 2 * radius;
   } else {
     camera = LoadCameraJson(spec);
-    if (width > 0 && height > 0 && (width != camera.intrinsics.width || height != camera.intrinsics.height)) {
+    if (width > 0 && height > 0 &&
+        (width != camera.intrinsics.width || height != camera.intrinsics.height)) {
       camera.intrinsics = camera.intrinsics.Scaled(width, height);
     }
   }

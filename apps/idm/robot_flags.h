@@ -18,7 +18,7 @@ namespace idm::cli {
 struct RobotFlags {
   std::string robot = "builtin";
   bool allow_missing_meshes = false;
-  std::vector<std::string> packages;     ///< NAME=DIR
+  std::vector<std::string> packages;  ///< NAME=DIR
   std::vector<std::string> mesh_paths;
   int simplify = 0;
   bool load_meshes = true;
@@ -31,9 +31,10 @@ struct RobotFlags {
 /// Bounding box [m, world] of the loaded visuals of a posed robot (empty if none).
 Eigen::AlignedBox3d PosedBounds(const RobotModel& model, const KinematicsData& data);
 
-/// "auto": head when the robot has a head camera link, else front. "head": the built-in head camera (robots with a head_camera_link); "front": a camera in front
-/// of and above the posed robot that frames its bounding box; otherwise a camera JSON file.
-/// Mounted cameras are attached to the FK result. width/height <= 0 keep the camera's own size.
+/// "auto": head when the robot has a head camera link, else front. "head": the built-in head camera
+/// (robots with a head_camera_link); "front": a camera in front of and above the posed robot that
+/// frames its bounding box; otherwise a camera JSON file. Mounted cameras are attached to the FK
+/// result. width/height <= 0 keep the camera's own size.
 Camera MakeCamera(const std::string& spec, const RobotModel& model, const KinematicsData& data,
                   int width, int height);
 

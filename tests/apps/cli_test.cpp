@@ -31,7 +31,9 @@ CmdResult Idm(const std::string& args) {
   return r;
 }
 
-bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool Contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
 
 TEST(Cli, HelpListsCommands) {
   const CmdResult r = Idm("--help");
@@ -92,8 +94,9 @@ TEST(Cli, RobotRenderWritesRgbMaskAndDepth) {
   const fs::path dir = fs::temp_directory_path() / "idm_cli_render";
   fs::remove_all(dir);
   fs::create_directories(dir);
-  const CmdResult r = Idm("robot render --size 160x120 --out " + (dir / "rgb.png").string() + " --mask " +
-                    (dir / "mask.png").string() + " --depth " + (dir / "depth.tiff").string());
+  const CmdResult r =
+      Idm("robot render --size 160x120 --out " + (dir / "rgb.png").string() + " --mask " +
+          (dir / "mask.png").string() + " --depth " + (dir / "depth.tiff").string());
   ASSERT_EQ(r.code, 0) << r.out;
   const cv::Mat rgb = cv::imread((dir / "rgb.png").string(), cv::IMREAD_UNCHANGED);
   const cv::Mat mask = cv::imread((dir / "mask.png").string(), cv::IMREAD_UNCHANGED);
@@ -122,7 +125,8 @@ TEST(Cli, DemoReportsOccupancy) {
   const double occ = j["occupancy"];
   EXPECT_GT(occ, 0.0);
   EXPECT_LT(occ, 1.0);
-  EXPECT_NEAR(occ, j["occupancy_left_arm"].get<double>() + j["occupancy_right_arm"].get<double>(), 1e-12);
+  EXPECT_NEAR(occ, j["occupancy_left_arm"].get<double>() + j["occupancy_right_arm"].get<double>(),
+              1e-12);
   fs::remove_all(dir);
 }
 

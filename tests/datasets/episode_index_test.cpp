@@ -30,8 +30,9 @@ void ExpectError(const std::string& text, const std::vector<std::string>& parts)
 }
 
 TEST(EpisodeIndex, ReadsPaperFormatWithAndWithoutTask) {
-  const std::string path =
-      WriteCsv("ok", "episode_id,task,split\n648642,pour_tea,train\n\"6486,43\",wipe,eval\n648644,wipe,train\n");
+  const std::string path = WriteCsv(
+      "ok",
+      "episode_id,task,split\n648642,pour_tea,train\n\"6486,43\",wipe,eval\n648644,wipe,train\n");
   const EpisodeIndex index = LoadEpisodeIndex(path);
   ASSERT_EQ(index.entries.size(), 3u);
   EXPECT_EQ(index.entries[1].episode_id, "6486,43");
@@ -43,7 +44,8 @@ TEST(EpisodeIndex, ReadsPaperFormatWithAndWithoutTask) {
   const EpisodeIndex back = LoadEpisodeIndex(out);
   ASSERT_EQ(back.entries.size(), 3u);
   EXPECT_EQ(back.entries[1].episode_id, "6486,43");
-  const EpisodeIndex no_task = LoadEpisodeIndex(WriteCsv("nt", "split,episode_id\ntrain,a\neval,b\n"));
+  const EpisodeIndex no_task =
+      LoadEpisodeIndex(WriteCsv("nt", "split,episode_id\ntrain,a\neval,b\n"));
   EXPECT_EQ(no_task.entries[1].episode_id, "b");
   EXPECT_EQ(no_task.entries[1].task, "");
   fs::remove(path);

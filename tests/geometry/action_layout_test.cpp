@@ -20,18 +20,24 @@ std::string DualArmUrdf() {
       joints += "<joint name=\"idx" + std::to_string(first + i) + "_arm_" + side + "_joint" +
                 std::to_string(i + 1) + "\" type=\"revolute\"><parent link=\"" + parent +
                 "\"/><child link=\"" + child +
-                "\"/><axis xyz=\"0 0 1\"/><limit lower=\"-2\" upper=\"2\" effort=\"1\" velocity=\"1\"/></joint>";
+                "\"/><axis xyz=\"0 0 1\"/><limit lower=\"-2\" upper=\"2\" effort=\"1\" "
+                "velocity=\"1\"/></joint>";
       parent = child;
     }
     const std::string finger = std::string("finger_") + side;
     links += "<link name=\"" + finger + "\"/><link name=\"" + finger + "2\"/>";
-    joints += "<joint name=\"gripper_" + std::string(side) + "_joint\" type=\"prismatic\"><parent link=\"" +
-              parent + "\"/><child link=\"" + finger +
-              "\"/><axis xyz=\"0 1 0\"/><limit lower=\"0\" upper=\"0.04\" effort=\"1\" velocity=\"1\"/></joint>";
-    joints += "<joint name=\"gripper_" + std::string(side) + "_mimic_joint\" type=\"prismatic\"><parent link=\"" +
-              parent + "\"/><child link=\"" + finger +
-              "2\"/><axis xyz=\"0 -1 0\"/><limit lower=\"0\" upper=\"0.04\" effort=\"1\" velocity=\"1\"/>"
-              "<mimic joint=\"gripper_" + std::string(side) + "_joint\"/></joint>";
+    joints += "<joint name=\"gripper_" + std::string(side) +
+              "_joint\" type=\"prismatic\"><parent link=\"" + parent + "\"/><child link=\"" +
+              finger +
+              "\"/><axis xyz=\"0 1 0\"/><limit lower=\"0\" upper=\"0.04\" effort=\"1\" "
+              "velocity=\"1\"/></joint>";
+    joints +=
+        "<joint name=\"gripper_" + std::string(side) +
+        "_mimic_joint\" type=\"prismatic\"><parent link=\"" + parent + "\"/><child link=\"" +
+        finger +
+        "2\"/><axis xyz=\"0 -1 0\"/><limit lower=\"0\" upper=\"0.04\" effort=\"1\" velocity=\"1\"/>"
+        "<mimic joint=\"gripper_" +
+        std::string(side) + "_joint\"/></joint>";
   }
   return "<robot name=\"dual\">" + links + joints + "</robot>";
 }

@@ -79,8 +79,8 @@ TEST(Camera, ScaledIntrinsicsKeepTheFieldOfView) {
 
 TEST(Camera, JsonRoundTripAndErrors) {
   namespace fs = std::filesystem;
-  Camera c = Camera::LookAt(Eigen::Vector3d(1, 2, 3), Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(),
-                            Intrinsics());
+  Camera c = Camera::LookAt(Eigen::Vector3d(1, 2, 3), Eigen::Vector3d::Zero(),
+                            Eigen::Vector3d::UnitZ(), Intrinsics());
   const std::string path = (fs::temp_directory_path() / "idm_camera_test.json").string();
   SaveCameraJson(c, path);
   const Camera back = LoadCameraJson(path);

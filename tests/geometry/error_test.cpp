@@ -23,7 +23,8 @@ TEST(InputError, EmptyPartsAreLeftOut) {
 
 TEST(Assert, ThrowsInternalErrorWithLocation) {
   try {
-    IDM_ASSERT(1 + 1 == 3, "math is " << "broken");
+    IDM_ASSERT(1 + 1 == 3, "math is "
+                               << "broken");
     FAIL() << "no throw";
   } catch (const InternalError& e) {
     const std::string msg = e.what();
@@ -38,10 +39,11 @@ TEST(Io, AtomicWriteLeavesNoTemporaryOnFailure) {
   const fs::path dir = fs::temp_directory_path() / "idm_io_test";
   fs::remove_all(dir);
   const std::string target = (dir / "out.txt").string();
-  EXPECT_THROW(WriteAtomicWith(target, [](const std::string& tmp) {
-                 WriteFileAtomic(tmp, "partial");
-                 throw std::runtime_error("crash mid-write");
-               }),
+  EXPECT_THROW(WriteAtomicWith(target,
+                               [](const std::string& tmp) {
+                                 WriteFileAtomic(tmp, "partial");
+                                 throw std::runtime_error("crash mid-write");
+                               }),
                std::runtime_error);
   EXPECT_FALSE(fs::exists(target));
   EXPECT_TRUE(fs::is_empty(dir)) << "temporary file left behind";

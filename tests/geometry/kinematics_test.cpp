@@ -57,8 +57,8 @@ TEST(ForwardKinematics, TwoLinkMatchesHandComputedPoses) {
   ASSERT_EQ(model.num_q(), 2);
   KinematicsData data(model);
   const int tool = model.LinkIndex("tool"), l2 = model.LinkIndex("l2");
-  for (const auto& [a, b] : std::vector<std::pair<double, double>>{
-           {0, 0}, {M_PI / 2, 0}, {0.3, -0.7}, {-1.2, 2.0}}) {
+  for (const auto& [a, b] :
+       std::vector<std::pair<double, double>>{{0, 0}, {M_PI / 2, 0}, {0.3, -0.7}, {-1.2, 2.0}}) {
     ForwardKinematics(model, Eigen::Vector2d(a, b), &data);
     const Eigen::Vector3d elbow(std::cos(a), std::sin(a), 0);
     const Eigen::Vector3d tip = elbow + 0.5 * Eigen::Vector3d(std::cos(a + b), std::sin(a + b), 0);
@@ -75,8 +75,10 @@ TEST(ForwardKinematics, WorldFromRootPlacesTheRobot) {
   Eigen::Isometry3d world_from_root = Eigen::Isometry3d::Identity();
   world_from_root.translation() = Eigen::Vector3d(1, 2, 3);
   ForwardKinematics(model, Eigen::Vector2d(0, 0), &data, world_from_root);
-  EXPECT_LT((data.world_from_link[model.LinkIndex("tool")].translation() -
-             Eigen::Vector3d(2.5, 2, 3)).norm(), 1e-12);
+  EXPECT_LT(
+      (data.world_from_link[model.LinkIndex("tool")].translation() - Eigen::Vector3d(2.5, 2, 3))
+          .norm(),
+      1e-12);
 }
 
 TEST(ForwardKinematics, WrongQSizeIsAnInputError) {
@@ -96,10 +98,10 @@ TEST(ForwardKinematics, MimicJointFollowsMaster) {
   q[model.joints()[f1].q_index] = 0.03;
   ForwardKinematics(model, q, &data);
   EXPECT_DOUBLE_EQ(data.joint_values[f2], 0.03);
-  const Eigen::Isometry3d a7_from_f1 =
-      data.world_from_link[model.LinkIndex("a7")].inverse() * data.world_from_link[model.LinkIndex("f1")];
-  const Eigen::Isometry3d a7_from_f2 =
-      data.world_from_link[model.LinkIndex("a7")].inverse() * data.world_from_link[model.LinkIndex("f2")];
+  const Eigen::Isometry3d a7_from_f1 = data.world_from_link[model.LinkIndex("a7")].inverse() *
+                                       data.world_from_link[model.LinkIndex("f1")];
+  const Eigen::Isometry3d a7_from_f2 = data.world_from_link[model.LinkIndex("a7")].inverse() *
+                                       data.world_from_link[model.LinkIndex("f2")];
   EXPECT_NEAR(a7_from_f1.translation().y(), 0.03, 1e-12);
   EXPECT_NEAR(a7_from_f2.translation().y(), -0.03, 1e-12);
 }
@@ -154,7 +156,8 @@ TEST(InverseKinematics, ReachesReachableTargetsWithinOneMillimetreInsideLimits) 
     const Eigen::Isometry3d target = data.world_from_link[tip];
     // Start from a perturbed goal (as a trajectory solver does from the previous waypoint).
     Eigen::VectorXd q0 = q_goal;
-    for (int i = 0; i < q0.size(); ++i) q0[i] += std::uniform_real_distribution<double>(-0.4, 0.4)(rng);
+    for (int i = 0; i < q0.size(); ++i)
+      q0[i] += std::uniform_real_distribution<double>(-0.4, 0.4)(rng);
     IkOptions options;
     options.orientation_weight = 0.5;
     const IkResult r = SolveIk(model, tip, target, q0, options);
@@ -189,7 +192,8 @@ TEST(InverseKinematics, UnreachableTargetStopsAtLimitsWithoutConverging) {
   target.translation() = Eigen::Vector3d(3, 0, 0);  // beyond reach 1.5
   IkOptions options;
   options.orientation_weight = 0;
-  const IkResult r = SolveIk(model, model.LinkIndex("tool"), target, Eigen::Vector2d(0.2, 0.2), options);
+  const IkResult r =
+      SolveIk(model, model.LinkIndex("tool"), target, Eigen::Vector2d(0.2, 0.2), options);
   EXPECT_FALSE(r.converged);
   EXPECT_NEAR(r.position_error, 1.5, 1e-2);  // fully stretched: singular, DLS creeps
 }

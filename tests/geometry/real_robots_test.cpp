@@ -15,12 +15,14 @@ namespace fs = std::filesystem;
 
 const fs::path kShared = IDM_SHARED_DIR;
 const fs::path kG1 = kShared / "robots/agibot_g1/agibot_g1/agibot_g1.urdf";
-const fs::path kG1Package = kShared / "robots/agibot_g1/agibot_g1/_package_uri_variant/G1_omnipicker.urdf";
+const fs::path kG1Package =
+    kShared / "robots/agibot_g1/agibot_g1/_package_uri_variant/G1_omnipicker.urdf";
 const fs::path kPanda = kShared / "robots/franka_panda/panda_description/urdf/panda.urdf";
 
-#define SKIP_WITHOUT(path)                                                               \
-  if (!fs::exists(path)) GTEST_SKIP() << "shared test data not found: " << (path)        \
-                                      << " (a clone without ../shared/ skips this test)"
+#define SKIP_WITHOUT(path)                                 \
+  if (!fs::exists(path))                                   \
+  GTEST_SKIP() << "shared test data not found: " << (path) \
+               << " (a clone without ../shared/ skips this test)"
 
 TEST(AgibotG1, MissingChassisMeshIsNamedByLinkAndFile) {
   SKIP_WITHOUT(kG1);
@@ -74,7 +76,8 @@ TEST(AgibotG1, PackageUriVariantResolvesWithAPackageMap) {
   UrdfLoadOptions options;
   options.allow_missing_meshes = true;
   options.load_meshes = false;
-  options.package_dirs["genie_robot_description"] = (kShared / "robots/agibot_g1/agibot_g1").string();
+  options.package_dirs["genie_robot_description"] =
+      (kShared / "robots/agibot_g1/agibot_g1").string();
   const RobotModel m = LoadUrdf(kG1Package.string(), options);
   int resolved = 0;
   for (const Link& link : m.links())
@@ -94,8 +97,8 @@ TEST(AgibotG1, JointNamesMapOntoTheActionVector) {
   EXPECT_EQ(layout.right.joints.back(), "idx67_arm_r_joint7");
   // The real first frame of an AgiBot proprio file (state/joint/position), grippers half closed.
   Eigen::VectorXd a(16);
-  a << -1.1879, 0.59398, 0.64445, -0.92991, 0.82456, 1.5939, 0.50389, 0.5, 1.4809, -1.0973, -0.48857,
-      0.42967, -1.1024, -1.4578, -0.21676, 0.5;
+  a << -1.1879, 0.59398, 0.64445, -0.92991, 0.82456, 1.5939, 0.50389, 0.5, 1.4809, -1.0973,
+      -0.48857, 0.42967, -1.1024, -1.4578, -0.21676, 0.5;
   const Eigen::VectorXd q = layout.QFromAction(m, a, m.NeutralQ());
   EXPECT_TRUE(layout.ActionFromQ(m, q).isApprox(a, 1e-9));
   KinematicsData data(m);
@@ -115,7 +118,7 @@ TEST(FrankaPanda, LoadsPosesAndMapsToTheLeftArm) {
   const RobotModel m = LoadUrdf(kPanda.string());
   EXPECT_EQ(m.links().size(), 12u);
   EXPECT_EQ(m.joints().size(), 11u);
-  EXPECT_EQ(m.num_q(), 8);  // 7 arm joints + finger1 (finger2 mimics it)
+  EXPECT_EQ(m.num_q(), 8);            // 7 arm joints + finger1 (finger2 mimics it)
   EXPECT_EQ(m.NumMeshVisuals(), 11);  // link0..7, hand, two fingers sharing finger.dae
   EXPECT_EQ(m.NumLoadedMeshes(), 11);
   const Link& link0 = m.links()[m.LinkIndex("panda_link0")];

@@ -28,7 +28,8 @@ class UrdfFiles : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("idm_urdf_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+           ("idm_urdf_test_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_ / "pkg" / "my_robot" / "meshes");
     fs::create_directories(dir_ / "pkg" / "my_robot" / "urdf");
@@ -105,7 +106,8 @@ TEST_F(UrdfFiles, RelativeAndPackageUrisAndScale) {
   EXPECT_NEAR(scaled.mesh->Bounds().sizes().y(), 3.0, 1e-6);
   const Visual& pkg = m.links()[m.LinkIndex("tip")].visuals[0];
   ASSERT_TRUE(pkg.mesh) << "package:// resolved through the URDF's parent folders";
-  EXPECT_EQ(fs::path(pkg.mesh_path), fs::path(dir_ / "pkg/my_robot/meshes/square.obj").lexically_normal());
+  EXPECT_EQ(fs::path(pkg.mesh_path),
+            fs::path(dir_ / "pkg/my_robot/meshes/square.obj").lexically_normal());
   EXPECT_EQ(m.NumMeshVisuals(), 2);
   EXPECT_EQ(m.NumLoadedMeshes(), 2);
 
@@ -121,7 +123,8 @@ TEST_F(UrdfFiles, RelativeAndPackageUrisAndScale) {
 TEST_F(UrdfFiles, MalformedXmlNamesFileAndLine) {
   const std::string path = Write("bad.urdf", "<robot name=\"r\">\n<link name=\"a\">\n</robot>\n");
   ExpectInputError([&] { LoadUrdf(path); }, {path, "well-formed XML", "line"});
-  const std::string truncated = Write("trunc.urdf", "<robot name=\"r\"><link name=\"a\"/><joint name=\"j\" ty");
+  const std::string truncated =
+      Write("trunc.urdf", "<robot name=\"r\"><link name=\"a\"/><joint name=\"j\" ty");
   ExpectInputError([&] { LoadUrdf(truncated); }, {truncated, "XML"});
   const std::string not_robot = Write("nr.urdf", "<sdf/>");
   ExpectInputError([&] { LoadUrdf(not_robot); }, {not_robot, "<robot>", "<sdf>"});
@@ -132,7 +135,8 @@ TEST_F(UrdfFiles, MissingMeshNamesLinkAndFileUnlessAllowed) {
     <link name="chassis"><visual><geometry><mesh filename="meshes/chassis.fbx"/></geometry></visual></link>
     <link name="arm"><visual><geometry><box size="1 1 1"/></geometry></visual></link>
     <joint name="j" type="fixed"><parent link="chassis"/><child link="arm"/></joint>)"));
-  ExpectInputError([&] { LoadUrdf(path); }, {path, "link 'chassis'", "meshes/chassis.fbx", "no such file"});
+  ExpectInputError([&] { LoadUrdf(path); },
+                   {path, "link 'chassis'", "meshes/chassis.fbx", "no such file"});
   UrdfLoadOptions allow;
   allow.allow_missing_meshes = true;
   const RobotModel m = LoadUrdf(path, allow);
@@ -151,7 +155,8 @@ TEST_F(UrdfFiles, UnknownJointTypeIsNamed) {
 }
 
 TEST_F(UrdfFiles, LoopIsRejected) {
-  const std::string path = Write("loop.urdf", Robot(R"(<link name="a"/><link name="b"/><link name="c"/>
+  const std::string path =
+      Write("loop.urdf", Robot(R"(<link name="a"/><link name="b"/><link name="c"/>
     <joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>
     <joint name="bc" type="fixed"><parent link="b"/><child link="c"/></joint>
     <joint name="ca" type="fixed"><parent link="c"/><child link="a"/></joint>)"));
@@ -179,7 +184,8 @@ TEST_F(UrdfFiles, MissingFileAndBadLimits) {
 }
 
 TEST_F(UrdfFiles, MimicOfMimicResolvesToBase) {
-  const std::string path = Write("mimic.urdf", Robot(R"(<link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+  const std::string path =
+      Write("mimic.urdf", Robot(R"(<link name="a"/><link name="b"/><link name="c"/><link name="d"/>
     <joint name="m" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
       <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
     <joint name="s1" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/>

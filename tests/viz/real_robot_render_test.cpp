@@ -30,8 +30,8 @@ Camera FramingCamera(const RobotModel& model, const KinematicsData& data, int w,
   k.width = w;
   k.height = h;
   const double radius = 0.5 * box.diagonal().norm();
-  const Eigen::Vector3d eye =
-      box.center() + 1.1 * radius / std::sin(20.0 * M_PI / 180.0) * Eigen::Vector3d(0.8, 0.35, 0.5).normalized();
+  const Eigen::Vector3d eye = box.center() + 1.1 * radius / std::sin(20.0 * M_PI / 180.0) *
+                                                 Eigen::Vector3d(0.8, 0.35, 0.5).normalized();
   return Camera::LookAt(eye, box.center(), Eigen::Vector3d::UnitZ(), k);
 }
 
