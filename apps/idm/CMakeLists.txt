@@ -8,3 +8,6 @@ add_executable(idm main.cpp)
 target_link_libraries(idm PRIVATE idm::cli)
 # build/bin/idm, the path the README uses.
 set_target_properties(idm PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
+
+# Commands contributed by other files (target_sources on idm_cli).
+include(${CMAKE_CURRENT_SOURCE_DIR}/synth.cmake OPTIONAL)
