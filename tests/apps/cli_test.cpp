@@ -1,5 +1,6 @@
 // End-to-end tests of the `idm` executable: exit codes, help texts, robot info/render, demo.
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -19,7 +20,11 @@ struct CmdResult {
 };
 
 CmdResult Idm(const std::string& args) {
-  const fs::path log = fs::temp_directory_path() / "idm_cli_test.log";
+  // One log per call and process: ctest runs these tests in parallel processes.
+  static int counter = 0;
+  const fs::path log = fs::temp_directory_path() /
+                       ("idm_cli_test_" + std::to_string(::getpid()) + "_" +
+                        std::to_string(counter++) + ".log");
   const std::string cmd = std::string(IDM_EXE) + " " + args + " > " + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
   CmdResult r;
@@ -28,6 +33,7 @@ CmdResult Idm(const std::string& args) {
   std::stringstream ss;
   ss << in.rdbuf();
   r.out = ss.str();
+  fs::remove(log);
   return r;
 }
 
