@@ -3,7 +3,6 @@
 #include <atomic>
 #include <cmath>
 #include <filesystem>
-#include <limits>
 #include <memory>
 #include <utility>
 
@@ -238,6 +237,7 @@ TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options) {
 
   Flattener flat{*scene, {}, false};
   const double unit = FbxMetresPerUnit(*scene, path);
+  if (unit != 1.0) spdlog::debug("{}: FBX UnitScaleFactor: scaling by {} to metres", path, unit);
   Eigen::Matrix4d root = Eigen::Matrix4d::Identity();
   root.topLeftCorner<3, 3>() *= unit;
   flat.Visit(*scene->mRootNode, root);

@@ -2,12 +2,13 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <sstream>
 #include <unordered_map>
@@ -53,6 +54,12 @@ constexpr double kMaxPlacementDistance = 0.01;
 // When edge collapse cannot reach the budget (tiny or cut-apart components cannot collapse),
 // whole components are dropped, smallest area first, up to this fraction of the total area.
 constexpr double kMaxDroppedAreaFraction = 0.05;
+// Edge-collapse passes (each on the re-welded result of the previous one).
+constexpr int kMaxCollapsePasses = 3;
+// Topology-changing rounds: vertex clustering on a grid of kFirstClusterCell x diagonal, doubled
+// each round, each followed by edge collapse.
+constexpr double kFirstClusterCell = 0.005;
+constexpr int kClusterRounds = 5;
 
 // ---------------------------------------------------------------------------------------------
 // Position welding, crease-aware normals and vertex clustering (plain C++, deterministic).
@@ -208,17 +215,27 @@ TriangleMesh Cluster(const TriangleMesh& welded, double cell) {
   return compact;
 }
 
-// Smallest grid (growing geometrically) whose clustering meets the budget.
+// Clustering that meets the budget with the finest grid found by bisection on the (log) cell
+// size; the count is not strictly monotonic in the cell size, so this is the finest grid of the
+// bisection path, not necessarily the finest overall.
 TriangleMesh ClusterToBudget(const TriangleMesh& welded, int max_triangles) {
-  const double diag = welded.Bounds().diagonal().norm();
-  if (welded.triangles.empty() || !(diag > 0.0)) return TriangleMesh{};
-  double cell = std::max(std::sqrt(welded.SurfaceArea() / std::max(max_triangles, 1)), diag * 1e-4);
-  for (int iter = 0; iter < 200; ++iter) {
-    TriangleMesh c = Cluster(welded, cell);
-    if (c.NumTriangles() <= max_triangles) return c;
-    cell *= 1.15;
+  const double diagonal = welded.Bounds().diagonal().norm();
+  if (welded.triangles.empty() || !(diagonal > 0.0)) return TriangleMesh{};
+  double lo = 1e-5 * diagonal, hi = 2.0 * diagonal;  // hi: one cell, no triangle left
+  TriangleMesh best = Cluster(welded, lo);
+  if (best.NumTriangles() <= max_triangles) return best;
+  best = TriangleMesh{};
+  while (hi / lo > 1.02) {
+    const double mid = std::sqrt(lo * hi);
+    TriangleMesh c = Cluster(welded, mid);
+    if (c.NumTriangles() <= max_triangles) {
+      best = std::move(c);
+      hi = mid;
+    } else {
+      lo = mid;
+    }
   }
-  return TriangleMesh{};
+  return best;
 }
 
 // Drops connected components (sharing vertices), smallest area first, until the mesh fits
@@ -298,7 +315,8 @@ struct FaceCountStop {
 };
 
 // Edge collapse of a welded mesh. Returns false (mesh untouched) when CGAL cannot take the mesh.
-bool CgalCollapse(const TriangleMesh& welded, int max_triangles, TriangleMesh* out) {
+bool CgalCollapse(const TriangleMesh& welded, int max_triangles, bool midpoint_pass,
+                  TriangleMesh* out) {
   std::vector<Point> points;
   points.reserve(welded.vertices.size());
   for (const auto& v : welded.vertices) points.emplace_back(v.x(), v.y(), v.z());
@@ -332,7 +350,7 @@ bool CgalCollapse(const TriangleMesh& welded, int max_triangles, TriangleMesh* o
                        CGAL::parameters::get_cost(SMS::LindstromTurk_cost<SurfaceMesh>())
                            .get_placement(placement)
                            .filter(SMS::Bounded_normal_change_filter<>()));
-    if (static_cast<int>(sm.number_of_faces()) > max_triangles) {
+    if (midpoint_pass && static_cast<int>(sm.number_of_faces()) > max_triangles) {
       // Lindstrom-Turk finds no placement for many edges of CAD tessellations with open or cut
       // borders; a second pass collapses the shortest of those to their midpoints.
       using Midpoint = SMS::Midpoint_placement<SurfaceMesh>;
@@ -365,6 +383,26 @@ bool CgalCollapse(const TriangleMesh& welded, int max_triangles, TriangleMesh* o
   }
   *out = std::move(result);
   return true;
+}
+
+// Edge-collapse passes on a welded mesh until it fits the budget or stops shrinking; returns the
+// result welded. Each pass cuts the mesh apart at non-manifold edges (CAD assemblies whose parts
+// share edges) and those cut borders cannot collapse; re-welding the result by position lets the
+// next pass collapse across the old cuts. CGAL failures end the passes with a warning.
+TriangleMesh CollapsePasses(TriangleMesh mesh, int max_triangles, bool midpoint_pass) {
+  for (int pass = 0; pass < kMaxCollapsePasses && mesh.NumTriangles() > max_triangles; ++pass) {
+    TriangleMesh next;
+    try {
+      if (!CgalCollapse(mesh, max_triangles, midpoint_pass, &next)) break;
+    } catch (const std::exception& e) {
+      spdlog::warn("mesh simplification: CGAL edge collapse failed ({})", e.what());
+      break;
+    }
+    const bool progress = next.NumTriangles() < mesh.NumTriangles();
+    mesh = Weld(next);
+    if (!progress) break;
+  }
+  return mesh;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -520,24 +558,30 @@ TriangleMesh SimplifyMesh(const TriangleMesh& mesh, int max_triangles) {
     return same;
   }
   const TriangleMesh welded = Weld(mesh);
-  TriangleMesh reduced = welded;
-  if (welded.NumTriangles() > max_triangles) {
-    try {
-      if (!CgalCollapse(welded, max_triangles, &reduced)) reduced = welded;
-    } catch (const std::exception& e) {
-      spdlog::warn("mesh simplification: CGAL edge collapse failed ({})", e.what());
-      reduced = welded;
-    }
+  TriangleMesh reduced = CollapsePasses(welded, max_triangles, false);
+  if (reduced.NumTriangles() > max_triangles) {
+    reduced = DropSmallComponents(reduced, max_triangles, kMaxDroppedAreaFraction);
   }
   if (reduced.NumTriangles() > max_triangles) {
-    reduced = DropSmallComponents(Weld(reduced), max_triangles, kMaxDroppedAreaFraction);
+    reduced = CollapsePasses(reduced, max_triangles, true);
+  }
+  // Edge collapse keeps the topology, so parts with many holes (CAD plates) or many separate
+  // parts have a floor it cannot go below. Clustering vertices on a fine grid closes small holes
+  // and fuses touching parts; collapse then continues. The grid grows until the budget is met.
+  const double diagonal = welded.Bounds().diagonal().norm();
+  double cell = kFirstClusterCell * diagonal;
+  for (int round = 0; round < kClusterRounds && reduced.NumTriangles() > max_triangles;
+       ++round, cell *= 2.0) {
+    spdlog::debug("mesh simplification: {} triangles left (budget {}); clustering at {:.4f} m",
+                  reduced.NumTriangles(), max_triangles, cell);
+    reduced = CollapsePasses(Cluster(reduced, cell), max_triangles, true);
   }
   if (reduced.NumTriangles() > max_triangles) {
     spdlog::warn(
         "mesh simplification: edge collapse stopped at {} of {} triangles (budget {}); using "
-        "vertex clustering",
+        "vertex clustering only",
         reduced.NumTriangles(), mesh.NumTriangles(), max_triangles);
-    reduced = ClusterToBudget(Weld(reduced), max_triangles);
+    reduced = ClusterToBudget(reduced, max_triangles);
   }
   if (reduced.Empty()) {
     spdlog::warn("mesh simplification: {} triangles cannot be reduced to {}; result is empty",

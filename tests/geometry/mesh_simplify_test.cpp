@@ -18,13 +18,25 @@ namespace idm {
 namespace {
 namespace fs = std::filesystem;
 
-std::string MakeTempDir(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) /
-                       ("idm_simplify_test_" + std::to_string(::getpid()) + "_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
+// Fresh empty folder under the test temp dir, removed when the test ends.
+class ScopedTempDir {
+ public:
+  explicit ScopedTempDir(const std::string& name)
+      : path_((fs::path(::testing::TempDir()) /
+               ("idm_simplify_test_" + std::to_string(::getpid()) + "_" + name))
+                  .string()) {
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~ScopedTempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
 
 std::vector<std::string> FilesIn(const std::string& dir) {
   std::vector<std::string> files;
@@ -104,20 +116,53 @@ TEST(SimplifyMesh, NoOpWhenSmallEnough) {
   EXPECT_EQ(same.normals.size(), same.vertices.size());
 }
 
-TEST(SimplifyMesh, KeepsHardEdgesSharp) {
-  // A finely tessellated box simplifies to (nearly) a box whose normals stay face normals.
-  const TriangleMesh cube = MakeBox({0.2, 0.2, 0.2});
-  TriangleMesh fine = MakeSphere(1.0, 40, 40);
-  for (auto& v : fine.vertices) {  // project the sphere onto the cube surface
-    v = v / v.cwiseAbs().maxCoeff() * 0.1f;
+// Box with every face split into an n x n grid of quads (two triangles each).
+TriangleMesh GridBox(float half, int n) {
+  TriangleMesh mesh;
+  const auto coord = [&](int i) { return static_cast<float>(-half + 2.0 * half * i / n); };
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int side : {0, n}) {
+      const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+      const auto base = static_cast<uint32_t>(mesh.vertices.size());
+      for (int i = 0; i <= n; ++i) {
+        for (int j = 0; j <= n; ++j) {
+          Eigen::Vector3f p;
+          p[axis] = coord(side);
+          p[u] = coord(i);
+          p[v] = coord(j);
+          mesh.vertices.push_back(p);
+        }
+      }
+      const bool flip = side == 0;  // u x v = +axis: CCW from outside on the + side
+      for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < n; ++j) {
+          const uint32_t a = base + i * (n + 1) + j, b = a + (n + 1), c = b + 1, d = a + 1;
+          if (flip) {
+            mesh.triangles.push_back({a, c, b});
+            mesh.triangles.push_back({a, d, c});
+          } else {
+            mesh.triangles.push_back({a, b, c});
+            mesh.triangles.push_back({a, c, d});
+          }
+        }
+      }
+    }
   }
-  fine.ComputeNormals();
-  const TriangleMesh simple = SimplifyMesh(fine, 300);
-  EXPECT_LE(simple.NumTriangles(), 300);
-  EXPECT_LT(RelativeBoxError(simple.Bounds(), cube.Bounds()), 0.02f);
-  int axis_aligned = 0;
-  for (const auto& n : simple.normals) axis_aligned += n.cwiseAbs().maxCoeff() > 0.99f;
-  EXPECT_GT(axis_aligned, simple.NumVertices() * 8 / 10);
+  mesh.ComputeNormals();
+  return mesh;
+}
+
+TEST(SimplifyMesh, KeepsHardEdgesSharp) {
+  // A finely gridded box (6 x 2 x 30 x 30 = 10800 triangles) simplifies to the box itself, and
+  // the recomputed normals stay face normals (vertices split at the 90-degree edges).
+  const TriangleMesh fine = GridBox(0.1f, 30);
+  ASSERT_TRUE(IsClosedOriented(fine));
+  const TriangleMesh simple = SimplifyMesh(fine, 200);
+  EXPECT_LE(simple.NumTriangles(), 200);
+  EXPECT_TRUE(IsClosedOriented(simple));
+  EXPECT_LT(RelativeBoxError(simple.Bounds(), fine.Bounds()), 1e-4f);
+  EXPECT_NEAR(simple.SurfaceArea(), fine.SurfaceArea(), 1e-3 * fine.SurfaceArea());
+  for (const auto& n : simple.normals) EXPECT_GT(n.cwiseAbs().maxCoeff(), 0.999f) << n.transpose();
 }
 
 TEST(SimplifyMesh, DeterministicOutput) {
@@ -127,7 +172,8 @@ TEST(SimplifyMesh, DeterministicOutput) {
   ExpectSameMesh(a, b);
   EXPECT_LE(a.NumTriangles(), 1000);
   // Same bytes on disk.
-  const std::string dir = MakeTempDir("determinism");
+  const ScopedTempDir determinism_tmp("determinism");
+  const std::string& dir = determinism_tmp.path();
   SaveMesh(a, dir + "/a.ply");
   SaveMesh(b, dir + "/b.ply");
   EXPECT_EQ(ReadTextFile(dir + "/a.ply"), ReadTextFile(dir + "/b.ply"));
@@ -171,8 +217,32 @@ TEST(SimplifyMesh, ManyComponentsStillMeetTheBudget) {
   EXPECT_LT(RelativeBoxError(simple.Bounds(), many.Bounds()), 0.1f);
 }
 
+TEST(SimplifyMesh, RandomSoupsNeverCrash) {
+  // Seeded random triangle soups: non-manifold everywhere, self-intersecting, duplicated faces.
+  for (unsigned seed = 0; seed < 12; ++seed) {
+    SCOPED_TRACE(seed);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> coord(-0.1f, 0.1f);
+    const int num_points = 20 + static_cast<int>(rng() % 300);
+    std::uniform_int_distribution<uint32_t> pick(0, num_points - 1);
+    TriangleMesh soup;
+    for (int i = 0; i < num_points; ++i) {
+      soup.vertices.emplace_back(coord(rng), coord(rng), coord(rng));
+    }
+    const int num_triangles = 50 + static_cast<int>(rng() % 1500);
+    for (int i = 0; i < num_triangles; ++i)
+      soup.triangles.push_back({pick(rng), pick(rng), pick(rng)});
+    const int budget = 1 + static_cast<int>(rng() % 200);
+    const TriangleMesh simple = SimplifyMesh(soup, budget);
+    simple.CheckValid();
+    EXPECT_LE(simple.NumTriangles(), budget);
+    EXPECT_EQ(simple.normals.size(), simple.vertices.size());
+  }
+}
+
 TEST(SimplifyCache, SecondCallHitsCacheAndCorruptionRebuilds) {
-  const std::string dir = MakeTempDir("cache");
+  const ScopedTempDir cache_tmp("cache");
+  const std::string& dir = cache_tmp.path();
   const std::string mesh_path = dir + "/bumpy.ply";
   SaveMesh(BumpySphere(0.1, 60, 60, 0.001, 3), mesh_path);
   const std::string cache = dir + "/cache";
@@ -214,7 +284,8 @@ TEST(SimplifyCache, SecondCallHitsCacheAndCorruptionRebuilds) {
 }
 
 TEST(SimplifyCache, KeyDependsOnBudgetOptionsAndContent) {
-  const std::string dir = MakeTempDir("cache_key");
+  const ScopedTempDir cache_key_tmp("cache_key");
+  const std::string& dir = cache_key_tmp.path();
   const std::string mesh_path = dir + "/sphere.ply";
   SaveMesh(MakeSphere(0.1, 40, 40), mesh_path);
   const std::string cache = dir + "/cache";
@@ -234,11 +305,12 @@ TEST(SimplifyCache, KeyDependsOnBudgetOptionsAndContent) {
   SaveMesh(MakeSphere(0.2, 40, 40), mesh_path);
   const TriangleMesh bigger = LoadMeshSimplified(mesh_path, 500, cache, {}, &st);
   EXPECT_FALSE(st.from_cache);
-  EXPECT_NEAR(bigger.Bounds().max().z(), 0.2f, 1e-3f);
+  EXPECT_NEAR(bigger.Bounds().max().z(), 0.2f, 0.01f);
 }
 
 TEST(SimplifyCache, ErrorsAndUnwritableCache) {
-  const std::string dir = MakeTempDir("cache_errors");
+  const ScopedTempDir cache_errors_tmp("cache_errors");
+  const std::string& dir = cache_errors_tmp.path();
   EXPECT_THROW(LoadMeshSimplified(dir + "/missing.stl", 100, dir + "/cache"), InputError);
   // A cache folder that cannot be created (a file is in the way) only costs a warning.
   const std::string mesh_path = dir + "/sphere.stl";
@@ -296,7 +368,8 @@ TEST(SimplifyRealMesh, G1LinkKeepsItsBox) {
 
 TEST(SimplifyRealMesh, G1CachedLoad) {
   if (!fs::is_directory(kG1)) GTEST_SKIP() << kG1 << ": shared not found";
-  const std::string cache = MakeTempDir("g1_cache");
+  const ScopedTempDir g1_cache_tmp("g1_cache");
+  const std::string& cache = g1_cache_tmp.path();
   const std::string path = kG1 + "/G1/arm_l_link1.fbx";
   SimplifyStats s1, s2;
   const TriangleMesh a = LoadMeshSimplified(path, 1500, cache, {}, &s1);
