@@ -1,5 +1,7 @@
 // The real third-party robots from ../shared/robots load, pose and render: a non-empty link-ID
 // mask from a camera framing the robot, with full and with simplified meshes.
+#include <unistd.h>
+
 #include <filesystem>
 
 #include <gtest/gtest.h>
@@ -68,11 +70,16 @@ TEST(RealRobotRender, AgibotG1DefaultPoseHasANonEmptyMask) {
 
   // Simplified meshes (CGAL, cached) render nearly the same silhouette.
   options.simplify_max_triangles = 1500;
-  options.mesh_cache_dir = (fs::temp_directory_path() / "idm_test_mesh_cache").string();
+  // A fresh cache: the test measures this build's simplifier, not an older cached result.
+  const fs::path cache =
+      fs::temp_directory_path() / ("idm_test_mesh_cache_" + std::to_string(::getpid()));
+  fs::remove_all(cache);
+  options.mesh_cache_dir = cache.string();
   const RobotModel simple = LoadRobot(urdf.string(), options);
   EXPECT_LT(simple.NumTriangles(), full.NumTriangles() / 4);
   const Rendered b = RenderRobot(simple, NamedPose(simple, "home"));
   EXPECT_NEAR(b.mask_pixels, a.mask_pixels, 0.05 * a.mask_pixels);
+  fs::remove_all(cache);
 }
 
 TEST(RealRobotRender, FrankaPandaReadyPoseHasANonEmptyMask) {
