@@ -20,7 +20,8 @@ namespace idm {
 
 struct TriangleMesh {
   std::vector<Eigen::Vector3f> vertices;  ///< positions [m], mesh frame
-  std::vector<Eigen::Vector3f> normals;   ///< unit per-vertex normals; empty or same size as vertices
+  std::vector<Eigen::Vector3f>
+      normals;  ///< unit per-vertex normals; empty or same size as vertices
   std::vector<std::array<uint32_t, 3>> triangles;  ///< CCW vertex indices
 
   int NumVertices() const { return static_cast<int>(vertices.size()); }

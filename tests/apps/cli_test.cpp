@@ -22,9 +22,8 @@ struct CmdResult {
 CmdResult Idm(const std::string& args) {
   // One log per call and process: ctest runs these tests in parallel processes.
   static int counter = 0;
-  const fs::path log = fs::temp_directory_path() /
-                       ("idm_cli_test_" + std::to_string(::getpid()) + "_" +
-                        std::to_string(counter++) + ".log");
+  const fs::path log = fs::temp_directory_path() / ("idm_cli_test_" + std::to_string(::getpid()) +
+                                                    "_" + std::to_string(counter++) + ".log");
   const std::string cmd = std::string(IDM_EXE) + " " + args + " > " + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
   CmdResult r;
