@@ -79,10 +79,10 @@ namespace idm {
 
 /// How to read a dataset root.
 struct DatasetOptions {
-  GripperRawMapping gripper;               ///< raw -> [0,1]
-  std::string masks = "masks";             ///< mask folder name under the episode (e.g. a
-                                           ///< "masks_corrupted" variant written by synth)
-  double frame_count_tolerance = 0.02;     ///< |video frames - T| <= max(2, tol * T)
+  GripperRawMapping gripper;            ///< raw -> [0,1]
+  std::string masks = "masks";          ///< mask folder name under the episode (e.g. a
+                                        ///< "masks_corrupted" variant written by synth)
+  double frame_count_tolerance = 0.02;  ///< |video frames - T| <= max(2, tol * T)
 };
 
 /// An episode reference: where its files are.
