@@ -1,7 +1,7 @@
 # The CLI: `idm <command>`. Commands live in the idm_cli library (tested in tests/apps); main.cpp
 # only dispatches.
 idm_add_library(NAME cli
-  SRCS cli.cpp progress.cpp robot_flags.cpp cmd_robot.cpp cmd_demo.cpp
+  SRCS cli.cpp progress.cpp robot_flags.cpp cmd_robot.cpp cmd_demo.cpp cmd_dataset.cpp
   PUBLIC_DEPS idm::libidm idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})
 add_executable(idm main.cpp)

@@ -12,6 +12,8 @@ namespace idm::cli {
 const std::vector<Command>& Commands() {
   static const std::vector<Command> table = {
       {"demo", "render the built-in robot from its head camera and report arm occupancy", RunDemo},
+      {"dataset", "summarise (info) or check (check) a dataset in the AgiBot World layout",
+       RunDataset},
       {"robot", "inspect, pose and render robot descriptions (info, render, export-builtin)",
        RunRobot},
   };

@@ -47,5 +47,8 @@ int RunRobotInfo(int argc, char** argv);
 int RunRobotRender(int argc, char** argv);
 int RunRobotExportBuiltin(int argc, char** argv);
 int RunDemo(int argc, char** argv);
+int RunDataset(int argc, char** argv);
+int RunDatasetInfo(int argc, char** argv);
+int RunDatasetCheck(int argc, char** argv);
 
 }  // namespace idm::cli
