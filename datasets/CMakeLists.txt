@@ -10,12 +10,13 @@ idm_add_library(NAME datasets
     agibot_writer.cpp
     hdf5_util.cpp
     npy.cpp
+    window_dataset.cpp
   PUBLIC_DEPS idm::geometry
-  PRIVATE_DEPS spdlog::spdlog ${OpenCV_LIBS} ${HDF5_C_LIBRARIES})
+  PRIVATE_DEPS spdlog::spdlog ${OpenCV_LIBS} ${HDF5_C_LIBRARIES} Threads::Threads)
+target_include_directories(idm_datasets PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(idm_datasets PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(idm_datasets PRIVATE ${HDF5_C_DEFINITIONS})
 
 # The synthetic truncation benchmark (idm synth): its sources join idm_datasets; it renders
 # through viz (a lower layer).
 include(${CMAKE_CURRENT_SOURCE_DIR}/synth.cmake OPTIONAL)
-include(${CMAKE_CURRENT_SOURCE_DIR}/window.cmake OPTIONAL)

@@ -7,4 +7,4 @@ idm_add_test(NAME datasets
     npy_test.cpp
   DEPS idm::datasets ${OpenCV_LIBS})
 include(${CMAKE_CURRENT_SOURCE_DIR}/synth_tests.cmake OPTIONAL)
-include(${CMAKE_CURRENT_SOURCE_DIR}/window_tests.cmake OPTIONAL)
+idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
