@@ -11,6 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "../datasets/episode_test_util.h"
+
 namespace {
 namespace fs = std::filesystem;
 
@@ -49,7 +51,8 @@ TEST(Cli, HelpListsCommands) {
 }
 
 TEST(Cli, EveryCommandHasHelp) {
-  for (const char* c : {"demo", "robot", "robot info", "robot render", "robot export-builtin"}) {
+  for (const char* c : {"demo", "robot", "robot info", "robot render", "robot export-builtin",
+                        "dataset", "dataset info", "dataset check"}) {
     const CmdResult r = Idm(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c << ": " << r.out;
     EXPECT_TRUE(Contains(r.out, "Usage") || Contains(r.out, "usage")) << c << ": " << r.out;
@@ -133,6 +136,42 @@ TEST(Cli, DemoReportsOccupancy) {
   EXPECT_NEAR(occ, j["occupancy_left_arm"].get<double>() + j["occupancy_right_arm"].get<double>(),
               1e-12);
   fs::remove_all(dir);
+}
+
+TEST(Cli, DatasetInfoAndCheck) {
+  idm::testing::TempDir dir;
+  idm::EpisodeWriter writer(dir.path());
+  std::vector<idm::EpisodeRef> refs;
+  for (const char* id : {"e0", "e1"}) {
+    writer.Write(idm::testing::MakeEpisode("327", id), idm::testing::MakeFrames(),
+                 idm::testing::MakeMasks());
+    idm::EpisodeRef r;
+    r.task = "327";
+    r.episode = id;
+    r.split = std::string(id) == "e0" ? "train" : "eval";
+    refs.push_back(r);
+  }
+  writer.WriteIndex(refs);
+  CmdResult r = Idm("dataset info " + dir.path() + " --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+  EXPECT_EQ(j["episodes"], 2);
+  EXPECT_EQ(j["frames"], 2 * idm::testing::kT);
+  EXPECT_EQ(j["splits"]["train"], 1);
+  EXPECT_EQ(j["light_frames"].get<int>() + j["heavy_frames"].get<int>(), 2 * idm::testing::kT);
+  r = Idm("dataset check " + dir.path());
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(Contains(r.out, "2 episodes checked, 0 with problems")) << r.out;
+
+  // A truncated video is found, named, and makes the check fail.
+  const fs::path video = fs::path(dir.path()) / "observations/327/e1/videos/head_color.mp4";
+  ASSERT_TRUE(fs::exists(video));
+  fs::resize_file(video, fs::file_size(video) / 3);
+  r = Idm("dataset check " + dir.path());
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(Contains(r.out, "head_color.mp4")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "1 with problems")) << r.out;
+  EXPECT_EQ(Idm("dataset check /nonexistent/dataset").code, 1);
 }
 
 }  // namespace
