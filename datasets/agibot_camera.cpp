@@ -15,35 +15,6 @@ namespace idm {
 namespace fs = std::filesystem;
 namespace {
 
-// Real calibration files are orthonormal to ~1e-6; 1e-3 refuses only wrong matrices.
-constexpr double kRigidTolerance = 1e-3;
-
-Eigen::Isometry3d RigidFromMatrix(const Eigen::Matrix4d& m, const std::string& source,
-                                  const std::string& field) {
-  if (!m.allFinite()) ThrowInputError(source, field, "finite numbers", "NaN or inf");
-  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
-  const double orth = (R * R.transpose() - Eigen::Matrix3d::Identity()).norm();
-  const double det = R.determinant();
-  const double last = (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm();
-  if (orth > kRigidTolerance || std::abs(det - 1) > kRigidTolerance || last > 1e-9) {
-    ThrowInputError(source, field, "a rigid transform (rotation + translation, last row 0 0 0 1)",
-                    "|R R^T - I| = " + ToString(orth) + ", det R = " + ToString(det) +
-                        ", last row error " + ToString(last));
-  }
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = R;
-  t.translation() = m.topRightCorner<3, 1>();
-  return t;
-}
-
-double Number(const nlohmann::json& obj, const std::string& key, const std::string& source,
-              const std::string& prefix) {
-  if (!obj.is_object() || !obj.contains(key))
-    ThrowInputError(source, prefix + key, "a number", "missing");
-  if (!obj[key].is_number()) ThrowInputError(source, prefix + key, "a number", obj[key].dump());
-  return obj[key].get<double>();
-}
-
 // Focal lengths positive and finite; the image size may be unknown (0) here.
 void CheckFocal(const PinholeIntrinsics& in, const std::string& source) {
   if (!(in.fx > 0) || !(in.fy > 0) || !std::isfinite(in.fx) || !std::isfinite(in.fy) ||
@@ -56,22 +27,6 @@ void CheckFocal(const PinholeIntrinsics& in, const std::string& source) {
     ThrowInputError(source, "intrinsics.width/height", "non-negative",
                     std::to_string(in.width) + "x" + std::to_string(in.height));
   }
-}
-
-Eigen::Matrix4d Matrix16(const nlohmann::json& j, const std::string& source,
-                         const std::string& field) {
-  if (!j.is_array() || j.size() != 16) {
-    ThrowInputError(
-        source, field, "16 numbers (row-major 4x4)",
-        j.is_array() ? std::to_string(j.size()) + " entries" : std::string(j.type_name()));
-  }
-  Eigen::Matrix4d m;
-  for (int i = 0; i < 16; ++i) {
-    if (!j[i].is_number())
-      ThrowInputError(source, field + "[" + std::to_string(i) + "]", "a number", j[i].dump());
-    m(i / 4, i % 4) = j[i].get<double>();
-  }
-  return m;
 }
 
 CameraCalibration FromCameraJson(const nlohmann::json& j, const std::string& source) {
@@ -90,14 +45,7 @@ CameraCalibration FromCameraJson(const nlohmann::json& j, const std::string& sou
     }
   }
   if (!j.contains("intrinsics")) ThrowInputError(source, "intrinsics", "an object", "missing");
-  const auto& in = j["intrinsics"];
-  cal.intrinsics.fx = Number(in, "fx", source, "intrinsics.");
-  cal.intrinsics.fy = Number(in, "fy", source, "intrinsics.");
-  cal.intrinsics.cx = Number(in, "cx", source, "intrinsics.");
-  cal.intrinsics.cy = Number(in, "cy", source, "intrinsics.");
-  cal.intrinsics.width = static_cast<int>(Number(in, "width", source, "intrinsics."));
-  cal.intrinsics.height = static_cast<int>(Number(in, "height", source, "intrinsics."));
-  cal.intrinsics.Check(source);
+  cal.intrinsics = IntrinsicsFromJson(j["intrinsics"], source);
   if (!j.contains("base_from_camera"))
     ThrowInputError(source, "base_from_camera", "a list of 4x4 matrices", "missing");
   const auto& e = j["base_from_camera"];
@@ -105,13 +53,12 @@ CameraCalibration FromCameraJson(const nlohmann::json& j, const std::string& sou
     ThrowInputError(source, "base_from_camera", "a non-empty list of 4x4 matrices", e.dump());
   }
   if (e[0].is_number()) {
-    cal.base_from_camera = {
-        RigidFromMatrix(Matrix16(e, source, "base_from_camera"), source, "base_from_camera")};
+    cal.base_from_camera = {RigidFromJson(e, source, "base_from_camera")};
     return cal;
   }
   for (size_t t = 0; t < e.size(); ++t) {
     const std::string field = "base_from_camera[" + std::to_string(t) + "]";
-    cal.base_from_camera.push_back(RigidFromMatrix(Matrix16(e[t], source, field), source, field));
+    cal.base_from_camera.push_back(RigidFromJson(e[t], source, field));
   }
   return cal;
 }
@@ -188,13 +135,16 @@ Eigen::Matrix4d AgiBotExtrinsic(const nlohmann::json& item, const std::string& s
 CameraCalibration FromAgiBotJson(const nlohmann::json& j, const std::string& intrinsic_path) {
   const auto& in = j["intrinsic"];
   CameraCalibration cal;
-  cal.intrinsics.fx = Number(in, "fx", intrinsic_path, "intrinsic.");
-  cal.intrinsics.fy = Number(in, "fy", intrinsic_path, "intrinsic.");
-  cal.intrinsics.cx = Number(in, in.contains("ppx") ? "ppx" : "cx", intrinsic_path, "intrinsic.");
-  cal.intrinsics.cy = Number(in, in.contains("ppy") ? "ppy" : "cy", intrinsic_path, "intrinsic.");
+  cal.intrinsics.fx = JsonNumber(in, "fx", intrinsic_path, "intrinsic.");
+  cal.intrinsics.fy = JsonNumber(in, "fy", intrinsic_path, "intrinsic.");
+  cal.intrinsics.cx =
+      JsonNumber(in, in.contains("ppx") ? "ppx" : "cx", intrinsic_path, "intrinsic.");
+  cal.intrinsics.cy =
+      JsonNumber(in, in.contains("ppy") ? "ppy" : "cy", intrinsic_path, "intrinsic.");
   if (in.contains("width") && in.contains("height")) {
-    cal.intrinsics.width = static_cast<int>(Number(in, "width", intrinsic_path, "intrinsic."));
-    cal.intrinsics.height = static_cast<int>(Number(in, "height", intrinsic_path, "intrinsic."));
+    cal.intrinsics.width = static_cast<int>(JsonNumber(in, "width", intrinsic_path, "intrinsic."));
+    cal.intrinsics.height =
+        static_cast<int>(JsonNumber(in, "height", intrinsic_path, "intrinsic."));
   }
   CheckFocal(cal.intrinsics, intrinsic_path);
   const std::string name = fs::path(intrinsic_path).filename().string();
@@ -279,15 +229,12 @@ void WriteCameraCalibration(const CameraCalibration& camera, const std::string& 
   }
   nlohmann::json j;
   const auto& in = camera.intrinsics;
-  j["intrinsics"] = {{"fx", in.fx}, {"fy", in.fy},       {"cx", in.cx},
-                     {"cy", in.cy}, {"width", in.width}, {"height", in.height}};
+  j["intrinsics"] = IntrinsicsToJson(in);
   nlohmann::json list = nlohmann::json::array();
   for (size_t t = 0; t < camera.base_from_camera.size(); ++t) {
     const Eigen::Matrix4d m = camera.base_from_camera[t].matrix();
     RigidFromMatrix(m, json_path, "base_from_camera[" + std::to_string(t) + "]");
-    nlohmann::json row = nlohmann::json::array();
-    for (int i = 0; i < 16; ++i) row.push_back(m(i / 4, i % 4));
-    list.push_back(row);
+    list.push_back(RigidToJson(camera.base_from_camera[t]));
   }
   j["base_from_camera"] = list;
   WriteJsonFile(json_path, j);

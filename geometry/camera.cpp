@@ -96,27 +96,17 @@ Camera Camera::LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
   return c;
 }
 
-namespace {
-
-Eigen::Isometry3d MatrixFromJson(const nlohmann::json& j, const std::string& source,
-                                 const std::string& field) {
-  if (!j.is_array() || j.size() != 16) {
-    ThrowInputError(
-        source, field, "16 numbers (row-major 4x4)",
-        j.is_array() ? std::to_string(j.size()) + " entries" : std::string(j.type_name()));
-  }
-  Eigen::Matrix4d m;
-  for (int i = 0; i < 16; ++i) {
-    if (!j[i].is_number())
-      ThrowInputError(source, field + "[" + std::to_string(i) + "]", "a number", j[i].dump());
-    m(i / 4, i % 4) = j[i].get<double>();
-  }
+Eigen::Isometry3d RigidFromMatrix(const Eigen::Matrix4d& m, const std::string& source,
+                                  const std::string& field) {
+  if (!m.allFinite()) ThrowInputError(source, field, "finite numbers", "NaN or inf");
   const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
-  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4 ||
-      std::abs(R.determinant() - 1) > 1e-4 ||
-      (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
+  const double orth = (R * R.transpose() - Eigen::Matrix3d::Identity()).norm();
+  const double det = R.determinant();
+  const double last = (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm();
+  if (orth > 1e-3 || std::abs(det - 1) > 1e-3 || last > 1e-9) {
     ThrowInputError(source, field, "a rigid transform (rotation + translation, last row 0 0 0 1)",
-                    "a matrix that is not");
+                    "|R R^T - I| = " + ToString(orth) + ", det R = " + ToString(det) +
+                        ", last row error " + ToString(last));
   }
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   t.linear() = R;
@@ -124,21 +114,55 @@ Eigen::Isometry3d MatrixFromJson(const nlohmann::json& j, const std::string& sou
   return t;
 }
 
-nlohmann::json MatrixToJson(const Eigen::Isometry3d& t) {
+Eigen::Isometry3d RigidFromJson(const nlohmann::json& j, const std::string& source,
+                                const std::string& field) {
+  if (!j.is_array() || j.size() != 16) {
+    ThrowInputError(
+        source, field, "16 numbers (row-major 4x4)",
+        j.is_array() ? std::to_string(j.size()) + " entries" : std::string(j.type_name()));
+  }
+  Eigen::Matrix4d m;
+  for (int i = 0; i < 16; ++i) {
+    if (!j[i].is_number()) {
+      ThrowInputError(source, field + "[" + std::to_string(i) + "]", "a number", j[i].dump());
+    }
+    m(i / 4, i % 4) = j[i].get<double>();
+  }
+  return RigidFromMatrix(m, source, field);
+}
+
+nlohmann::json RigidToJson(const Eigen::Isometry3d& t) {
   nlohmann::json j = nlohmann::json::array();
   const Eigen::Matrix4d m = t.matrix();
   for (int i = 0; i < 16; ++i) j.push_back(m(i / 4, i % 4));
   return j;
 }
 
-double NumberField(const nlohmann::json& obj, const char* key, const std::string& source,
-                   const std::string& prefix) {
-  if (!obj.contains(key)) ThrowInputError(source, prefix + key, "a number", "missing");
+double JsonNumber(const nlohmann::json& obj, const std::string& key, const std::string& source,
+                  const std::string& prefix) {
+  if (!obj.is_object() || !obj.contains(key)) {
+    ThrowInputError(source, prefix + key, "a number", "missing");
+  }
   if (!obj[key].is_number()) ThrowInputError(source, prefix + key, "a number", obj[key].dump());
   return obj[key].get<double>();
 }
 
-}  // namespace
+PinholeIntrinsics IntrinsicsFromJson(const nlohmann::json& j, const std::string& source) {
+  PinholeIntrinsics k;
+  k.fx = JsonNumber(j, "fx", source, "intrinsics.");
+  k.fy = JsonNumber(j, "fy", source, "intrinsics.");
+  k.cx = JsonNumber(j, "cx", source, "intrinsics.");
+  k.cy = JsonNumber(j, "cy", source, "intrinsics.");
+  k.width = static_cast<int>(JsonNumber(j, "width", source, "intrinsics."));
+  k.height = static_cast<int>(JsonNumber(j, "height", source, "intrinsics."));
+  k.Check(source);
+  return k;
+}
+
+nlohmann::json IntrinsicsToJson(const PinholeIntrinsics& in) {
+  return {{"fx", in.fx}, {"fy", in.fy},       {"cx", in.cx},
+          {"cy", in.cy}, {"width", in.width}, {"height", in.height}};
+}
 
 Camera CameraFromJson(const nlohmann::json& j, const std::string& source) {
   if (!j.is_object()) ThrowInputError(source, "", "a JSON object", j.type_name());
@@ -152,22 +176,15 @@ Camera CameraFromJson(const nlohmann::json& j, const std::string& source) {
     }
   }
   if (!j.contains("intrinsics")) ThrowInputError(source, "intrinsics", "an object", "missing");
-  const auto& in = j["intrinsics"];
   Camera c;
-  c.intrinsics.fx = NumberField(in, "fx", source, "intrinsics.");
-  c.intrinsics.fy = NumberField(in, "fy", source, "intrinsics.");
-  c.intrinsics.cx = NumberField(in, "cx", source, "intrinsics.");
-  c.intrinsics.cy = NumberField(in, "cy", source, "intrinsics.");
-  c.intrinsics.width = static_cast<int>(NumberField(in, "width", source, "intrinsics."));
-  c.intrinsics.height = static_cast<int>(NumberField(in, "height", source, "intrinsics."));
-  c.intrinsics.Check(source);
+  c.intrinsics = IntrinsicsFromJson(j["intrinsics"], source);
   const bool fixed = j.contains("camera_from_world"), mounted = j.contains("mount");
   if (fixed == mounted) {
     ThrowInputError(source, "camera_from_world / mount", "exactly one of the two",
                     fixed ? "both" : "neither");
   }
   if (fixed)
-    c.camera_from_world = MatrixFromJson(j["camera_from_world"], source, "camera_from_world");
+    c.camera_from_world = RigidFromJson(j["camera_from_world"], source, "camera_from_world");
   if (mounted) {
     const auto& m = j["mount"];
     if (!m.contains("link") || !m["link"].is_string()) {
@@ -176,11 +193,11 @@ Camera CameraFromJson(const nlohmann::json& j, const std::string& source) {
     }
     c.mount_link = m["link"].get<std::string>();
     if (m.contains("link_from_camera")) {
-      c.link_from_camera = MatrixFromJson(m["link_from_camera"], source, "mount.link_from_camera");
+      c.link_from_camera = RigidFromJson(m["link_from_camera"], source, "mount.link_from_camera");
     }
   }
-  if (j.contains("near")) c.near = NumberField(j, "near", source, "");
-  if (j.contains("far")) c.far = NumberField(j, "far", source, "");
+  if (j.contains("near")) c.near = JsonNumber(j, "near", source, "");
+  if (j.contains("far")) c.far = JsonNumber(j, "far", source, "");
   if (!(c.near > 0 && c.far > c.near)) {
     ThrowInputError(source, "near/far", "0 < near < far",
                     ToString(c.near) + ", " + ToString(c.far));
@@ -190,14 +207,12 @@ Camera CameraFromJson(const nlohmann::json& j, const std::string& source) {
 
 nlohmann::json CameraToJson(const Camera& camera) {
   nlohmann::json j;
-  const auto& in = camera.intrinsics;
-  j["intrinsics"] = {{"fx", in.fx}, {"fy", in.fy},       {"cx", in.cx},
-                     {"cy", in.cy}, {"width", in.width}, {"height", in.height}};
+  j["intrinsics"] = IntrinsicsToJson(camera.intrinsics);
   if (camera.mount_link.empty()) {
-    j["camera_from_world"] = MatrixToJson(camera.camera_from_world);
+    j["camera_from_world"] = RigidToJson(camera.camera_from_world);
   } else {
     j["mount"] = {{"link", camera.mount_link},
-                  {"link_from_camera", MatrixToJson(camera.link_from_camera)}};
+                  {"link_from_camera", RigidToJson(camera.link_from_camera)}};
   }
   j["near"] = camera.near;
   j["far"] = camera.far;

@@ -54,6 +54,23 @@ struct Camera {
                        const Eigen::Vector3d& up, const PinholeIntrinsics& intrinsics);
 };
 
+/// A rigid transform from a 4x4 matrix. Throws InputError(source, field) for NaN/inf, a rotation
+/// part that is not orthonormal with det +1 (tolerance 1e-3: real calibration files are
+/// orthonormal to about 1e-6) or a last row other than 0 0 0 1.
+Eigen::Isometry3d RigidFromMatrix(const Eigen::Matrix4d& m, const std::string& source,
+                                  const std::string& field);
+/// A rigid transform from 16 numbers (row-major 4x4); errors as RigidFromMatrix.
+Eigen::Isometry3d RigidFromJson(const nlohmann::json& j, const std::string& source,
+                                const std::string& field);
+/// 16 numbers, row-major.
+nlohmann::json RigidToJson(const Eigen::Isometry3d& t);
+/// obj[key] as a number; InputError(source, prefix + key) when missing or not a number.
+double JsonNumber(const nlohmann::json& obj, const std::string& key, const std::string& source,
+                  const std::string& prefix = "");
+/// {"fx","fy","cx","cy","width","height"} (checked with PinholeIntrinsics::Check).
+PinholeIntrinsics IntrinsicsFromJson(const nlohmann::json& j, const std::string& source);
+nlohmann::json IntrinsicsToJson(const PinholeIntrinsics& intrinsics);
+
 /// JSON form:
 /// { "intrinsics": {"fx":..,"fy":..,"cx":..,"cy":..,"width":..,"height":..},
 ///   "camera_from_world": [16 numbers, row-major 4x4]            (world-fixed), or
