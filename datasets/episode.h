@@ -192,7 +192,9 @@ void WriteMasksH5(const std::vector<cv::Mat>& masks, const std::string& h5_path)
 class EpisodeWriter {
  public:
   struct Options {
-    std::string video_fourcc = "avc1";  ///< H.264 (falls back to "mp4v" when unavailable)
+    /// mp4v (MPEG-4 part 2) by default: byte-reproducible here. "avc1" (H.264, x264) and "av01"
+    /// also encode, but x264's output varies between runs (docs/SYNTH.md).
+    std::string video_fourcc = "mp4v";
     std::string masks = "masks";        ///< mask folder name
     std::string camera_name = "head";   ///< video <name>_color.mp4
   };

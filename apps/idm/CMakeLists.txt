@@ -1,7 +1,7 @@
 # The CLI: `idm <command>`. Commands live in the idm_cli library (tested in tests/apps); main.cpp
 # only dispatches.
 idm_add_library(NAME cli
-  SRCS cli.cpp progress.cpp robot_flags.cpp cmd_robot.cpp cmd_demo.cpp cmd_dataset.cpp
+  SRCS cli.cpp progress.cpp robot_flags.cpp cmd_robot.cpp cmd_demo.cpp cmd_dataset.cpp cmd_synth.cpp
   PUBLIC_DEPS idm::libidm idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})
 add_executable(idm main.cpp)
@@ -9,5 +9,3 @@ target_link_libraries(idm PRIVATE idm::cli)
 # build/bin/idm, the path the README uses.
 set_target_properties(idm PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
 
-# Commands contributed by other files (target_sources on idm_cli).
-include(${CMAKE_CURRENT_SOURCE_DIR}/synth.cmake OPTIONAL)

@@ -14,6 +14,7 @@ const std::vector<Command>& Commands() {
       {"demo", "render the built-in robot from its head camera and report arm occupancy", RunDemo},
       {"dataset", "summarise (info) or check (check) a dataset in the AgiBot World layout",
        RunDataset},
+      {"synth", "generate the synthetic truncation benchmark (AgiBot World layout)", RunSynth},
       {"robot", "inspect, pose and render robot descriptions (info, render, export-builtin)",
        RunRobot},
   };

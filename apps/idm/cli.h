@@ -48,6 +48,7 @@ int RunRobotRender(int argc, char** argv);
 int RunRobotExportBuiltin(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunDataset(int argc, char** argv);
+int RunSynth(int argc, char** argv);
 int RunDatasetInfo(int argc, char** argv);
 int RunDatasetCheck(int argc, char** argv);
 

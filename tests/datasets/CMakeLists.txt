@@ -6,5 +6,7 @@ idm_add_test(NAME datasets
     agibot_samples_test.cpp
     npy_test.cpp
   DEPS idm::datasets ${OpenCV_LIBS})
-include(${CMAKE_CURRENT_SOURCE_DIR}/synth_tests.cmake OPTIONAL)
+# The synthetic benchmark end to end (small runs at 64x64), trajectories, mask corruption.
+idm_add_test(NAME synth SRCS synth_test.cpp trajectory_test.cpp mask_corruption_test.cpp
+  DEPS idm::datasets)
 idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::datasets ${OpenCV_LIBS})

@@ -1,0 +1,355 @@
+#include "datasets/synth.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "datasets/episode_index.h"
+#include "datasets/synth_tasks.h"
+#include "geometry/builtin_robot.h"
+#include "geometry/error.h"
+#include "geometry/io.h"
+#include "geometry/kinematics.h"
+
+namespace idm {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path TempDir(const std::string& name) {
+  // Per process, so concurrent test runs do not share folders.
+  const fs::path p =
+      fs::temp_directory_path() / ("idm_synth_test_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(p);
+  return p;
+}
+
+// 4 episodes of ~30 frames at 64x64 (fps 4 gives 6-10 s = 24-40 frames).
+SynthOptions Small(const fs::path& out) {
+  SynthOptions o;
+  o.out = out.string();
+  o.episodes = 4;
+  o.tasks = 10;
+  o.seed = 7;
+  o.width = o.height = 64;
+  o.fps = 4;
+  o.corrupt_fraction = 0.5;
+  return o;
+}
+
+std::map<std::string, std::string> ReadTree(const fs::path& root) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(root)) {
+    if (!e.is_regular_file()) continue;
+    std::ifstream in(e.path(), std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    files[fs::relative(e.path(), root).string()] = ss.str();
+  }
+  return files;
+}
+
+// Relative paths that differ (or exist on one side only).
+std::vector<std::string> DiffTrees(const fs::path& a, const fs::path& b) {
+  const auto fa = ReadTree(a), fb = ReadTree(b);
+  std::vector<std::string> diff;
+  for (const auto& [path, bytes] : fa) {
+    const auto it = fb.find(path);
+    if (it == fb.end() || it->second != bytes) diff.push_back(path);
+  }
+  for (const auto& [path, bytes] : fb)
+    if (!fa.count(path)) diff.push_back(path + " (only in " + b.string() + ")");
+  return diff;
+}
+
+std::string Join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += x + "\n";
+  return s;
+}
+
+bool Same(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+// One uninterrupted small run shared by the tests below.
+class SynthRun : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(TempDir("run"));
+    summary_ = new SynthSummary(RunSynth(Small(*dir_)));
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*dir_);
+    delete dir_;
+    delete summary_;
+  }
+  static fs::path* dir_;
+  static SynthSummary* summary_;
+};
+fs::path* SynthRun::dir_ = nullptr;
+SynthSummary* SynthRun::summary_ = nullptr;
+
+TEST(SynthOptions, BadOptionsGiveInputError) {
+  const fs::path bad_dir = TempDir("bad");
+  const SynthOptions good = Small(bad_dir);
+  EXPECT_NO_THROW(good.Check());
+  auto expect_bad = [&](const std::function<void(SynthOptions&)>& edit, const std::string& field) {
+    SynthOptions o = good;
+    edit(o);
+    try {
+      o.Check();
+      ADD_FAILURE() << "no error for " << field;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(RunSynth(o), InputError) << field;
+  };
+  expect_bad([](SynthOptions& o) { o.episodes = 0; }, "--episodes");
+  expect_bad([](SynthOptions& o) { o.tasks = 0; }, "--tasks");
+  expect_bad([](SynthOptions& o) { o.width = 0; }, "--size");
+  expect_bad([](SynthOptions& o) { o.height = 5000; }, "--size");
+  expect_bad([](SynthOptions& o) { o.fps = 0; }, "--fps");
+  expect_bad([](SynthOptions& o) { o.eval_fraction = 1.5; }, "eval_fraction");
+  expect_bad([](SynthOptions& o) { o.corrupt_fraction = -0.1; }, "--corrupt-fraction");
+  expect_bad([](SynthOptions& o) { o.heavy_threshold = 0; }, "--heavy-threshold");
+  expect_bad([](SynthOptions& o) { o.out = ""; }, "--out");
+  EXPECT_FALSE(fs::exists(bad_dir));  // nothing written for bad options
+}
+
+TEST(Synth, TemplatesReachTheirWaypointsSmoothly) {
+  // One episode of every template: IK waypoints reached within 1 mm at their frames, joint
+  // speeds within the limits, actions = next state, 6-10 s per episode.
+  SynthOptions o = Small(TempDir("waypoints"));
+  o.episodes = 10;
+  SynthGenerator gen(o);
+  const RobotModel& model = gen.model();
+  const ActionLayout layout = DetectActionLayout(model);
+  const Eigen::VectorXd home = NamedPose(model, "home");
+  const int end[2] = {model.LinkIndex("gripper_l_center_link"),
+                      model.LinkIndex("gripper_r_center_link")};
+  KinematicsData data(model);
+  for (int i = 0; i < 10; ++i) {
+    const SynthEpisode e = gen.Generate(i);
+    const Episode& ep = e.episode;
+    const int T = ep.NumFrames();
+    ASSERT_GT(T, 0);
+    EXPECT_GE(T / o.fps, 6.0) << i;
+    EXPECT_LE(T / o.fps, 10.5) << i;
+    EXPECT_EQ(ep.task, SynthTaskId(i));
+    EXPECT_EQ(ep.state_joint.rows(), T);
+    EXPECT_EQ(ep.state_joint.cols(), 14);
+    EXPECT_EQ(ep.state_effector.cols(), 2);
+    EXPECT_EQ(ep.timestamp_ns[1] - ep.timestamp_ns[0], 250000000);
+    EXPECT_EQ(static_cast<int>(e.frames.size()), T);
+    EXPECT_EQ(static_cast<int>(e.masks.size()), T);
+    EXPECT_EQ(static_cast<int>(ep.occupancy.size()), T);
+    for (int t = 0; t + 1 < T; ++t) {
+      EXPECT_EQ(ep.action_joint.row(t), ep.state_joint.row(t + 1));
+      EXPECT_EQ(ep.action_effector.row(t), ep.state_effector.row(t + 1));
+      const double speed =
+          (ep.state_joint.row(t + 1) - ep.state_joint.row(t)).cwiseAbs().maxCoeff();
+      EXPECT_LE(speed * o.fps, 3.14) << "episode " << i << " frame " << t;
+    }
+    EXPECT_GE(ep.state_effector.minCoeff(), 0.0);
+    EXPECT_LE(ep.state_effector.maxCoeff(), 120.0);
+    ASSERT_FALSE(e.waypoints.empty());
+    for (const auto& w : e.waypoints) {
+      ASSERT_LT(w.frame, T);
+      Eigen::VectorXd a(16);
+      a << ep.state_joint.row(w.frame).head<7>().transpose(), ep.state_effector(w.frame, 0) / 120.0,
+          ep.state_joint.row(w.frame).tail<7>().transpose(), ep.state_effector(w.frame, 1) / 120.0;
+      ForwardKinematics(model, layout.QFromAction(model, a, home), &data);
+      const double err = (data.world_from_link[end[w.side]].translation() - w.target).norm();
+      EXPECT_LT(err, 1e-3) << "episode " << i << " waypoint at frame " << w.frame;
+    }
+  }
+}
+
+TEST(Synth, GraspedObjectsMoveWithTheGripper) {
+  const RobotModel model = LoadRobot("builtin");
+  const synth::RobotSetup setup = synth::MakeRobotSetup(model, 64, 64);
+  synth::Rng rng(3);
+  const synth::TableSpec table = synth::RandomTable(&rng);
+  for (int tmpl : {0, 1, 2, 8}) {
+    std::optional<synth::EpisodeMotion> m;
+    synth::TaskPlan plan;
+    for (int attempt = 0; attempt < 10 && !m; ++attempt) {
+      plan = synth::PlanTask(tmpl, setup, table, &rng);
+      m = synth::SolveMotion(setup, plan, 15.0);
+    }
+    ASSERT_TRUE(m) << tmpl;
+    KinematicsData data(model);
+    std::vector<Eigen::Isometry3d> center[2];
+    for (int t = 0; t < m->num_frames; ++t) {
+      ForwardKinematics(model, m->q.row(t).transpose(), &data);
+      for (int s = 0; s < 2; ++s) center[s].push_back(data.world_from_link[setup.end_link[s]]);
+    }
+    int checked = 0;
+    for (const synth::AttachEvent& a : plan.attach) {
+      if (!a.attach || a.slide) continue;
+      const int f0 = static_cast<int>(std::lround(a.time * 15.0));
+      int f1 = m->num_frames - 1;  // release by the same arm
+      for (const synth::AttachEvent& r : plan.attach) {
+        if (!r.attach && r.object == a.object && r.arm == a.arm && r.time > a.time) {
+          f1 = std::min(f1, static_cast<int>(std::lround(r.time * 15.0)));
+        }
+      }
+      for (const synth::AttachEvent& r : plan.attach) {  // or an attach by the other arm
+        if (r.attach && r.object == a.object && r.arm != a.arm && r.time > a.time) {
+          f1 = std::min(f1, static_cast<int>(std::lround(r.time * 15.0)));
+        }
+      }
+      const auto& pose = m->object_pose[a.object];
+      const Eigen::Isometry3d rel = center[a.arm][f0].inverse() * pose[f0];
+      for (int t = f0; t <= f1; ++t) {
+        const Eigen::Isometry3d r = center[a.arm][t].inverse() * pose[t];
+        EXPECT_LT((r.translation() - rel.translation()).norm(), 1e-9) << tmpl << " frame " << t;
+        EXPECT_LT((r.linear() - rel.linear()).norm(), 1e-9) << tmpl << " frame " << t;
+        EXPECT_GT(m->closed(t, a.arm), 0.2) << tmpl << " frame " << t;
+      }
+      double moved = 0;
+      for (int t = f0; t <= f1; ++t)
+        moved = std::max(moved, (pose[t].translation() - pose[f0].translation()).norm());
+      EXPECT_GT(moved, 0.05) << tmpl;
+      ++checked;
+    }
+    EXPECT_GT(checked, 0) << tmpl;
+    // Objects end upright on their support (settled after release).
+    for (size_t o = 0; o < plan.objects.size(); ++o) {
+      const Eigen::Isometry3d& last = m->object_pose[o].back();
+      EXPECT_NEAR(last.linear().col(2).z(), 1.0, 1e-9) << tmpl << " object " << o;
+    }
+  }
+}
+
+TEST_F(SynthRun, SameSeedSameBytes) {
+  const fs::path again = TempDir("again");
+  const SynthSummary s = RunSynth(Small(again));
+  EXPECT_EQ(s.episodes_written, 4);
+  EXPECT_EQ(s.frames, summary_->frames);
+  const std::vector<std::string> diff = DiffTrees(*dir_, again);
+  EXPECT_TRUE(diff.empty()) << "files differ between two runs with the same seed:\n" << Join(diff);
+  fs::remove_all(again);
+}
+
+TEST_F(SynthRun, ResumeRewritesAnInterruptedEpisode) {
+  const fs::path copy = TempDir("resume");
+  fs::copy(*dir_, copy, fs::copy_options::recursive);
+  // A run killed while writing episode 2: no COMPLETE marker, one file missing.
+  const std::string task = SynthTaskId(2), id = SynthEpisodeId(2);
+  ASSERT_TRUE(fs::remove(copy / "observations" / task / id / "COMPLETE"));
+  ASSERT_TRUE(fs::remove(copy / "observations" / task / id / "videos" / "head_color.mp4"));
+  const SynthSummary s = RunSynth(Small(copy));
+  EXPECT_EQ(s.episodes_written, 1);
+  EXPECT_EQ(s.episodes_skipped, 3);
+  EXPECT_EQ(s.frames, summary_->frames);
+  EXPECT_EQ(s.heavy_fraction, summary_->heavy_fraction);
+  const std::vector<std::string> diff = DiffTrees(*dir_, copy);
+  EXPECT_TRUE(diff.empty()) << "resumed run differs from the uninterrupted one:\n" << Join(diff);
+  fs::remove_all(copy);
+}
+
+TEST_F(SynthRun, RefusesAFolderMadeWithOtherOptions) {
+  SynthOptions o = Small(*dir_);
+  o.seed = 8;
+  try {
+    RunSynth(o);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("synth_config.json"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(SynthRun, WritesIndexHistogramAndCalibration) {
+  const SynthSummary& s = *summary_;
+  EXPECT_EQ(s.episodes_written, 4);
+  EXPECT_EQ(s.train_episodes + s.eval_episodes, 4);
+  EXPECT_EQ(s.eval_episodes, 1);  // round(0.2 * 4)
+  const EpisodeIndex index = LoadEpisodeIndex((*dir_ / "episodes.csv").string());
+  ASSERT_EQ(index.entries.size(), 4u);
+  EXPECT_EQ(index.Split("eval").size(), 1u);
+  const nlohmann::json hist = ReadJsonFile((*dir_ / "occupancy_histogram.json").string());
+  int64_t total = 0;
+  for (int64_t c : hist.at("counts").get<std::vector<int64_t>>()) total += c;
+  EXPECT_EQ(total, s.frames);
+  EXPECT_EQ(hist.at("frames").get<int64_t>(), s.frames);
+  EXPECT_TRUE(fs::exists(*dir_ / "occupancy_histogram.csv"));
+  EXPECT_TRUE(fs::exists(*dir_ / "synth_tasks.json"));
+
+  const std::vector<EpisodeRef> refs = ListEpisodes(dir_->string());
+  ASSERT_EQ(refs.size(), 4u);
+  const Camera nominal = BuiltinHeadCamera(64, 64);
+  for (const EpisodeRef& ref : refs) {
+    EXPECT_TRUE(ref.complete);
+    const Episode ep = ReadEpisode(ref);
+    ASSERT_TRUE(ep.camera);
+    EXPECT_DOUBLE_EQ(ep.camera->intrinsics.fx, nominal.intrinsics.fx);
+    EXPECT_EQ(ep.camera->base_from_camera.size(), 1u);
+    EXPECT_EQ(ep.occupancy.size(), static_cast<size_t>(ep.NumFrames()));
+    const nlohmann::json meta =
+        ReadJsonFile((*dir_ / "parameters" / ref.task / ref.episode / "synth.json").string());
+    EXPECT_NE(meta["camera"]["true"]["intrinsics"]["fx"].get<double>(), nominal.intrinsics.fx);
+    EXPECT_EQ(meta["frames"].get<int>(), ep.NumFrames());
+  }
+}
+
+TEST_F(SynthRun, CorruptedMasksDifferOnlyOnFlaggedFrames) {
+  EXPECT_EQ(summary_->corrupted_episodes, 2);  // round(0.5 * 4)
+  EXPECT_GT(summary_->corrupted_frames, 0);
+  DatasetOptions corrupted_opt;
+  corrupted_opt.masks = "masks_corrupted";
+  int corrupted_episodes = 0;
+  const std::vector<EpisodeRef> corrupted_refs = ListEpisodes(dir_->string(), corrupted_opt);
+  const std::vector<EpisodeRef> refs = ListEpisodes(dir_->string());
+  ASSERT_EQ(refs.size(), corrupted_refs.size());
+  for (size_t i = 0; i < refs.size(); ++i) {
+    const EpisodeRef& ref = refs[i];
+    ASSERT_EQ(corrupted_refs[i].episode, ref.episode);
+    const Episode ep = ReadEpisode(ref);
+    const std::vector<cv::Mat> clean = ReadMasks(ref);
+    const std::vector<cv::Mat> bad = ReadMasks(corrupted_refs[i], corrupted_opt);
+    ASSERT_EQ(clean.size(), static_cast<size_t>(ep.NumFrames()));
+    ASSERT_EQ(bad.size(), clean.size());
+    ASSERT_EQ(ep.mask_corrupted.size(), clean.size());
+    int flagged = 0;
+    for (size_t t = 0; t < clean.size(); ++t) {
+      if (ep.mask_corrupted[t]) {
+        ++flagged;
+        EXPECT_FALSE(Same(clean[t], bad[t])) << ref.episode << " frame " << t;
+      } else {
+        EXPECT_TRUE(Same(clean[t], bad[t])) << ref.episode << " frame " << t;
+      }
+    }
+    corrupted_episodes += flagged > 0;
+  }
+  EXPECT_EQ(corrupted_episodes, 2);
+}
+
+TEST(Synth, OccupancyCoversTheTruncationBand) {
+  // 10 episodes (one per template) at 64x64: occupancy spans light and heavy truncation.
+  SynthOptions o = Small(TempDir("band"));
+  o.episodes = 10;
+  o.corrupt_fraction = 0;
+  const SynthSummary s = RunSynth(o);
+  const OccupancyHistogram& h = s.histogram;
+  EXPECT_LT(h.min, 0.05);
+  EXPECT_GT(h.max, 0.2);
+  EXPECT_GE(s.heavy_fraction, 0.2);
+  EXPECT_LE(s.heavy_fraction, 0.6);
+  EXPECT_EQ(s.corrupted_episodes, 0);
+  EXPECT_FALSE(fs::exists(fs::path(o.out) / "observations" / SynthTaskId(0) / SynthEpisodeId(0) /
+                          "masks_corrupted"));
+  fs::remove_all(o.out);
+}
+
+}  // namespace
+}  // namespace idm
