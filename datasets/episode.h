@@ -195,8 +195,8 @@ class EpisodeWriter {
     /// mp4v (MPEG-4 part 2) by default: byte-reproducible here. "avc1" (H.264, x264) and "av01"
     /// also encode, but x264's output varies between runs (docs/SYNTH.md).
     std::string video_fourcc = "mp4v";
-    std::string masks = "masks";        ///< mask folder name
-    std::string camera_name = "head";   ///< video <name>_color.mp4
+    std::string masks = "masks";       ///< mask folder name
+    std::string camera_name = "head";  ///< video <name>_color.mp4
   };
   struct WriteResult {
     std::string video_fourcc;  ///< codec actually used ("" when no frames were given)
