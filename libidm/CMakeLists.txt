@@ -1,6 +1,12 @@
 # libidm: models, training and inference (libtorch). The only library that includes torch headers.
 idm_add_library(NAME libidm
   SRCS torch_runtime.cpp
+       models/model_config.cpp
+       models/encoders.cpp
+       models/stableidm.cpp
+       models/baselines.cpp
+       models/factory.cpp
   PUBLIC_DEPS idm::datasets
-  PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog)
+  PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json
+  PCH <torch/torch.h> <torch/script.h>)
 target_compile_options(idm_libidm PRIVATE ${TORCH_CXX_FLAGS})

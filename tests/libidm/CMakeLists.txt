@@ -1,1 +1,8 @@
-idm_add_test(NAME libidm SRCS torch_runtime_test.cpp DEPS idm::libidm)
+idm_add_test(NAME libidm
+  SRCS torch_runtime_test.cpp
+       model_config_test.cpp
+       stableidm_test.cpp
+       baselines_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+target_compile_options(test_libidm PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_libidm PRIVATE <torch/torch.h> <torch/script.h> <gtest/gtest.h>)

@@ -1,0 +1,100 @@
+// Directional Feature Aggregation (paper Sec. DFA) and its extension point.
+//
+//   z_t = (+)_{k=1..A} ( w_{t,k} < D_{theta_k}(G~_t (.) M_t) >_{M_t} ),  w_t = softmax(U g_t / tau)
+//
+// (+) is concatenation: z_t has A * P channels (P = channels per direction). Each D_theta is a
+// DirectionalExtractor made by name from a registry, so researchers add their own operator with
+// RegisterDirectionalExtractor (see docs/MODELS.md for a compilable example).
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+namespace idm {
+
+/// <x>_M: sum(x * m) / max(sum(m), 1) over the grid (the exact masked mean once the mask covers at
+/// least one cell). x [N,C,h,w], m [N,1,h,w] in [0,1] -> [N,C]. An empty mask gives 0 (no NaN).
+torch::Tensor MaskedAveragePool(const torch::Tensor& x, const torch::Tensor& mask);
+
+/// Resamples x [N,C,h,w] rotated by `angle_rad` (counter-clockwise in the image, pixel-aspect
+/// correct, bilinear, zeros outside): output(p) = x(R(-angle) p) about the grid centre.
+torch::Tensor RotateGrid(const torch::Tensor& x, double angle_rad);
+
+struct DirectionalExtractorOptions {
+  double angle_deg = 0;     ///< theta_k in [0,180), counter-clockwise from the image +x axis
+  int64_t channels = 0;     ///< C in = C out
+  int64_t kernel_size = 7;  ///< dfa.kernel_size (extractors may ignore it)
+};
+
+/// D_theta: grid [N,C,h,w] (already multiplied by the mask) and mask [N,1,h,w] -> [N,C,h,w].
+class DirectionalExtractorImpl : public torch::nn::Module {
+ public:
+  virtual torch::Tensor forward(const torch::Tensor& grid, const torch::Tensor& mask) = 0;
+};
+
+using DirectionalExtractorFactory =
+    std::function<std::shared_ptr<DirectionalExtractorImpl>(const DirectionalExtractorOptions&)>;
+
+/// Adds (or replaces) an extractor under `name`; thread-safe. Built in: "line", "rotate_pool".
+void RegisterDirectionalExtractor(const std::string& name, DirectionalExtractorFactory factory);
+bool IsDirectionalExtractorRegistered(const std::string& name);
+std::vector<std::string> DirectionalExtractorNames();
+/// Throws InputError("model config", "dfa.extractor", ...) for an unknown name.
+std::shared_ptr<DirectionalExtractorImpl> MakeDirectionalExtractor(
+    const std::string& name, const DirectionalExtractorOptions& options);
+
+/// "line": depthwise k x k conv whose taps lie on a line through the centre at theta (L = k
+/// learnable taps per channel, splatted bilinearly into the kernel), then 1x1 conv and GELU.
+class LineExtractorImpl : public DirectionalExtractorImpl {
+ public:
+  explicit LineExtractorImpl(const DirectionalExtractorOptions& options);
+  torch::Tensor forward(const torch::Tensor& grid, const torch::Tensor& mask) override;
+  /// Depthwise kernel [C,1,k,k] (taps x splat).
+  torch::Tensor Kernel() const;
+
+ private:
+  torch::Tensor taps_, splat_;
+  torch::nn::Conv2d pointwise_{nullptr};
+  int64_t k_ = 1, channels_ = 0;
+};
+
+/// "rotate_pool": rotate the grid by -theta, masked average along the (now horizontal) theta
+/// axis, broadcast back along it, rotate back by +theta, then GELU(1x1 conv of [x, strip]).
+class RotatePoolExtractorImpl : public DirectionalExtractorImpl {
+ public:
+  explicit RotatePoolExtractorImpl(const DirectionalExtractorOptions& options);
+  torch::Tensor forward(const torch::Tensor& grid, const torch::Tensor& mask) override;
+
+ private:
+  double angle_rad_ = 0;
+  torch::nn::Conv2d pointwise_{nullptr};
+};
+
+struct DfaOutput {
+  torch::Tensor z;        ///< [N, A*P]
+  torch::Tensor weights;  ///< [N, A], rows sum to 1
+};
+
+class DfaImpl : public torch::nn::Module {
+ public:
+  DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t per_direction,
+          const std::string& extractor, int64_t kernel_size, double tau);
+  /// grid [N,C,h,w], global [N,Cg], mask [N,1,h,w].
+  DfaOutput forward(const torch::Tensor& grid, const torch::Tensor& global,
+                    const torch::Tensor& mask);
+  int angles() const { return angles_; }
+
+ private:
+  int angles_ = 4;
+  double tau_ = 1.0;
+  std::vector<std::shared_ptr<DirectionalExtractorImpl>> extractors_;
+  std::vector<torch::nn::Linear> projections_;
+  torch::nn::Linear context_{nullptr};  ///< U
+};
+TORCH_MODULE(Dfa);
+
+}  // namespace idm

@@ -1,0 +1,78 @@
+#include <cstdio>
+
+#include "datasets/window_dataset.h"
+#include "geometry/error.h"
+#include "libidm/models/baselines.h"
+#include "libidm/models/model_factory.h"
+#include "libidm/models/stableidm.h"
+
+namespace idm {
+
+std::shared_ptr<IdmModelImpl> MakeModelModule(const ModelConfig& config,
+                                              const std::string& source) {
+  config.Check(source);
+  if (config.IsStableIdmFamily()) {
+    if (config.use_dfa && !IsDirectionalExtractorRegistered(config.dfa.extractor)) {
+      std::string known;
+      for (const auto& n : DirectionalExtractorNames()) known += (known.empty() ? "" : ", ") + n;
+      ThrowInputError(source, "dfa.extractor", "a registered extractor (" + known + ")",
+                      "'" + config.dfa.extractor + "'");
+    }
+    return std::make_shared<StableIdmImpl>(config, source);
+  }
+  if (config.model == "resnet") return std::make_shared<ResNetMlpImpl>(config, source);
+  if (config.model == "anypos") return std::make_shared<AnyPosImpl>(config, source);
+  if (config.model == "vidar") return std::make_shared<VidarImpl>(config, source);
+  ThrowInputError(source, "model", "a known model", "'" + config.model + "'");
+}
+
+ModelHandle MakeModel(const ModelConfig& config, const std::string& source) {
+  ModelHandle h;
+  h.config = config;
+  h.module = MakeModelModule(config, source);
+  return h;
+}
+
+int64_t ModelHandle::NumParameters(bool trainable_only) const {
+  if (!module) return 0;
+  int64_t n = 0;
+  for (const auto& p : module->parameters()) {
+    if (!trainable_only || p.requires_grad()) n += p.numel();
+  }
+  return n;
+}
+
+std::string ModelHandle::Summary() const {
+  char buf[256];
+  std::snprintf(buf, sizeof(buf), "%s (%s): %.3f M parameters, encoder %s, %dx%d px, window %d",
+                config.model.c_str(), config.preset.c_str(), NumParameters() / 1e6,
+                config.encoder.type.c_str(), config.image_height, config.image_width,
+                config.window);
+  return buf;
+}
+
+ClipTensors ClipTensorsFromBatch(const WindowBatch& batch) {
+  const int64_t b = batch.batch, k = batch.window, h = batch.height, w = batch.width;
+  IDM_ASSERT(static_cast<int64_t>(batch.rgb.size()) == b * k * h * w * 3, "rgb size mismatch");
+  IDM_ASSERT(static_cast<int64_t>(batch.mask.size()) == b * k * h * w, "mask size mismatch");
+  ClipTensors t;
+  auto u8 = torch::TensorOptions().dtype(torch::kUInt8);
+  torch::Tensor rgb = torch::from_blob(const_cast<uint8_t*>(batch.rgb.data()), {b, k, h, w, 3}, u8)
+                          .permute({0, 1, 4, 2, 3})
+                          .to(torch::kFloat32)
+                          .div(255.0);
+  const torch::Tensor mean = torch::tensor({0.485f, 0.456f, 0.406f}).view({1, 1, 3, 1, 1});
+  const torch::Tensor stdev = torch::tensor({0.229f, 0.224f, 0.225f}).view({1, 1, 3, 1, 1});
+  t.images = ((rgb - mean) / stdev).contiguous();
+  t.masks = torch::from_blob(const_cast<uint8_t*>(batch.mask.data()), {b, k, 1, h, w}, u8)
+                .to(torch::kFloat32);
+  t.actions = torch::from_blob(
+                  const_cast<float*>(batch.actions.data()),
+                  {b, k, static_cast<int64_t>(batch.actions.size()) / std::max<int64_t>(b * k, 1)},
+                  torch::kFloat32)
+                  .clone();
+  t.valid = torch::from_blob(const_cast<uint8_t*>(batch.valid.data()), {b, k}, u8).to(torch::kBool);
+  return t;
+}
+
+}  // namespace idm

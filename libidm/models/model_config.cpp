@@ -1,0 +1,426 @@
+#include "libidm/models/model_config.h"
+
+#include <algorithm>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "geometry/error.h"
+
+namespace idm {
+namespace {
+
+using nlohmann::json;
+
+std::string TypeName(const json& v) {
+  if (v.is_boolean()) return "a boolean";
+  if (v.is_number_integer() || v.is_number_unsigned()) return "an integer";
+  if (v.is_number()) return "a number";
+  if (v.is_string()) return "a string";
+  if (v.is_array()) return "an array";
+  if (v.is_object()) return "an object";
+  return "null";
+}
+
+// Strict reader of one JSON object: every key must be consumed, every value typed.
+class StrictObject {
+ public:
+  StrictObject(const json& j, std::string source, std::string prefix)
+      : j_(j), source_(std::move(source)), prefix_(std::move(prefix)) {
+    if (!j_.is_object()) ThrowInputError(source_, Field(""), "an object", TypeName(j_));
+  }
+  std::string Field(const std::string& key) const {
+    if (prefix_.empty()) return key;
+    return key.empty() ? prefix_ : prefix_ + "." + key;
+  }
+  const json* Find(const std::string& key) {
+    seen_.insert(key);
+    auto it = j_.find(key);
+    return it == j_.end() ? nullptr : &*it;
+  }
+  void Get(const std::string& key, int* out) {
+    if (const json* v = Find(key)) {
+      if (!(v->is_number_integer() || v->is_number_unsigned()))
+        ThrowInputError(source_, Field(key), "an integer", TypeName(*v));
+      *out = v->get<int>();
+    }
+  }
+  void Get(const std::string& key, double* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_number()) ThrowInputError(source_, Field(key), "a number", TypeName(*v));
+      *out = v->get<double>();
+    }
+  }
+  void Get(const std::string& key, bool* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_boolean()) ThrowInputError(source_, Field(key), "a boolean", TypeName(*v));
+      *out = v->get<bool>();
+    }
+  }
+  void Get(const std::string& key, std::string* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_string()) ThrowInputError(source_, Field(key), "a string", TypeName(*v));
+      *out = v->get<std::string>();
+    }
+  }
+  void Get(const std::string& key, std::vector<int>* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_array())
+        ThrowInputError(source_, Field(key), "an array of integers", TypeName(*v));
+      std::vector<int> r;
+      for (const json& e : *v) {
+        if (!(e.is_number_integer() || e.is_number_unsigned()))
+          ThrowInputError(source_, Field(key), "an array of integers",
+                          "an element that is " + TypeName(e));
+        r.push_back(e.get<int>());
+      }
+      *out = r;
+    }
+  }
+  StrictObject Sub(const std::string& key, bool* present) {
+    const json* v = Find(key);
+    *present = v != nullptr;
+    static const json kEmpty = json::object();
+    return StrictObject(v ? *v : kEmpty, source_, Field(key));
+  }
+  void Finish() const {
+    for (auto it = j_.begin(); it != j_.end(); ++it) {
+      if (!seen_.count(it.key()))
+        ThrowInputError(source_, Field(it.key()), "a known field", "an unknown field");
+    }
+  }
+
+ private:
+  const json& j_;
+  std::string source_, prefix_;
+  std::set<std::string> seen_;
+};
+
+void Require(bool ok, const std::string& source, const std::string& field,
+             const std::string& expected, const std::string& found) {
+  if (!ok) ThrowInputError(source, field, expected, found);
+}
+
+bool Contains(const std::vector<std::string>& v, const std::string& s) {
+  return std::find(v.begin(), v.end(), s) != v.end();
+}
+
+std::string Joined(const std::vector<std::string>& v) {
+  std::string r;
+  for (size_t i = 0; i < v.size(); ++i) r += (i ? ", " : "") + v[i];
+  return r;
+}
+
+}  // namespace
+
+bool EncoderConfig::operator==(const EncoderConfig& o) const {
+  return type == o.type && width == o.width && stages == o.stages && channels == o.channels &&
+         global_channels == o.global_channels && depth == o.depth &&
+         output_stride == o.output_stride && path == o.path && grid == o.grid &&
+         trainable == o.trainable;
+}
+bool DfaConfig::operator==(const DfaConfig& o) const {
+  return angles == o.angles && channels_per_direction == o.channels_per_direction &&
+         extractor == o.extractor && kernel_size == o.kernel_size && tau == o.tau;
+}
+bool FusionConfig::operator==(const FusionConfig& o) const {
+  return hidden == o.hidden && beta_init == o.beta_init && beta_learnable == o.beta_learnable &&
+         max_offset == o.max_offset;
+}
+bool TcnConfig::operator==(const TcnConfig& o) const {
+  return hidden == o.hidden && kernel_size == o.kernel_size && dilations == o.dilations &&
+         beta_init == o.beta_init && beta_learnable == o.beta_learnable;
+}
+bool BaselineConfig::operator==(const BaselineConfig& o) const {
+  return anypos_dilations == o.anypos_dilations && anypos_channels == o.anypos_channels &&
+         anypos_profile == o.anypos_profile && vidar_unet_width == o.vidar_unet_width &&
+         vidar_sparsity_weight == o.vidar_sparsity_weight;
+}
+bool ModelConfig::operator==(const ModelConfig& o) const {
+  return model == o.model && preset == o.preset && image_height == o.image_height &&
+         image_width == o.image_width && window == o.window && action_dim == o.action_dim &&
+         head_hidden == o.head_hidden && use_mask == o.use_mask && use_dfa == o.use_dfa &&
+         use_fusion == o.use_fusion && use_tcn == o.use_tcn && encoder == o.encoder &&
+         dfa == o.dfa && fusion == o.fusion && tcn == o.tcn && baseline == o.baseline;
+}
+
+const std::vector<std::string>& ModelNames() {
+  static const std::vector<std::string> kNames = {"stableidm",
+                                                  "stableidm-no-refinement",
+                                                  "stableidm-no-dfa",
+                                                  "stableidm-no-tdr",
+                                                  "stableidm-no-mask",
+                                                  "resnet",
+                                                  "anypos",
+                                                  "vidar"};
+  return kNames;
+}
+
+const std::vector<std::string>& PresetNames() {
+  static const std::vector<std::string> kNames = {"cpu", "paper"};
+  return kNames;
+}
+
+bool ModelConfig::IsStableIdmFamily() const { return model.rfind("stableidm", 0) == 0; }
+
+ModelConfig MakePresetConfig(const std::string& model, const std::string& preset) {
+  Require(Contains(ModelNames(), model), "model config", "model", "one of " + Joined(ModelNames()),
+          "'" + model + "'");
+  Require(Contains(PresetNames(), preset), "model config", "preset",
+          "one of " + Joined(PresetNames()), "'" + preset + "'");
+  ModelConfig c;
+  c.model = model;
+  c.preset = preset;
+  const bool paper = preset == "paper";
+  const bool family = c.IsStableIdmFamily();
+  if (family) {
+    if (paper) {
+      c.image_height = c.image_width = 518;
+      c.encoder.type = "torchscript";
+      c.encoder.path = "dinov2_vitb14_reg.pt";
+      c.encoder.channels = 768;
+      c.encoder.global_channels = 1536;  // CLS + mean register token
+      c.encoder.grid = 37;
+      c.dfa.channels_per_direction = 256;
+      c.fusion.hidden = 128;
+      c.tcn.hidden = 512;
+      c.head_hidden = 512;
+    } else {
+      c.image_height = c.image_width = 96;
+      c.encoder.type = "small_cnn";
+      c.encoder.width = 32;
+      c.encoder.stages = 2;  // 96 -> 12x12 grid (stem /2, two stages /2)
+      c.encoder.channels = 128;
+      c.encoder.global_channels = 128;
+      c.dfa.channels_per_direction = 64;
+      c.fusion.hidden = 32;
+      c.tcn.hidden = 128;
+      c.head_hidden = 128;
+    }
+    c.dfa.angles = 4;
+    if (model == "stableidm-no-refinement") c.use_dfa = c.use_fusion = c.use_tcn = false;
+    if (model == "stableidm-no-dfa") c.use_dfa = false;
+    if (model == "stableidm-no-tdr") c.use_fusion = c.use_tcn = false;
+    if (model == "stableidm-no-mask") c.use_mask = false;
+  } else {
+    // Baselines: single frame (window kept so they take the same clip batches), RGB only by
+    // default (use_mask = true feeds them the masked image too).
+    c.use_mask = false;
+    c.use_dfa = c.use_fusion = c.use_tcn = false;
+    c.encoder.type = "resnet";
+    c.encoder.width = 64;
+    c.encoder.output_stride = 32;
+    if (paper) {
+      c.image_height = c.image_width = 224;
+      c.encoder.depth = 50;
+      c.head_hidden = 512;
+      c.baseline.anypos_channels = 256;
+      c.baseline.vidar_unet_width = 32;
+    } else {
+      c.image_height = c.image_width = 96;
+      c.encoder.depth = 18;
+      c.encoder.width = 32;
+      c.head_hidden = 128;
+      c.baseline.anypos_channels = 64;
+      c.baseline.vidar_unet_width = 8;
+    }
+    if (model == "anypos") c.encoder.output_stride = 16;  // keep a grid for the decoder
+    c.encoder.channels = c.encoder.global_channels = 0;   // derived from the ResNet
+  }
+  return c;
+}
+
+void ModelConfig::Check(const std::string& source) const {
+  Require(Contains(ModelNames(), model), source, "model", "one of " + Joined(ModelNames()),
+          "'" + model + "'");
+  Require(Contains(PresetNames(), preset), source, "preset", "one of " + Joined(PresetNames()),
+          "'" + preset + "'");
+  Require(image_height >= 8 && image_width >= 8, source, "image_height", "image sides >= 8 px",
+          ToString(image_height) + "x" + ToString(image_width));
+  Require(window >= 1, source, "window", "K >= 1", ToString(window));
+  Require(action_dim >= 1, source, "action_dim", ">= 1", ToString(action_dim));
+  Require(head_hidden >= 1, source, "head_hidden", ">= 1", ToString(head_hidden));
+  const std::vector<std::string> types = {"small_cnn", "resnet", "torchscript"};
+  Require(Contains(types, encoder.type), source, "encoder.type", "one of " + Joined(types),
+          "'" + encoder.type + "'");
+  if (encoder.type == "small_cnn") {
+    Require(encoder.width >= 1, source, "encoder.width", ">= 1", ToString(encoder.width));
+    Require(encoder.stages >= 1 && encoder.stages <= 6, source, "encoder.stages", "1..6",
+            ToString(encoder.stages));
+    Require(encoder.channels >= 1, source, "encoder.channels", ">= 1", ToString(encoder.channels));
+  }
+  if (encoder.type == "resnet") {
+    Require(
+        encoder.depth == 18 || encoder.depth == 34 || encoder.depth == 50 || encoder.depth == 101,
+        source, "encoder.depth", "18, 34, 50 or 101", ToString(encoder.depth));
+    Require(encoder.width >= 1, source, "encoder.width", ">= 1", ToString(encoder.width));
+    Require(encoder.output_stride == 16 || encoder.output_stride == 32, source,
+            "encoder.output_stride", "16 or 32", ToString(encoder.output_stride));
+  }
+  if (encoder.type == "torchscript") {
+    Require(!encoder.path.empty(), source, "encoder.path", "a TorchScript file", "an empty path");
+    Require(encoder.channels >= 1, source, "encoder.channels", ">= 1 (C of the module's tokens)",
+            ToString(encoder.channels));
+    Require(encoder.global_channels >= 1, source, "encoder.global_channels",
+            ">= 1 (Cg of the module's global output)", ToString(encoder.global_channels));
+    Require(encoder.grid >= 0, source, "encoder.grid", ">= 0", ToString(encoder.grid));
+  }
+  Require(dfa.angles >= 1, source, "dfa.angles", ">= 1", ToString(dfa.angles));
+  Require(dfa.channels_per_direction >= 1, source, "dfa.channels_per_direction", ">= 1",
+          ToString(dfa.channels_per_direction));
+  Require(dfa.kernel_size >= 1 && dfa.kernel_size % 2 == 1, source, "dfa.kernel_size",
+          "an odd size >= 1", ToString(dfa.kernel_size));
+  Require(dfa.tau > 0, source, "dfa.tau", "> 0", ToString(dfa.tau));
+  Require(!dfa.extractor.empty(), source, "dfa.extractor", "a registered extractor name", "''");
+  Require(fusion.hidden >= 1, source, "fusion.hidden", ">= 1", ToString(fusion.hidden));
+  Require(fusion.beta_init >= 0, source, "fusion.beta_init", ">= 0", ToString(fusion.beta_init));
+  Require(!(fusion.beta_learnable && fusion.beta_init <= 0), source, "fusion.beta_init",
+          "> 0 when fusion.beta_learnable (beta = softplus(rho))", ToString(fusion.beta_init));
+  Require(fusion.max_offset >= 0, source, "fusion.max_offset", ">= 0", ToString(fusion.max_offset));
+  Require(tcn.hidden >= 1, source, "tcn.hidden", ">= 1", ToString(tcn.hidden));
+  Require(tcn.kernel_size >= 1, source, "tcn.kernel_size", ">= 1", ToString(tcn.kernel_size));
+  Require(!tcn.dilations.empty(), source, "tcn.dilations", "a non-empty array", "[]");
+  for (int d : tcn.dilations)
+    Require(d >= 1, source, "tcn.dilations", "dilations >= 1", ToString(d));
+  Require(tcn.beta_init >= 0, source, "tcn.beta_init", ">= 0", ToString(tcn.beta_init));
+  Require(!(tcn.beta_learnable && tcn.beta_init <= 0), source, "tcn.beta_init",
+          "> 0 when tcn.beta_learnable (beta = softplus(rho))", ToString(tcn.beta_init));
+  Require(!baseline.anypos_dilations.empty(), source, "baseline.anypos_dilations",
+          "a non-empty array", "[]");
+  for (int d : baseline.anypos_dilations)
+    Require(d >= 1, source, "baseline.anypos_dilations", "dilations >= 1", ToString(d));
+  Require(baseline.anypos_channels >= 1, source, "baseline.anypos_channels", ">= 1",
+          ToString(baseline.anypos_channels));
+  Require(baseline.anypos_profile >= 1, source, "baseline.anypos_profile", ">= 1",
+          ToString(baseline.anypos_profile));
+  Require(baseline.vidar_unet_width >= 1, source, "baseline.vidar_unet_width", ">= 1",
+          ToString(baseline.vidar_unet_width));
+  Require(baseline.vidar_sparsity_weight >= 0, source, "baseline.vidar_sparsity_weight", ">= 0",
+          ToString(baseline.vidar_sparsity_weight));
+  if (model == "vidar") {
+    Require(image_height % 4 == 0 && image_width % 4 == 0, source, "image_height",
+            "sides divisible by 4 (Vidar U-Net)",
+            ToString(image_height) + "x" + ToString(image_width));
+  }
+}
+
+ModelConfig ModelConfigFromJson(const nlohmann::json& j, const std::string& source) {
+  StrictObject root(j, source, "");
+  std::string model = "stableidm", preset = "cpu";
+  root.Get("model", &model);
+  root.Get("preset", &preset);
+  if (!Contains(ModelNames(), model))
+    ThrowInputError(source, "model", "one of " + Joined(ModelNames()), "'" + model + "'");
+  if (!Contains(PresetNames(), preset))
+    ThrowInputError(source, "preset", "one of " + Joined(PresetNames()), "'" + preset + "'");
+  ModelConfig c = MakePresetConfig(model, preset);
+  root.Get("image_height", &c.image_height);
+  root.Get("image_width", &c.image_width);
+  root.Get("window", &c.window);
+  root.Get("action_dim", &c.action_dim);
+  root.Get("head_hidden", &c.head_hidden);
+  root.Get("use_mask", &c.use_mask);
+  root.Get("use_dfa", &c.use_dfa);
+  root.Get("use_fusion", &c.use_fusion);
+  root.Get("use_tcn", &c.use_tcn);
+  bool present = false;
+  {
+    StrictObject e = root.Sub("encoder", &present);
+    e.Get("type", &c.encoder.type);
+    e.Get("width", &c.encoder.width);
+    e.Get("stages", &c.encoder.stages);
+    e.Get("channels", &c.encoder.channels);
+    e.Get("global_channels", &c.encoder.global_channels);
+    e.Get("depth", &c.encoder.depth);
+    e.Get("output_stride", &c.encoder.output_stride);
+    e.Get("path", &c.encoder.path);
+    e.Get("grid", &c.encoder.grid);
+    e.Get("trainable", &c.encoder.trainable);
+    e.Finish();
+  }
+  {
+    StrictObject d = root.Sub("dfa", &present);
+    d.Get("angles", &c.dfa.angles);
+    d.Get("channels_per_direction", &c.dfa.channels_per_direction);
+    d.Get("extractor", &c.dfa.extractor);
+    d.Get("kernel_size", &c.dfa.kernel_size);
+    d.Get("tau", &c.dfa.tau);
+    d.Finish();
+  }
+  {
+    StrictObject f = root.Sub("fusion", &present);
+    f.Get("hidden", &c.fusion.hidden);
+    f.Get("beta_init", &c.fusion.beta_init);
+    f.Get("beta_learnable", &c.fusion.beta_learnable);
+    f.Get("max_offset", &c.fusion.max_offset);
+    f.Finish();
+  }
+  {
+    StrictObject t = root.Sub("tcn", &present);
+    t.Get("hidden", &c.tcn.hidden);
+    t.Get("kernel_size", &c.tcn.kernel_size);
+    t.Get("dilations", &c.tcn.dilations);
+    t.Get("beta_init", &c.tcn.beta_init);
+    t.Get("beta_learnable", &c.tcn.beta_learnable);
+    t.Finish();
+  }
+  {
+    StrictObject b = root.Sub("baseline", &present);
+    b.Get("anypos_dilations", &c.baseline.anypos_dilations);
+    b.Get("anypos_channels", &c.baseline.anypos_channels);
+    b.Get("anypos_profile", &c.baseline.anypos_profile);
+    b.Get("vidar_unet_width", &c.baseline.vidar_unet_width);
+    b.Get("vidar_sparsity_weight", &c.baseline.vidar_sparsity_weight);
+    b.Finish();
+  }
+  root.Finish();
+  c.Check(source);
+  return c;
+}
+
+nlohmann::json ModelConfigToJson(const ModelConfig& c) {
+  json j;
+  j["model"] = c.model;
+  j["preset"] = c.preset;
+  j["image_height"] = c.image_height;
+  j["image_width"] = c.image_width;
+  j["window"] = c.window;
+  j["action_dim"] = c.action_dim;
+  j["head_hidden"] = c.head_hidden;
+  j["use_mask"] = c.use_mask;
+  j["use_dfa"] = c.use_dfa;
+  j["use_fusion"] = c.use_fusion;
+  j["use_tcn"] = c.use_tcn;
+  j["encoder"] = {{"type", c.encoder.type},
+                  {"width", c.encoder.width},
+                  {"stages", c.encoder.stages},
+                  {"channels", c.encoder.channels},
+                  {"global_channels", c.encoder.global_channels},
+                  {"depth", c.encoder.depth},
+                  {"output_stride", c.encoder.output_stride},
+                  {"path", c.encoder.path},
+                  {"grid", c.encoder.grid},
+                  {"trainable", c.encoder.trainable}};
+  j["dfa"] = {{"angles", c.dfa.angles},
+              {"channels_per_direction", c.dfa.channels_per_direction},
+              {"extractor", c.dfa.extractor},
+              {"kernel_size", c.dfa.kernel_size},
+              {"tau", c.dfa.tau}};
+  j["fusion"] = {{"hidden", c.fusion.hidden},
+                 {"beta_init", c.fusion.beta_init},
+                 {"beta_learnable", c.fusion.beta_learnable},
+                 {"max_offset", c.fusion.max_offset}};
+  j["tcn"] = {{"hidden", c.tcn.hidden},
+              {"kernel_size", c.tcn.kernel_size},
+              {"dilations", c.tcn.dilations},
+              {"beta_init", c.tcn.beta_init},
+              {"beta_learnable", c.tcn.beta_learnable}};
+  j["baseline"] = {{"anypos_dilations", c.baseline.anypos_dilations},
+                   {"anypos_channels", c.baseline.anypos_channels},
+                   {"anypos_profile", c.baseline.anypos_profile},
+                   {"vidar_unet_width", c.baseline.vidar_unet_width},
+                   {"vidar_sparsity_weight", c.baseline.vidar_sparsity_weight}};
+  return j;
+}
+
+}  // namespace idm

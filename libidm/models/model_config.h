@@ -1,0 +1,126 @@
+// Model configuration for every IDM of the toolkit (StableIDM, its ablations and the baselines).
+// No torch headers here: the CLI, the diagnostics and the docs generator can read, validate and
+// write model configs without libtorch. See docs/MODELS.md for the JSON schema.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+namespace idm {
+
+/// Image encoder E: image [N,3,H,W] -> patch grid G [N,C,h,w] + global context g [N,Cg].
+struct EncoderConfig {
+  /// "small_cnn" (trained from scratch, CPU default), "resnet" (torch::nn ResNet, no download),
+  /// "torchscript" (a user's exported module, e.g. DINOv2 ViT-B/14; see docs/MODELS.md).
+  std::string type = "small_cnn";
+  // small_cnn: stride-2 stem, then `stages` stride-2 stages of two 3x3 convs (GroupNorm, GELU);
+  // channels double per stage from `width` up to `channels`; grid stride 2^(stages+1).
+  int width = 32;
+  int stages = 3;
+  /// Grid channels C. small_cnn: output channels. torchscript: what the module returns (768 for
+  /// ViT-B/14). resnet: derived from depth and width (ignored).
+  int channels = 128;
+  /// Global context channels Cg. torchscript: what the module returns (768 CLS, 1536 CLS + mean
+  /// register token). small_cnn/resnet: equal to C (masked-free global average of the grid).
+  int global_channels = 128;
+  // resnet: 18, 34 (basic blocks) or 50, 101 (bottlenecks); `width` is the stem width (64
+  // standard).
+  int depth = 18;
+  /// resnet: stride of the returned grid (layer4 output): 32 (standard) or 16 (layer4 stride 1).
+  int output_stride = 32;
+  // torchscript
+  std::string path;        ///< file for torch::jit::load
+  int grid = 0;            ///< h = w of the token grid (37 for 518/14); 0 = sqrt(tokens)
+  bool trainable = false;  ///< false: the module runs under NoGradGuard, eval mode (frozen)
+
+  bool operator==(const EncoderConfig& o) const;
+};
+
+/// Directional Feature Aggregation (paper Eq. DFA).
+struct DfaConfig {
+  int angles = 4;                    ///< A, angles theta_k = k * 180 / A degrees, k = 0..A-1
+  int channels_per_direction = 256;  ///< projection width per direction
+  std::string extractor = "line";    ///< registry name: "line", "rotate_pool", or a registered one
+  int kernel_size = 7;               ///< line extractor: taps along the line (odd)
+  double tau = 1.0;                  ///< softmax temperature of w_t = softmax(U g_t / tau)
+  bool operator==(const DfaConfig& o) const;
+};
+
+/// TDR temporal fusion (paper Eq. fusion), before DFA.
+struct FusionConfig {
+  int hidden = 64;             ///< channels of the shallow conv head
+  double beta_init = 0.5;      ///< beta_fusion at initialisation (>= 0)
+  bool beta_learnable = true;  ///< true: beta = softplus(rho), rho learnable; false: fixed clamp
+  double max_offset = 4.0;     ///< offsets are max_offset * tanh(.) grid cells
+  bool operator==(const FusionConfig& o) const;
+};
+
+/// TDR temporal regressor (paper Eq. TCN), after DFA.
+struct TcnConfig {
+  int hidden = 256;
+  int kernel_size = 2;
+  std::vector<int> dilations = {1, 2, 4, 8};
+  double beta_init = 0.5;
+  bool beta_learnable = true;
+  bool operator==(const TcnConfig& o) const;
+};
+
+/// Baseline-specific settings.
+struct BaselineConfig {
+  std::vector<int> anypos_dilations = {1, 2, 3, 6};  ///< AnyPos parallel dilated convs
+  int anypos_channels = 128;                         ///< AnyPos decoder width
+  int anypos_profile = 4;                            ///< AnyPos: bins per directional profile
+  int vidar_unet_width = 16;                         ///< Vidar mask U-Net base width
+  double vidar_sparsity_weight = 0.01;               ///< Vidar: weight of mean(mask) aux loss
+  bool operator==(const BaselineConfig& o) const;
+};
+
+struct ModelConfig {
+  /// One of ModelNames().
+  std::string model = "stableidm";
+  /// "cpu" or "paper": the preset the remaining fields started from (informative after load).
+  std::string preset = "cpu";
+  int image_height = 96, image_width = 96;  ///< px, input resolution the dataset is resized to
+  int window = 8;                           ///< K, causal history length (frames)
+  int action_dim = 16;
+  int head_hidden = 256;  ///< h(.) MLP hidden width
+  // Switches (set by the model name; may be overridden for custom ablations).
+  bool use_mask = true;    ///< mask the input and gate pooling with M_t
+  bool use_dfa = true;     ///< false: masked average pooling + projection instead of DFA
+  bool use_fusion = true;  ///< TDR temporal fusion
+  bool use_tcn = true;     ///< TDR temporal regressor
+  EncoderConfig encoder;
+  DfaConfig dfa;
+  FusionConfig fusion;
+  TcnConfig tcn;
+  BaselineConfig baseline;
+
+  bool operator==(const ModelConfig& o) const;
+  bool operator!=(const ModelConfig& o) const { return !(*this == o); }
+
+  /// Throws InputError(source, field, ...) naming the first inconsistent field.
+  void Check(const std::string& source = "model config") const;
+  /// True for stableidm and its ablations (they run a temporal head over K frames).
+  bool IsStableIdmFamily() const;
+};
+
+/// stableidm, stableidm-no-refinement, stableidm-no-dfa, stableidm-no-tdr, stableidm-no-mask,
+/// resnet, anypos, vidar.
+const std::vector<std::string>& ModelNames();
+/// "cpu", "paper".
+const std::vector<std::string>& PresetNames();
+
+/// The named configuration of a model. Throws InputError for an unknown name or preset.
+ModelConfig MakePresetConfig(const std::string& model, const std::string& preset = "cpu");
+
+/// Reads a config: {"model": name, "preset": "cpu"|"paper", ...overrides}. Fields not given keep
+/// the preset's value. Unknown or mistyped fields throw InputError(source, "dfa.angles", ...).
+ModelConfig ModelConfigFromJson(const nlohmann::json& j,
+                                const std::string& source = "model config");
+/// Every field, so that ModelConfigFromJson(ModelConfigToJson(c)) == c.
+nlohmann::json ModelConfigToJson(const ModelConfig& config);
+
+}  // namespace idm

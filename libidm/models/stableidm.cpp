@@ -1,0 +1,441 @@
+// DFA (with its extractor registry), TDR (temporal fusion + causal TCN) and StableIDM.
+#include "libidm/models/stableidm.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <mutex>
+
+#include "geometry/error.h"
+
+namespace idm {
+namespace {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kEps = 1e-6;
+
+torch::Tensor Flat(const torch::Tensor& t) {  // [B,K,...] -> [B*K,...]
+  std::vector<int64_t> s(t.sizes().begin() + 1, t.sizes().end());
+  s[0] = t.size(0) * t.size(1);
+  return t.reshape(s);
+}
+
+torch::Tensor Unflat(const torch::Tensor& t, int64_t b, int64_t k) {
+  std::vector<int64_t> s = {b, k};
+  s.insert(s.end(), t.sizes().begin() + 1, t.sizes().end());
+  return t.reshape(s);
+}
+
+// Identity sampling grid [1,h,w,2] (x, y) in normalised coordinates, align_corners = false.
+torch::Tensor BaseGrid(int64_t h, int64_t w, const torch::TensorOptions& opt) {
+  auto ys = (torch::arange(h, opt) + 0.5) * (2.0 / h) - 1.0;
+  auto xs = (torch::arange(w, opt) + 0.5) * (2.0 / w) - 1.0;
+  auto mesh = torch::meshgrid({ys, xs}, "ij");
+  return torch::stack({mesh[1], mesh[0]}, -1).unsqueeze(0);
+}
+
+struct Registry {
+  std::mutex mutex;
+  std::map<std::string, DirectionalExtractorFactory> factories;
+};
+
+Registry& GetRegistry() {
+  static Registry* registry = [] {
+    auto* r = new Registry;
+    r->factories["line"] = [](const DirectionalExtractorOptions& o) {
+      return std::make_shared<LineExtractorImpl>(o);
+    };
+    r->factories["rotate_pool"] = [](const DirectionalExtractorOptions& o) {
+      return std::make_shared<RotatePoolExtractorImpl>(o);
+    };
+    return r;
+  }();
+  return *registry;
+}
+
+}  // namespace
+
+// ---- Common interface --------------------------------------------------------------------------
+
+FrameFeatures ToWindow(const FrameFeatures& flat, int64_t batch, int64_t window) {
+  FrameFeatures r;
+  auto f = [&](const torch::Tensor& t) { return t.defined() ? Unflat(t, batch, window) : t; };
+  r.grid = f(flat.grid);
+  r.global = f(flat.global);
+  r.mask = f(flat.mask);
+  r.aux = f(flat.aux);
+  return r;
+}
+
+FrameFeatures StackWindow(const std::vector<FrameFeatures>& frames) {
+  IDM_ASSERT(!frames.empty());
+  auto stack = [&](torch::Tensor FrameFeatures::*field) -> torch::Tensor {
+    if (!(frames[0].*field).defined()) return {};
+    std::vector<torch::Tensor> v;
+    for (const auto& fr : frames) v.push_back(fr.*field);
+    return torch::stack(v, 1);
+  };
+  FrameFeatures r;
+  r.grid = stack(&FrameFeatures::grid);
+  r.global = stack(&FrameFeatures::global);
+  r.mask = stack(&FrameFeatures::mask);
+  r.aux = stack(&FrameFeatures::aux);
+  return r;
+}
+
+ModelOutput IdmModelImpl::Forward(const torch::Tensor& images, const torch::Tensor& masks) {
+  IDM_ASSERT(images.dim() == 5 && images.size(2) == 3,
+             "images must be [B,K,3,H,W], got " << images.sizes());
+  IDM_ASSERT(masks.dim() == 5 && masks.size(2) == 1,
+             "masks must be [B,K,1,H,W], got " << masks.sizes());
+  const int64_t b = images.size(0), k = images.size(1);
+  FrameFeatures flat = EncodeFrame(Flat(images), Flat(masks));
+  return Head(ToWindow(flat, b, k));
+}
+
+// ---- DFA ---------------------------------------------------------------------------------------
+
+torch::Tensor MaskedAveragePool(const torch::Tensor& x, const torch::Tensor& mask) {
+  const torch::Tensor num = (x * mask).sum({2, 3});
+  // At least one cell's worth of support in the denominator: exact average whenever the mask covers
+  // >= 1 cell, a graceful fade to 0 as the arm leaves the view, and bounded gradients (a tiny eps
+  // here gives 1/eps gradients w.r.t. the fused mask and overflows to NaN on empty masks).
+  const torch::Tensor den = mask.sum({2, 3}).clamp_min(1.0);
+  return num / den;
+}
+
+torch::Tensor RotateGrid(const torch::Tensor& x, double angle_rad) {
+  const int64_t n = x.size(0), h = x.size(2), w = x.size(3);
+  // Output pixel p samples input R(-angle) p; in pixel units with y down, a counter-clockwise
+  // rotation on screen by a is [[cos a, sin a], [-sin a, cos a]] acting on (x, y).
+  const double c = std::cos(angle_rad), s = std::sin(angle_rad);
+  const double ar = static_cast<double>(h) / w;
+  // Inverse map (output -> input) is the rotation by -angle; normalised with aspect correction.
+  const double m00 = c, m01 = -s * ar, m10 = s / ar, m11 = c;
+  auto theta =
+      torch::tensor({m00, m01, 0.0, m10, m11, 0.0}, x.options()).view({1, 2, 3}).expand({n, 2, 3});
+  auto grid = F::affine_grid(theta, {n, x.size(1), h, w}, /*align_corners=*/false);
+  return F::grid_sample(x, grid,
+                        F::GridSampleFuncOptions()
+                            .mode(torch::kBilinear)
+                            .padding_mode(torch::kZeros)
+                            .align_corners(false));
+}
+
+void RegisterDirectionalExtractor(const std::string& name, DirectionalExtractorFactory factory) {
+  Registry& r = GetRegistry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.factories[name] = std::move(factory);
+}
+
+bool IsDirectionalExtractorRegistered(const std::string& name) {
+  Registry& r = GetRegistry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  return r.factories.count(name) > 0;
+}
+
+std::vector<std::string> DirectionalExtractorNames() {
+  Registry& r = GetRegistry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  std::vector<std::string> names;
+  for (const auto& kv : r.factories) names.push_back(kv.first);
+  return names;
+}
+
+std::shared_ptr<DirectionalExtractorImpl> MakeDirectionalExtractor(
+    const std::string& name, const DirectionalExtractorOptions& options) {
+  DirectionalExtractorFactory factory;
+  {
+    Registry& r = GetRegistry();
+    std::lock_guard<std::mutex> lock(r.mutex);
+    auto it = r.factories.find(name);
+    if (it == r.factories.end()) {
+      std::string known;
+      for (const auto& kv : r.factories) known += (known.empty() ? "" : ", ") + kv.first;
+      ThrowInputError("model config", "dfa.extractor", "a registered extractor (" + known + ")",
+                      "'" + name + "'");
+    }
+    factory = it->second;
+  }
+  auto e = factory(options);
+  IDM_ASSERT(e != nullptr, "extractor factory '" << name << "' returned null");
+  return e;
+}
+
+LineExtractorImpl::LineExtractorImpl(const DirectionalExtractorOptions& o)
+    : k_(o.kernel_size), channels_(o.channels) {
+  const int64_t taps = k_;
+  const double th = o.angle_deg * kPi / 180.0;
+  const double centre = (k_ - 1) / 2.0;
+  auto splat = torch::zeros({taps, k_ * k_});
+  auto a = splat.accessor<float, 2>();
+  for (int64_t j = 0; j < taps; ++j) {
+    // Unit steps along the dominant axis, so the line spans the whole k x k kernel at any angle
+    // (taps fall on cell centres at multiples of 45 deg).
+    const double s =
+        (j - (taps - 1) / 2.0) / std::max(std::abs(std::cos(th)), std::abs(std::sin(th)));
+    const double px = centre + s * std::cos(th), py = centre - s * std::sin(th);  // y down
+    const int64_t x0 = static_cast<int64_t>(std::floor(px)),
+                  y0 = static_cast<int64_t>(std::floor(py));
+    const double fx = px - x0, fy = py - y0;
+    for (int dy = 0; dy < 2; ++dy)
+      for (int dx = 0; dx < 2; ++dx) {
+        const int64_t xx = x0 + dx, yy = y0 + dy;
+        const double wgt = (dx ? fx : 1 - fx) * (dy ? fy : 1 - fy);
+        if (xx >= 0 && xx < k_ && yy >= 0 && yy < k_ && wgt > 0)
+          a[j][yy * k_ + xx] += static_cast<float>(wgt);
+      }
+  }
+  splat_ = register_buffer("splat", splat);
+  taps_ = register_parameter(
+      "taps", torch::randn({channels_, taps}) / std::sqrt(static_cast<double>(taps)));
+  pointwise_ = register_module("pointwise", nn::Conv2d(nn::Conv2dOptions(channels_, channels_, 1)));
+}
+
+torch::Tensor LineExtractorImpl::Kernel() const {
+  return taps_.mm(splat_).view({channels_, 1, k_, k_});
+}
+
+torch::Tensor LineExtractorImpl::forward(const torch::Tensor& grid, const torch::Tensor& mask) {
+  auto y = F::conv2d(grid, Kernel(), F::Conv2dFuncOptions().padding(k_ / 2).groups(channels_));
+  return F::gelu(pointwise_->forward(y));
+}
+
+RotatePoolExtractorImpl::RotatePoolExtractorImpl(const DirectionalExtractorOptions& o)
+    : angle_rad_(o.angle_deg * kPi / 180.0) {
+  pointwise_ =
+      register_module("pointwise", nn::Conv2d(nn::Conv2dOptions(2 * o.channels, o.channels, 1)));
+}
+
+torch::Tensor RotatePoolExtractorImpl::forward(const torch::Tensor& grid,
+                                               const torch::Tensor& mask) {
+  // Rotate by -theta: the theta direction becomes the horizontal axis.
+  const torch::Tensor xr = RotateGrid(grid * mask, -angle_rad_);
+  const torch::Tensor mr = RotateGrid(mask, -angle_rad_);
+  const torch::Tensor strip = xr.sum(3, true) / mr.sum(3, true).clamp_min(1.0);  // [N,C,h,1]
+  const torch::Tensor back = RotateGrid(strip.expand_as(xr).contiguous(), angle_rad_);
+  return F::gelu(pointwise_->forward(torch::cat({grid, back}, 1)));
+}
+
+DfaImpl::DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t per_direction,
+                 const std::string& extractor, int64_t kernel_size, double tau)
+    : angles_(angles), tau_(tau) {
+  for (int k = 0; k < angles; ++k) {
+    DirectionalExtractorOptions o;
+    o.angle_deg = 180.0 * k / angles;
+    o.channels = channels;
+    o.kernel_size = kernel_size;
+    extractors_.push_back(
+        register_module("extractor" + std::to_string(k), MakeDirectionalExtractor(extractor, o)));
+    projections_.push_back(
+        register_module("projection" + std::to_string(k), nn::Linear(channels, per_direction)));
+  }
+  context_ = register_module("context", nn::Linear(global_channels, angles));
+}
+
+DfaOutput DfaImpl::forward(const torch::Tensor& grid, const torch::Tensor& global,
+                           const torch::Tensor& mask) {
+  DfaOutput out;
+  out.weights = torch::softmax(context_->forward(global) / tau_, 1);  // w_t = softmax(U g_t / tau)
+  const torch::Tensor masked = grid * mask;
+  std::vector<torch::Tensor> parts;
+  for (int k = 0; k < angles_; ++k) {
+    const torch::Tensor d = extractors_[k]->forward(masked, mask);  // D_theta_k
+    const torch::Tensor pooled = MaskedAveragePool(d, mask);        // < . >_M
+    const torch::Tensor p = projections_[k]->forward(pooled);       // -> P channels
+    parts.push_back(out.weights.slice(1, k, k + 1) * p);            // w_{t,k} * ...
+  }
+  out.z = torch::cat(parts, 1);  // concatenation over k
+  return out;
+}
+
+// ---- TDR ---------------------------------------------------------------------------------------
+
+NonNegativeScalarImpl::NonNegativeScalarImpl(double init, bool learnable) : learnable_(learnable) {
+  if (learnable) {
+    IDM_ASSERT(init > 0, "a learnable beta needs init > 0");
+    const double rho = init > 20 ? init : std::log(std::expm1(init));  // softplus^-1
+    value_ = register_parameter("rho", torch::full({}, rho));
+  } else {
+    value_ = register_buffer("beta", torch::full({}, std::max(init, 0.0)));
+  }
+}
+
+torch::Tensor NonNegativeScalarImpl::forward() {
+  return learnable_ ? F::softplus(value_) : value_.clamp_min(0.0);
+}
+
+TemporalFusionImpl::TemporalFusionImpl(int64_t channels, const FusionConfig& config)
+    : config_(config) {
+  const int64_t h = config.hidden;
+  reduce_ = register_module("reduce", nn::Conv2d(nn::Conv2dOptions(channels, h, 1)));
+  conv1_ = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(2 * h + 2, h, 3).padding(1)));
+  conv2_ = register_module("conv2", nn::Conv2d(nn::Conv2dOptions(h, 3, 3).padding(1)));
+  {
+    torch::NoGradGuard g;  // start close to zero offsets and Pi = 0.5
+    conv2_->weight.mul_(0.1);
+    conv2_->bias.zero_();
+  }
+  beta_ = register_module("beta", NonNegativeScalar(config.beta_init, config.beta_learnable));
+}
+
+FusionOutput TemporalFusionImpl::forward(const torch::Tensor& grid, const torch::Tensor& mask) {
+  const int64_t b = grid.size(0), k = grid.size(1), c = grid.size(2), h = grid.size(3),
+                w = grid.size(4);
+  FusionOutput out;
+  if (k < 2) {
+    out.grid = grid;
+    out.mask = mask;
+    out.gate = torch::zeros({b, k, 1, h, w}, grid.options());
+    out.offsets = torch::zeros({b, k, 2, h, w}, grid.options());
+    return out;
+  }
+  const torch::Tensor cur = Flat(grid.slice(1, 1, k)), prev = Flat(grid.slice(1, 0, k - 1));
+  const torch::Tensor mcur = Flat(mask.slice(1, 1, k)), mprev = Flat(mask.slice(1, 0, k - 1));
+  const torch::Tensor feat =
+      torch::cat({reduce_->forward(cur), reduce_->forward(prev), mcur, mprev}, 1);
+  const torch::Tensor head = conv2_->forward(F::gelu(conv1_->forward(feat)));
+  const torch::Tensor offsets =
+      config_.max_offset * torch::tanh(head.slice(1, 0, 2));       // cells (dx, dy)
+  const torch::Tensor gate = torch::sigmoid(head.slice(1, 2, 3));  // Pi
+  // W_phi: sample G_{tau-1} at p + phi(p).
+  auto scale = torch::tensor({2.0 / w, 2.0 / h}, grid.options()).view({1, 1, 1, 2});
+  const torch::Tensor sample =
+      BaseGrid(h, w, grid.options()) + offsets.permute({0, 2, 3, 1}) * scale;
+  auto opt = F::GridSampleFuncOptions()
+                 .mode(torch::kBilinear)
+                 .padding_mode(torch::kZeros)
+                 .align_corners(false);
+  const torch::Tensor warped = F::grid_sample(prev, sample, opt);
+  const torch::Tensor warped_mask = F::grid_sample(mprev, sample, opt);
+  const torch::Tensor beta = beta_->forward();
+  const torch::Tensor fused = cur + beta * gate * (warped - cur);
+  const torch::Tensor fused_mask = (mcur + beta * gate * (warped_mask - mcur)).clamp(0.0, 1.0);
+  out.grid = torch::cat({grid.slice(1, 0, 1), Unflat(fused, b, k - 1)}, 1);
+  out.mask = torch::cat({mask.slice(1, 0, 1), Unflat(fused_mask, b, k - 1)}, 1);
+  out.gate = torch::cat({torch::zeros({b, 1, 1, h, w}, grid.options()), Unflat(gate, b, k - 1)}, 1);
+  out.offsets =
+      torch::cat({torch::zeros({b, 1, 2, h, w}, grid.options()), Unflat(offsets, b, k - 1)}, 1);
+  (void)c;
+  return out;
+}
+
+CausalTcnImpl::CausalTcnImpl(int64_t in, int64_t out, const TcnConfig& config) : config_(config) {
+  input_ = register_module("input", nn::Linear(in, config.hidden));
+  for (size_t i = 0; i < config.dilations.size(); ++i) {
+    std::vector<nn::Linear> taps;
+    for (int j = 0; j < config.kernel_size; ++j) {
+      taps.push_back(register_module(
+          "block" + std::to_string(i) + "_tap" + std::to_string(j),
+          nn::Linear(nn::LinearOptions(config.hidden, config.hidden).bias(j == 0))));
+    }
+    blocks_.push_back(std::move(taps));
+  }
+  output_ = register_module("output", nn::Linear(config.hidden, out));
+}
+
+int64_t CausalTcnImpl::receptive_field() const {
+  int64_t r = 1;
+  for (int d : config_.dilations) r += static_cast<int64_t>(config_.kernel_size - 1) * d;
+  return r;
+}
+
+torch::Tensor CausalTcnImpl::forward(const torch::Tensor& z) {
+  torch::Tensor x = input_->forward(z);  // [B,K,H]
+  const int64_t len = x.size(1), k = config_.kernel_size;
+  for (size_t i = 0; i < blocks_.size(); ++i) {
+    // Dilated causal conv written out: y[t] = sum_j W_j x[t - (k-1-j) d] (zeros before the window
+    // start), so the output at t sees inputs <= t only. (libtorch 1.13's CPU Conv1d backward gave
+    // NaN/garbage for these short dilated sequences, so no Conv1d here.)
+    torch::Tensor y;
+    for (int64_t j = 0; j < k; ++j) {
+      const int64_t shift = (k - 1 - j) * config_.dilations[i];
+      if (shift >= len && j != 0) continue;
+      torch::Tensor xs = x;
+      if (shift >= len) {
+        xs = torch::zeros_like(x);
+      } else if (shift > 0) {
+        xs = torch::cat(
+            {torch::zeros({x.size(0), shift, x.size(2)}, x.options()), x.slice(1, 0, len - shift)},
+            1);
+      }
+      const torch::Tensor term = blocks_[i][j]->forward(xs);
+      y = y.defined() ? y + term : term;
+    }
+    x = x + F::gelu(y);
+  }
+  return output_->forward(x);  // [B,K,out]
+}
+
+// ---- StableIDM ---------------------------------------------------------------------------------
+
+StableIdmImpl::StableIdmImpl(const ModelConfig& config, const std::string& source)
+    : IdmModelImpl(config) {
+  encoder_ = register_module("encoder", MakeEncoder(config.encoder, source));
+  const int64_t c = encoder_->channels(), cg = encoder_->global_channels();
+  descriptor_ = static_cast<int64_t>(config.dfa.angles) * config.dfa.channels_per_direction;
+  if (config.use_fusion) fusion_ = register_module("fusion", TemporalFusion(c, config.fusion));
+  if (config.use_dfa) {
+    dfa_ =
+        register_module("dfa", Dfa(c, cg, config.dfa.angles, config.dfa.channels_per_direction,
+                                   config.dfa.extractor, config.dfa.kernel_size, config.dfa.tau));
+  } else {
+    isotropic_ = register_module("isotropic", nn::Linear(c, descriptor_));
+  }
+  regressor_ = register_module(
+      "regressor", nn::Sequential(nn::Linear(descriptor_, config.head_hidden), nn::GELU(),
+                                  nn::Linear(config.head_hidden, config.action_dim)));
+  if (config.use_tcn) {
+    tcn_ = register_module("tcn", CausalTcn(descriptor_, config.action_dim, config.tcn));
+    beta_tcn_ = register_module("beta_tcn",
+                                NonNegativeScalar(config.tcn.beta_init, config.tcn.beta_learnable));
+  }
+}
+
+FrameFeatures StableIdmImpl::EncodeFrame(const torch::Tensor& images, const torch::Tensor& masks) {
+  const bool use_mask = config().use_mask;
+  const EncoderOutput e = encoder_->Encode(use_mask ? images * masks : images);  // masked input
+  FrameFeatures f;
+  f.grid = e.grid;
+  f.global = e.global;
+  const int64_t h = e.grid.size(2), w = e.grid.size(3);
+  f.mask = use_mask ? F::adaptive_avg_pool2d(masks, F::AdaptiveAvgPool2dFuncOptions({h, w}))
+                    : torch::ones({e.grid.size(0), 1, h, w}, e.grid.options());
+  return f;
+}
+
+ModelOutput StableIdmImpl::Head(const FrameFeatures& window) {
+  const int64_t b = window.grid.size(0), k = window.grid.size(1);
+  ModelOutput out;
+  torch::Tensor grid = window.grid, mask = window.mask;
+  if (fusion_) {
+    FusionOutput fo = fusion_->forward(grid, mask);
+    grid = fo.grid;
+    mask = fo.mask;
+    out.extras["fusion_gate"] = fo.gate;
+    out.extras["fusion_offsets"] = fo.offsets;
+    out.extras["beta_fusion"] = fusion_->beta()->forward();
+  }
+  torch::Tensor z;
+  if (dfa_) {
+    DfaOutput d = dfa_->forward(Flat(grid), Flat(window.global), Flat(mask));
+    z = d.z;
+    out.dfa_weights = Unflat(d.weights, b, k);
+  } else {
+    z = isotropic_->forward(MaskedAveragePool(Flat(grid), Flat(mask)));
+  }
+  z = Unflat(z, b, k);                             // z_t, [B,K,A*P]
+  torch::Tensor actions = regressor_->forward(z);  // h(z_t)
+  if (tcn_) {
+    const torch::Tensor beta = beta_tcn_->forward();
+    actions = actions + beta * tcn_->forward(z);  // + beta_TCN f_TCN(z_{t-K+1:t})
+    out.extras["beta_tcn"] = beta;
+  }
+  out.actions = actions;
+  return out;
+}
+
+}  // namespace idm
