@@ -2,7 +2,6 @@
 // moving masks and a per-frame camera, plus a temporary folder that removes itself.
 #pragma once
 
-#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -10,37 +9,13 @@
 #include <string>
 #include <vector>
 
-#include <unistd.h>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "datasets/episode.h"
+#include "tests/common/temp_dir.h"
 
 namespace idm::testing {
-
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    path_ = (std::filesystem::temp_directory_path() /
-             ("idm_datasets_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++)))
-                .string();
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-  std::string operator/(const std::string& rel) const {
-    return (std::filesystem::path(path_) / rel).string();
-  }
-
- private:
-  std::string path_;
-};
 
 inline constexpr int kW = 64, kH = 48, kT = 20;
 

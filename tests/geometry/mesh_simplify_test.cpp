@@ -13,30 +13,13 @@
 
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "tests/common/temp_dir.h"
 
 namespace idm {
 namespace {
 namespace fs = std::filesystem;
 
-// Fresh empty folder under the test temp dir, removed when the test ends.
-class ScopedTempDir {
- public:
-  explicit ScopedTempDir(const std::string& name)
-      : path_((fs::path(::testing::TempDir()) /
-               ("idm_simplify_test_" + std::to_string(::getpid()) + "_" + name))
-                  .string()) {
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~ScopedTempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+using ScopedTempDir = idm::testing::TempDir;
 
 std::vector<std::string> FilesIn(const std::string& dir) {
   std::vector<std::string> files;
