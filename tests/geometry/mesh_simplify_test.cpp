@@ -13,6 +13,7 @@
 
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "tests/common/mesh_checks.h"
 #include "tests/common/temp_dir.h"
 
 namespace idm {
@@ -42,22 +43,7 @@ float RelativeBoxError(const Eigen::AlignedBox3f& box, const Eigen::AlignedBox3f
   return std::max(lo, hi) / scale;
 }
 
-bool IsClosedOriented(const TriangleMesh& mesh) {
-  std::map<std::array<float, 3>, uint32_t> ids;
-  std::vector<uint32_t> remap(mesh.vertices.size());
-  for (size_t i = 0; i < mesh.vertices.size(); ++i) {
-    const auto& v = mesh.vertices[i];
-    remap[i] = ids.emplace(std::array<float, 3>{v.x(), v.y(), v.z()}, ids.size()).first->second;
-  }
-  std::map<std::pair<uint32_t, uint32_t>, int> edges;
-  for (const auto& t : mesh.triangles) {
-    for (int k = 0; k < 3; ++k) ++edges[{remap[t[k]], remap[t[(k + 1) % 3]]}];
-  }
-  for (const auto& [e, count] : edges) {
-    if (count != 1 || edges.count({e.second, e.first}) == 0) return false;
-  }
-  return !edges.empty();
-}
+using idm::testing::IsClosedOriented;
 
 // A sphere with per-vertex noise of `noise` [m] along the normal (seeded).
 TriangleMesh BumpySphere(double radius, int rings, int segments, double noise, unsigned seed) {
