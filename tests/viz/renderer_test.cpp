@@ -199,6 +199,18 @@ TEST(RendererTest, MaskAndDepthAgree) {
 // 3. A small square facing the camera renders centred at the projection of its centre. A
 // fronto-parallel square projects to a square centred there (no perspective bias), and its edges
 // are turned off the pixel grid so that the centroid of the covered pixels averages out. The
+// Renders `scene` and expects its mask centroid at Camera::Project(p) within 0.25 px.
+void ExpectMaskCentredAt(OffscreenRenderer* renderer, const RenderScene& scene,
+                         const Camera& camera, const Eigen::Vector3d& p) {
+  const RenderResult r = renderer->Render(scene, camera);
+  const auto expected = camera.Project(p);
+  ASSERT_TRUE(expected.has_value());
+  ASSERT_GT(MaskArea(r.id), 50) << "point " << p.transpose();
+  const Eigen::Vector2d centroid = MaskCentroid(r.id);
+  EXPECT_NEAR(centroid.x(), expected->x(), 0.25) << "point " << p.transpose();
+  EXPECT_NEAR(centroid.y(), expected->y(), 0.25) << "point " << p.transpose();
+}
+
 // tolerance (0.25 px) is tight enough to catch a half-pixel error.
 std::shared_ptr<const TriangleMesh> Square(double side) {
   return std::make_shared<TriangleMesh>(MakeBox(Eigen::Vector3d(side, side, 1e-4)));
@@ -215,13 +227,7 @@ TEST(RendererTest, ProjectionMatchesCameraProject) {
         Eigen::Vector3d(0.0123, 0.0456, 0.7)}) {
     RenderScene scene;
     scene.instances.push_back(Instance(Square(0.04), Pose(p, in_plane), 9));
-    const RenderResult r = renderer->Render(scene, camera);
-    const auto expected = camera.Project(p);
-    ASSERT_TRUE(expected.has_value());
-    ASSERT_GT(MaskArea(r.id), 50) << "point " << p.transpose();
-    const Eigen::Vector2d centroid = MaskCentroid(r.id);
-    EXPECT_NEAR(centroid.x(), expected->x(), 0.25) << "point " << p.transpose();
-    EXPECT_NEAR(centroid.y(), expected->y(), 0.25) << "point " << p.transpose();
+    ExpectMaskCentredAt(renderer.get(), scene, camera, p);
   }
 }
 
@@ -238,13 +244,7 @@ TEST(RendererTest, ProjectionWithPosedCamera) {
     Eigen::Isometry3d pose = Pose(p);
     pose.linear() = world_from_camera * Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ());
     scene.instances.push_back(Instance(Square(0.08), pose, 1));
-    const RenderResult r = renderer->Render(scene, camera);
-    const auto expected = camera.Project(p);
-    ASSERT_TRUE(expected.has_value());
-    ASSERT_GT(MaskArea(r.id), 50) << "point " << p.transpose();
-    const Eigen::Vector2d centroid = MaskCentroid(r.id);
-    EXPECT_NEAR(centroid.x(), expected->x(), 0.25) << "point " << p.transpose();
-    EXPECT_NEAR(centroid.y(), expected->y(), 0.25) << "point " << p.transpose();
+    ExpectMaskCentredAt(renderer.get(), scene, camera, p);
   }
 }
 
