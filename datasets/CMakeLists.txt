@@ -17,6 +17,8 @@ idm_add_library(NAME datasets
     synth_scene.cpp
     synth_tasks.cpp
     synth.cpp
+    predictions.cpp
+    metrics.cpp
   PUBLIC_DEPS idm::geometry idm::viz
   PRIVATE_DEPS spdlog::spdlog ${OpenCV_LIBS} ${HDF5_C_LIBRARIES} Threads::Threads)
 target_include_directories(idm_datasets PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -346,4 +346,98 @@ void File::WriteRows(const std::string& key, int64_t row0, int64_t rows, Type ty
   }
 }
 
+namespace {
+
+// Variable-length UTF-8 C string type (caller closes).
+hid_t VarStringType() {
+  const hid_t t = H5Tcopy(H5T_C_S1);
+  H5Tset_size(t, H5T_VARIABLE);
+  H5Tset_cset(t, H5T_CSET_UTF8);
+  return t;
+}
+
+}  // namespace
+
+void File::WriteStrings(const std::string& key, const std::vector<std::string>& values) {
+  QuietErrors();
+  const size_t slash = key.rfind('/');
+  if (slash != std::string::npos) EnsureGroup(key.substr(0, slash));
+  const hsize_t n = values.size();
+  Handle space(H5Screate_simple(1, &n, nullptr));
+  Handle type(VarStringType());
+  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
+  H5Pset_obj_track_times(dcpl.get(), false);
+  Handle ds(
+      H5Dcreate2(id_, key.c_str(), type.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!ds.ok()) ThrowInputError(path_, key, "a new string dataset", LastError());
+  std::vector<const char*> ptrs;
+  ptrs.reserve(values.size());
+  for (const auto& v : values) ptrs.push_back(v.c_str());
+  if (n > 0 && H5Dwrite(ds.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0) {
+    ThrowInputError(path_, key, "a complete write", LastError());
+  }
+}
+
+void File::WriteString(const std::string& key, const std::string& value) {
+  QuietErrors();
+  const size_t slash = key.rfind('/');
+  if (slash != std::string::npos) EnsureGroup(key.substr(0, slash));
+  Handle space(H5Screate(H5S_SCALAR));
+  Handle type(VarStringType());
+  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
+  H5Pset_obj_track_times(dcpl.get(), false);
+  Handle ds(
+      H5Dcreate2(id_, key.c_str(), type.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!ds.ok()) ThrowInputError(path_, key, "a new string dataset", LastError());
+  const char* ptr = value.c_str();
+  if (H5Dwrite(ds.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &ptr) < 0) {
+    ThrowInputError(path_, key, "a complete write", LastError());
+  }
+}
+
+std::vector<std::string> File::ReadStrings(const std::string& key) const {
+  QuietErrors();
+  const DatasetInfo info = Info(key);
+  if (info.dtype != "string") ThrowInputError(path_, key, "a string dataset", info.dtype);
+  if (info.shape.size() > 1) {
+    ThrowInputError(path_, key, "a scalar or 1-D string dataset", ShapeString(info.shape));
+  }
+  const size_t n = static_cast<size_t>(info.NumElements());
+  std::vector<std::string> out;
+  if (n == 0) return out;
+  Handle ds(H5Dopen2(id_, key.c_str(), H5P_DEFAULT));
+  Handle file_type(H5Dget_type(ds.get()));
+  Handle space(H5Dget_space(ds.get()));
+  if (H5Tis_variable_str(file_type.get()) > 0) {
+    Handle mem(VarStringType());
+    std::vector<char*> ptrs(n, nullptr);
+    if (H5Dread(ds.get(), mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0) {
+      ThrowInputError(path_, key, "a readable string dataset", LastError());
+    }
+    for (char* p : ptrs) out.emplace_back(p ? p : "");
+    H5Dvlen_reclaim(mem.get(), space.get(), H5P_DEFAULT, ptrs.data());
+  } else {
+    const size_t width = H5Tget_size(file_type.get());
+    Handle mem(H5Tcopy(H5T_C_S1));
+    H5Tset_size(mem.get(), width);
+    std::vector<char> buf(n * width);
+    if (H5Dread(ds.get(), mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0) {
+      ThrowInputError(path_, key, "a readable string dataset", LastError());
+    }
+    for (size_t i = 0; i < n; ++i) {
+      const char* p = buf.data() + i * width;
+      out.emplace_back(p, strnlen(p, width));
+    }
+  }
+  return out;
+}
+
+std::string File::ReadString(const std::string& key) const {
+  const auto v = ReadStrings(key);
+  if (v.size() != 1) {
+    ThrowInputError(path_, key, "one string", std::to_string(v.size()) + " strings");
+  }
+  return v[0];
+}
+
 }  // namespace idm::h5

@@ -73,6 +73,15 @@ class File {
     Write(key, shape, type, data, WriteOptions{});
   }
 
+  /// Variable-length UTF-8 string datasets (h5py reads them as str / bytes): a 1-D dataset of
+  /// `values`, or a scalar one for WriteString. Throws InputError(path, key, ...) on failure.
+  void WriteStrings(const std::string& key, const std::vector<std::string>& values);
+  void WriteString(const std::string& key, const std::string& value);
+  /// Reads a string dataset (scalar or 1-D, variable or fixed length). Throws InputError naming
+  /// the key for a missing or non-string dataset.
+  std::vector<std::string> ReadStrings(const std::string& key) const;
+  std::string ReadString(const std::string& key) const;
+
   /// Writes rows [row0, row0 + rows) along the first dimension of an existing dataset.
   void WriteRows(const std::string& key, int64_t row0, int64_t rows, Type type, const void* data);
 

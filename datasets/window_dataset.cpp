@@ -82,6 +82,29 @@ void WindowOptions::Check() const {
   }
 }
 
+void PrepareFrame(const cv::Mat& bgr, const cv::Mat& mask, int width, int height, uint8_t* rgb_out,
+                  uint8_t* mask_out) {
+  IDM_ASSERT(bgr.type() == CV_8UC3, "PrepareFrame expects a BGR CV_8UC3 frame");
+  const size_t px = static_cast<size_t>(width) * height;
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  if (rgb.cols != width || rgb.rows != height) {
+    cv::resize(rgb, rgb, cv::Size(width, height), 0, 0, cv::INTER_AREA);
+  }
+  if (!rgb.isContinuous()) rgb = rgb.clone();
+  std::copy(rgb.data, rgb.data + px * 3, rgb_out);
+  if (mask.empty()) {
+    std::fill(mask_out, mask_out + px, 0);
+    return;
+  }
+  cv::Mat m = mask != 0;  // 255 where robot
+  if (m.cols != width || m.rows != height) {
+    cv::resize(m, m, cv::Size(width, height), 0, 0, cv::INTER_NEAREST);
+  }
+  if (!m.isContinuous()) m = m.clone();
+  for (size_t i = 0; i < px; ++i) mask_out[i] = m.data[i] != 0;
+}
+
 CachedEpisode DecodeEpisode(const EpisodeRef& ref, const WindowOptions& options) {
   const Episode e = ReadEpisode(ref, options.dataset);
   std::vector<cv::Mat> frames = ReadVideo(ref.video_path);
@@ -105,19 +128,8 @@ CachedEpisode DecodeEpisode(const EpisodeRef& ref, const WindowOptions& options)
   c.rgb.resize(px * 3 * T);
   c.mask.assign(px * T, 0);
   for (int t = 0; t < T; ++t) {
-    cv::Mat rgb;
-    cv::cvtColor(frames[t], rgb, cv::COLOR_BGR2RGB);
-    if (rgb.cols != c.width || rgb.rows != c.height) {
-      cv::resize(rgb, rgb, cv::Size(c.width, c.height), 0, 0, cv::INTER_AREA);
-    }
-    std::copy(rgb.data, rgb.data + px * 3, c.rgb.begin() + px * 3 * t);
-    if (!masks.empty()) {
-      cv::Mat m = masks[t] != 0;  // 255 where robot
-      if (m.cols != c.width || m.rows != c.height) {
-        cv::resize(m, m, cv::Size(c.width, c.height), 0, 0, cv::INTER_NEAREST);
-      }
-      for (size_t i = 0; i < px; ++i) c.mask[px * t + i] = m.data[i] != 0;
-    }
+    PrepareFrame(frames[t], masks.empty() ? cv::Mat() : masks[t], c.width, c.height,
+                 c.rgb.data() + px * 3 * t, c.mask.data() + px * t);
   }
   const Eigen::MatrixXf a =
       e.Actions(options.dataset.gripper, options.from_action, options.dataset.action_gripper);

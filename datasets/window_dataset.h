@@ -110,6 +110,13 @@ class WindowDataset {
   void Index();
 };
 
+/// The frame preprocessing of the cache, for one frame: BGR CV_8UC3 -> RGB resized (INTER_AREA)
+/// to width x height into rgb_out (H x W x 3); mask (any 8-bit type, nonzero = robot, or empty =
+/// none) resized nearest-neighbour to 0/1 bytes in mask_out (H x W). Streaming inference uses it so
+/// its inputs equal the offline ones bit for bit.
+void PrepareFrame(const cv::Mat& bgr, const cv::Mat& mask, int width, int height, uint8_t* rgb_out,
+                  uint8_t* mask_out);
+
 /// Decodes one episode into the cache form (resized to options.width x options.height if set).
 CachedEpisode DecodeEpisode(const EpisodeRef& ref, const WindowOptions& options);
 

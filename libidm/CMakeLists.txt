@@ -6,7 +6,12 @@ idm_add_library(NAME libidm
        models/stableidm.cpp
        models/baselines.cpp
        models/factory.cpp
+       run.cpp
+       train/checkpoint.cpp
+       train/trainer.cpp
+       infer/predictor.cpp
+       eval/evaluate.cpp
   PUBLIC_DEPS idm::datasets
-  PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json
+  PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}
   PCH <torch/torch.h> <torch/script.h>)
 target_compile_options(idm_libidm PRIVATE ${TORCH_CXX_FLAGS})

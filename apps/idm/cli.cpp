@@ -15,6 +15,8 @@ const std::vector<Command>& Commands() {
       {"dataset", "summarise (info) or check (check) a dataset in the AgiBot World layout",
        RunDataset},
       {"synth", "generate the synthetic truncation benchmark (AgiBot World layout)", RunSynth},
+      {"train", "train an IDM (StableIDM, ablations, baselines) into a run folder", RunTrain},
+      {"eval", "evaluate a run: predictions.h5 and the paper's metrics", RunEval},
       {"robot", "inspect, pose and render robot descriptions (info, render, export-builtin)",
        RunRobot},
   };

@@ -49,6 +49,8 @@ int RunRobotExportBuiltin(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunDataset(int argc, char** argv);
 int RunSynth(int argc, char** argv);
+int RunTrain(int argc, char** argv);
+int RunEval(int argc, char** argv);
 int RunDatasetInfo(int argc, char** argv);
 int RunDatasetCheck(int argc, char** argv);
 

@@ -51,27 +51,35 @@ std::string ModelHandle::Summary() const {
   return buf;
 }
 
+torch::Tensor ImagesFromBytes(const uint8_t* rgb, int64_t n, int64_t h, int64_t w) {
+  const torch::Tensor x = torch::from_blob(const_cast<uint8_t*>(rgb), {n, h, w, 3}, torch::kUInt8)
+                              .permute({0, 3, 1, 2})
+                              .to(torch::kFloat32)
+                              .div(255.0);
+  const torch::Tensor mean = torch::tensor({0.485f, 0.456f, 0.406f}).view({1, 3, 1, 1});
+  const torch::Tensor stdev = torch::tensor({0.229f, 0.224f, 0.225f}).view({1, 3, 1, 1});
+  return ((x - mean) / stdev).contiguous();
+}
+
+torch::Tensor MasksFromBytes(const uint8_t* mask, int64_t n, int64_t h, int64_t w) {
+  return torch::from_blob(const_cast<uint8_t*>(mask), {n, 1, h, w}, torch::kUInt8)
+      .to(torch::kFloat32);
+}
+
 ClipTensors ClipTensorsFromBatch(const WindowBatch& batch) {
   const int64_t b = batch.batch, k = batch.window, h = batch.height, w = batch.width;
   IDM_ASSERT(static_cast<int64_t>(batch.rgb.size()) == b * k * h * w * 3, "rgb size mismatch");
   IDM_ASSERT(static_cast<int64_t>(batch.mask.size()) == b * k * h * w, "mask size mismatch");
   ClipTensors t;
-  auto u8 = torch::TensorOptions().dtype(torch::kUInt8);
-  torch::Tensor rgb = torch::from_blob(const_cast<uint8_t*>(batch.rgb.data()), {b, k, h, w, 3}, u8)
-                          .permute({0, 1, 4, 2, 3})
-                          .to(torch::kFloat32)
-                          .div(255.0);
-  const torch::Tensor mean = torch::tensor({0.485f, 0.456f, 0.406f}).view({1, 1, 3, 1, 1});
-  const torch::Tensor stdev = torch::tensor({0.229f, 0.224f, 0.225f}).view({1, 1, 3, 1, 1});
-  t.images = ((rgb - mean) / stdev).contiguous();
-  t.masks = torch::from_blob(const_cast<uint8_t*>(batch.mask.data()), {b, k, 1, h, w}, u8)
-                .to(torch::kFloat32);
+  t.images = ImagesFromBytes(batch.rgb.data(), b * k, h, w).view({b, k, 3, h, w});
+  t.masks = MasksFromBytes(batch.mask.data(), b * k, h, w).view({b, k, 1, h, w});
   t.actions = torch::from_blob(
                   const_cast<float*>(batch.actions.data()),
                   {b, k, static_cast<int64_t>(batch.actions.size()) / std::max<int64_t>(b * k, 1)},
                   torch::kFloat32)
                   .clone();
-  t.valid = torch::from_blob(const_cast<uint8_t*>(batch.valid.data()), {b, k}, u8).to(torch::kBool);
+  t.valid = torch::from_blob(const_cast<uint8_t*>(batch.valid.data()), {b, k}, torch::kUInt8)
+                .to(torch::kBool);
   return t;
 }
 

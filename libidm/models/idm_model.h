@@ -72,4 +72,9 @@ struct ClipTensors {
 };
 ClipTensors ClipTensorsFromBatch(const WindowBatch& batch);
 
+/// N frames of RGB bytes (N x H x W x 3) -> normalised images [N,3,H,W] (as ClipTensorsFromBatch).
+torch::Tensor ImagesFromBytes(const uint8_t* rgb, int64_t n, int64_t height, int64_t width);
+/// N 0/1 masks (N x H x W bytes) -> [N,1,H,W] float.
+torch::Tensor MasksFromBytes(const uint8_t* mask, int64_t n, int64_t height, int64_t width);
+
 }  // namespace idm

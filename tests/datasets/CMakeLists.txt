@@ -10,3 +10,4 @@ idm_add_test(NAME datasets
 idm_add_test(NAME synth SRCS synth_test.cpp trajectory_test.cpp mask_corruption_test.cpp
   DEPS idm::datasets)
 idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
+idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::datasets ${OpenCV_LIBS})

@@ -1,0 +1,48 @@
+// idm eval: a trained run over a dataset split -> predictions.h5 + metrics.json
+// (libidm/eval/evaluate.h), and the metrics table on stdout.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "apps/idm/cli.h"
+#include "apps/idm/progress.h"
+#include "libidm/eval/evaluate.h"
+
+namespace idm::cli {
+
+int RunEval(int argc, char** argv) {
+  CLI::App app("Evaluate a trained run: predictions file and the paper's metrics", argv[0]);
+  EvalOptions o;
+  app.add_option("--run", o.run, "run folder of idm train")->required();
+  app.add_option("--data", o.data, "dataset root")->required();
+  app.add_option("--out", o.out, "output folder (predictions.h5, metrics.json)")->required();
+  app.add_option("--split", o.split, "split to evaluate (\"\" = all)")->capture_default_str();
+  app.add_option("--masks", o.masks,
+                 "mask folder the model sees (masks_corrupted: the severe-mask-failure test)")
+      ->capture_default_str();
+  app.add_option("--device", o.device, "auto, cpu, cuda or cuda:N")->capture_default_str();
+  app.add_option("--batch", o.batch, "frames per encoder call")->capture_default_str();
+  app.add_option("--workers", o.workers, "decode threads")->capture_default_str();
+  app.add_option("--threads", o.threads, "torch threads (0 = default)")->capture_default_str();
+  app.add_option("--heavy-threshold", o.metrics.heavy_threshold,
+                 "occupancy at or below which a frame is heavily truncated")
+      ->capture_default_str();
+  app.add_option("--joint-tol", o.metrics.joint_tol_rad, "joint tolerance of acc [rad]")
+      ->capture_default_str();
+  app.add_option("--gripper-tol", o.metrics.gripper_tol, "gripper tolerance of acc")
+      ->capture_default_str();
+  return RunApp(app, argc, argv, [&] {
+    std::unique_ptr<Progress> bar;
+    const EvalResult r = Evaluate(o, [&](int64_t done, int64_t total) {
+      if (!bar) bar = std::make_unique<Progress>("eval", total, "episodes");
+      bar->Advance(1);
+      if (done == total) bar->Finish();
+    });
+    std::cout << MetricsTable(r.metrics);
+    std::cout << r.episodes << " episodes, " << r.frames << " frames, " << r.frames_per_s
+              << " frames/s\nwrote " << r.predictions_path << " and " << r.metrics_path << "\n";
+    return kExitOk;
+  });
+}
+
+}  // namespace idm::cli

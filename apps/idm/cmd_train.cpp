@@ -1,0 +1,133 @@
+// idm train: trains a model (a name of ModelNames() or a model config JSON) on a dataset into a
+// run folder (libidm/train/trainer.h), resuming a killed run with --resume.
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "apps/idm/cli.h"
+#include "apps/idm/progress.h"
+#include "geometry/error.h"
+#include "geometry/io.h"
+#include "libidm/models/model_config.h"
+#include "libidm/models/model_factory.h"
+#include "libidm/train/trainer.h"
+
+namespace idm::cli {
+
+/// A model name (with --preset) or a path to a model config JSON.
+ModelConfig ResolveModelConfig(const std::string& model, const std::string& preset) {
+  if (LowerExtension(model) == ".json" || std::filesystem::exists(model)) {
+    return ModelConfigFromJson(ReadJsonFile(model), model);
+  }
+  const auto& names = ModelNames();
+  if (std::find(names.begin(), names.end(), model) == names.end()) {
+    std::string known;
+    for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+    ThrowInputError("--model", "model", "a model name (" + known + ") or a config .json",
+                    "'" + model + "'");
+  }
+  return MakePresetConfig(model, preset);
+}
+
+int RunTrain(int argc, char** argv) {
+  CLI::App app("Train an IDM (StableIDM, an ablation or a baseline) on a dataset", argv[0]);
+  std::string model = "stableidm", preset = "cpu", run, options_file;
+  bool resume = false, no_augment = false;
+  TrainOptions o;
+  app.add_option("--data", o.data, "dataset root (AgiBot World layout)")->required();
+  app.add_option("--model", model, "model name or model config .json (docs/MODELS.md)")
+      ->capture_default_str();
+  app.add_option("--preset", preset, "preset of a model name: cpu or paper")->capture_default_str();
+  app.add_option("--out", run, "run folder")->required();
+  app.add_option("--options", options_file,
+                 "training options JSON (fields of train.json \"options\"); flags override it");
+  auto* steps = app.add_option("--steps", o.steps, "optimiser steps")->capture_default_str();
+  auto* batch =
+      app.add_option("--batch-size", o.batch_size, "clips per step")->capture_default_str();
+  auto* lr = app.add_option("--lr", o.lr, "peak learning rate (AdamW)")->capture_default_str();
+  auto* warmup = app.add_option("--warmup", o.warmup_steps, "warmup steps")->capture_default_str();
+  auto* seed = app.add_option("--seed", o.seed, "seed (weights, data order, augmentation)")
+                   ->capture_default_str();
+  auto* split =
+      app.add_option("--split", o.split, "split to train on (\"\" = all)")->capture_default_str();
+  auto* masks = app.add_option("--masks", o.masks, "mask folder name")->capture_default_str();
+  auto* ckpt = app.add_option("--checkpoint-every", o.checkpoint_every, "steps between checkpoints")
+                   ->capture_default_str();
+  auto* log_every = app.add_option("--log-every", o.log_every, "steps between log.jsonl lines")
+                        ->capture_default_str();
+  auto* workers = app.add_option("--workers", o.workers, "data threads")->capture_default_str();
+  auto* threads =
+      app.add_option("--threads", o.threads, "torch threads (0 = default)")->capture_default_str();
+  auto* device =
+      app.add_option("--device", o.device, "auto, cpu, cuda or cuda:N")->capture_default_str();
+  app.add_flag("--no-augment", no_augment, "turn the view / colour augmentations off");
+  app.add_flag("--resume", resume, "continue the run in --out from its last checkpoint");
+  return RunApp(app, argc, argv, [&] {
+    if (!options_file.empty()) {
+      // The file gives the base; explicit flags win.
+      TrainOptions flags = o;
+      o = TrainOptionsFromJson(ReadJsonFile(options_file), options_file);
+      const auto take = [](CLI::Option* opt, auto* dst, const auto& src) {
+        if (opt->count() > 0) *dst = src;
+      };
+      take(steps, &o.steps, flags.steps);
+      take(batch, &o.batch_size, flags.batch_size);
+      take(lr, &o.lr, flags.lr);
+      take(warmup, &o.warmup_steps, flags.warmup_steps);
+      take(seed, &o.seed, flags.seed);
+      take(split, &o.split, flags.split);
+      take(masks, &o.masks, flags.masks);
+      take(ckpt, &o.checkpoint_every, flags.checkpoint_every);
+      take(log_every, &o.log_every, flags.log_every);
+      take(workers, &o.workers, flags.workers);
+      take(threads, &o.threads, flags.threads);
+      take(device, &o.device, flags.device);
+      o.data = flags.data;
+    }
+    if (no_augment) o.augment = false;
+    o.warmup_steps = std::min(o.warmup_steps, o.steps / 2);
+    const ModelConfig config = ResolveModelConfig(model, preset);
+    std::cout << MakeModel(config).Summary() << "\n";
+    std::unique_ptr<Progress> decode, bar;
+    TrainCallbacks cb;
+    cb.on_decode = [&](int64_t done, int64_t total) {
+      if (!decode) decode = std::make_unique<Progress>("decode", total, "episodes");
+      decode->Advance(1);
+      if (done == total) decode->Finish();
+    };
+    cb.on_loaded = [&](size_t windows, size_t frames, int spe) {
+      std::cout << "data: " << frames << " frames, " << windows << " windows of " << config.window
+                << ", " << spe << " steps per epoch\n";
+    };
+    int shown = -1;
+    cb.on_step = [&](int step, int total, double) {
+      if (!bar) {
+        bar = std::make_unique<Progress>("train", total, "steps");
+        bar->Advance(step - 1);
+        shown = step - 1;
+      }
+      bar->Advance(step - shown);
+      shown = step;
+    };
+    const TrainResult r = Train(config, o, run, resume, cb);
+    if (bar) bar->Finish();
+    if (r.resumed_from > 0 && r.resumed_from == r.steps_done) {
+      std::cout << run << " is already complete (" << r.steps_done << " steps)\n";
+      return kExitOk;
+    }
+    std::cout << std::setprecision(4) << "trained " << config.model << " for " << r.steps_done
+              << " steps";
+    if (r.resumed_from > 0) std::cout << " (resumed from step " << r.resumed_from << ")";
+    std::cout << "; final loss " << r.final_loss;
+    if (!r.log.empty()) std::cout << ", " << r.log.back().targets_per_s << " targets/s";
+    std::cout << "\nrun: " << run
+              << " (model.json, train.json, normalizer.json, checkpoint.json, "
+                 "log.jsonl)\n";
+    return kExitOk;
+  });
+}
+
+}  // namespace idm::cli

@@ -1,0 +1,133 @@
+#include "libidm/eval/evaluate.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+#include <nlohmann/json.hpp>
+
+#include "datasets/window_dataset.h"
+#include "geometry/action_layout.h"
+#include "geometry/error.h"
+#include "geometry/io.h"
+#include "libidm/infer/predictor.h"
+#include "libidm/run.h"
+
+namespace idm {
+namespace fs = std::filesystem;
+
+void EvalOptions::Check() const {
+  if (run.empty()) ThrowInputError("eval options", "run", "a run folder", "empty");
+  if (data.empty()) ThrowInputError("eval options", "data", "a dataset folder", "empty");
+  if (out.empty()) ThrowInputError("eval options", "out", "an output folder", "empty");
+  if (batch < 1) ThrowInputError("eval options", "batch", ">= 1", std::to_string(batch));
+  if (workers < 1) ThrowInputError("eval options", "workers", ">= 1", std::to_string(workers));
+  metrics.Check();
+}
+
+EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int64_t)>& progress) {
+  o.Check();
+  if (o.threads > 0) torch::set_num_threads(o.threads);
+  const LoadedRun run = LoadRun(o.run, o.device);
+  const ModelConfig& c = run.model.config;
+  if (!run.complete) {
+    spdlog::warn("eval: {} is not complete; evaluating its checkpoint at step {}", o.run, run.step);
+  }
+  WindowOptions wo;
+  wo.window = c.window;
+  wo.width = c.image_width;
+  wo.height = c.image_height;
+  wo.use_masks = true;
+  wo.workers = o.workers;
+  wo.dataset.masks = o.masks;
+  const WindowDataset data = WindowDataset::Load(o.data, o.split, wo);
+  if (data.episodes().empty()) {
+    ThrowInputError(o.data, "split", "episodes in split '" + o.split + "'", "none");
+  }
+  const bool corrupted_masks = o.masks != "masks";
+
+  Predictions p;
+  p.model = c.model;
+  p.run = o.run;
+  p.dataset = o.data;
+  p.split = o.split;
+  p.action_dim = c.action_dim;
+  if (c.action_dim == kActionDim) p.action_names = ActionLayout::Labels();
+  p.dfa_angles_deg = DfaAnglesDeg(c);
+
+  const EpisodePredictor predictor(run, o.batch);
+  const auto t0 = std::chrono::steady_clock::now();
+  int64_t done = 0;
+  const int64_t total = static_cast<int64_t>(data.episodes().size());
+  int unknown_occupancy = 0;
+  for (const CachedEpisode& ep : data.episodes()) {
+    const EpisodePrediction pred = predictor.Predict(ep);
+    const int e = p.NumEpisodes();
+    p.episode_task.push_back(ep.task);
+    p.episode_id.push_back(ep.episode);
+    for (int t = 0; t < ep.frames; ++t) {
+      float occ = ep.occupancy[t];
+      if (!std::isfinite(occ)) {
+        occ = 0.f;
+        ++unknown_occupancy;
+      }
+      p.AddRow(e, t, occ, corrupted_masks && ep.mask_corrupted[t] != 0,
+               ep.actions.data() + static_cast<size_t>(t) * kActionDim,
+               pred.actions.data() + static_cast<size_t>(t) * pred.action_dim,
+               pred.angles > 0 ? pred.dfa_weights.data() + static_cast<size_t>(t) * pred.angles
+                               : nullptr);
+    }
+    ++done;
+    if (progress) progress(done, total);
+  }
+  if (unknown_occupancy > 0) {
+    spdlog::warn("eval: {} frames without masks or stored occupancy count as occupancy 0",
+                 unknown_occupancy);
+  }
+  EvalResult r;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r.frames = p.NumFrames();
+  r.episodes = p.NumEpisodes();
+  r.frames_per_s = r.frames / std::max(r.seconds, 1e-9);
+  r.metrics = ComputeMetrics(p, o.metrics);
+
+  fs::create_directories(o.out);
+  r.predictions_path = (fs::path(o.out) / "predictions.h5").string();
+  r.metrics_path = (fs::path(o.out) / "metrics.json").string();
+  WritePredictions(r.predictions_path, p);
+  nlohmann::json j = MetricsToJson(r.metrics, p.action_names);
+  j["run"] = o.run;
+  j["step"] = run.step;
+  j["run_complete"] = run.complete;
+  j["data"] = o.data;
+  j["split"] = o.split;
+  j["masks"] = o.masks;
+  j["episodes"] = r.episodes;
+  j["frames_per_s"] = r.frames_per_s;
+  j["device"] = run.device;
+  WriteJsonFile(r.metrics_path, j);
+  return r;
+}
+
+std::string MetricsTable(const EvalMetrics& m) {
+  std::string s;
+  char buf[160];
+  std::snprintf(buf, sizeof(buf), "%-22s %8s %8s %12s %9s\n", m.model.c_str(), "acc", "acc/dim",
+                "L1", "frames");
+  s += buf;
+  const auto row = [&](const char* name, const SubsetMetrics& x) {
+    std::snprintf(buf, sizeof(buf), "%-22s %8.3f %8.3f %12.4f %9lld\n", name, x.acc, x.acc_per_dim,
+                  x.l1, static_cast<long long>(x.frames));
+    s += buf;
+  };
+  row("all", m.all);
+  row("light (occ > 15%)", m.light);
+  row("heavy (occ <= 15%)", m.heavy);
+  row("severe mask failure", m.severe);
+  return s;
+}
+
+}  // namespace idm

@@ -1,0 +1,87 @@
+#include "libidm/run.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include <torch/torch.h>
+#include <nlohmann/json.hpp>
+
+#include "geometry/error.h"
+#include "geometry/io.h"
+#include "libidm/models/idm_model.h"
+#include "libidm/torch_runtime.h"
+#include "libidm/train/checkpoint.h"
+
+namespace idm {
+namespace fs = std::filesystem;
+
+void ActionNormalizer::Normalize(float* a) const {
+  for (int d = 0; d < dim(); ++d) a[d] = (a[d] - mean[d]) / std[d];
+}
+
+void ActionNormalizer::Denormalize(float* a) const {
+  for (int d = 0; d < dim(); ++d) a[d] = a[d] * std[d] + mean[d];
+}
+
+nlohmann::json ActionNormalizer::ToJson() const {
+  return {{"format", "idm-action-normalizer"}, {"mean", mean}, {"std", std}};
+}
+
+ActionNormalizer ActionNormalizer::FromJson(const nlohmann::json& j, const std::string& source) {
+  ActionNormalizer n;
+  for (const char* key : {"mean", "std"}) {
+    if (!j.contains(key) || !j[key].is_array()) {
+      ThrowInputError(source, key, "an array of numbers",
+                      j.contains(key) ? j[key].dump() : "missing");
+    }
+    for (const auto& v : j[key]) {
+      if (!v.is_number()) ThrowInputError(source, key, "numbers", v.dump());
+    }
+  }
+  n.mean = j["mean"].get<std::vector<float>>();
+  n.std = j["std"].get<std::vector<float>>();
+  if (n.mean.size() != n.std.size() || n.mean.empty()) {
+    ThrowInputError(source, "std", std::to_string(n.mean.size()) + " values (as mean)",
+                    std::to_string(n.std.size()));
+  }
+  for (size_t d = 0; d < n.std.size(); ++d) {
+    if (!(n.std[d] > 0) || !std::isfinite(n.std[d]) || !std::isfinite(n.mean[d])) {
+      ThrowInputError(source, "std", "finite values > 0",
+                      std::to_string(n.std[d]) + " at dimension " + std::to_string(d));
+    }
+  }
+  return n;
+}
+
+LoadedRun LoadRun(const std::string& run_dir, const std::string& device) {
+  const fs::path root(run_dir);
+  const std::string model_path = (root / "model.json").string();
+  if (!fs::is_directory(root) || !fs::exists(model_path)) {
+    ThrowInputError(run_dir, "model.json", "a run folder written by `idm train`",
+                    fs::exists(root) ? "no model.json" : "missing");
+  }
+  LoadedRun run;
+  run.dir = run_dir;
+  run.device = ResolveDevice(device);
+  const ModelConfig config = ModelConfigFromJson(ReadJsonFile(model_path), model_path);
+  const std::string norm_path = (root / "normalizer.json").string();
+  run.normalizer = ActionNormalizer::FromJson(ReadJsonFile(norm_path), norm_path);
+  if (run.normalizer.dim() != config.action_dim) {
+    ThrowInputError(norm_path, "mean", std::to_string(config.action_dim) + " dimensions",
+                    std::to_string(run.normalizer.dim()));
+  }
+  const auto latest = LatestCheckpoint(run_dir);
+  if (!latest) {
+    ThrowInputError(run_dir, "checkpoint.json",
+                    "a checkpoint (train at least checkpoint_every steps)", "missing");
+  }
+  run.model = MakeModel(config, model_path);
+  LoadWeights(latest->dir, *run.model.module);
+  run.model.module->to(torch::Device(run.device));
+  run.model.module->eval();
+  run.step = latest->step;
+  run.complete = fs::exists(root / "COMPLETE");
+  return run;
+}
+
+}  // namespace idm

@@ -1,0 +1,159 @@
+#include "libidm/train/checkpoint.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <set>
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <nlohmann/json.hpp>
+
+#include "geometry/error.h"
+#include "geometry/io.h"
+#include "libidm/train/trainer.h"
+
+namespace idm {
+namespace fs = std::filesystem;
+namespace {
+
+std::string StepDirName(int step) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "step-%08d", step);
+  return buf;
+}
+
+// Saves an archive atomically (libtorch writes the file itself, so through a temp path).
+void SaveArchive(torch::serialize::OutputArchive& archive, const std::string& path) {
+  WriteAtomicWith(path, [&](const std::string& tmp) { archive.save_to(tmp); });
+}
+
+}  // namespace
+
+std::optional<CheckpointPointer> LatestCheckpoint(const std::string& run_dir) {
+  const std::string pointer = (fs::path(run_dir) / "checkpoint.json").string();
+  if (!fs::exists(pointer)) return std::nullopt;
+  const nlohmann::json j = ReadJsonFile(pointer);
+  if (!j.contains("step") || !j["step"].is_number_integer() || !j.contains("dir") ||
+      !j["dir"].is_string()) {
+    ThrowInputError(pointer, "step/dir", "{\"step\": N, \"dir\": \"checkpoints/...\"}", j.dump());
+  }
+  CheckpointPointer p;
+  p.step = j["step"].get<int>();
+  p.dir = SafeJoin(run_dir, j["dir"].get<std::string>(), pointer, "dir");
+  const std::string state_path = (fs::path(p.dir) / "state.json").string();
+  if (!fs::exists(state_path)) {
+    ThrowInputError(pointer, "dir", "a complete checkpoint folder", p.dir + " has no state.json");
+  }
+  const nlohmann::json state = ReadJsonFile(state_path);
+  const int version = state.value("version", -1);
+  if (state.value("format", "") != "idm-checkpoint" || version != kCheckpointFormatVersion) {
+    ThrowInputError(
+        state_path, "version",
+        "an idm-checkpoint of format version " + std::to_string(kCheckpointFormatVersion),
+        state.value("format", std::string("?")) + " version " + std::to_string(version));
+  }
+  return p;
+}
+
+void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& module,
+                    torch::optim::Optimizer* optimizer, int keep) {
+  const fs::path root(run_dir);
+  const fs::path dir = root / "checkpoints" / StepDirName(step);
+  fs::remove_all(dir);  // a partial folder from a killed attempt at the same step
+  fs::create_directories(dir);
+  {
+    torch::NoGradGuard guard;
+    torch::serialize::OutputArchive weights;
+    for (const auto& p : module.named_parameters(true)) {
+      weights.write(p.key(), p.value().detach().cpu());
+    }
+    for (const auto& b : module.named_buffers(true)) {
+      weights.write(b.key(), b.value().detach().cpu(), /*is_buffer=*/true);
+    }
+    SaveArchive(weights, (dir / "weights.pt").string());
+  }
+  if (optimizer) {
+    torch::serialize::OutputArchive opt;
+    optimizer->save(opt);
+    SaveArchive(opt, (dir / "optimizer.pt").string());
+    torch::serialize::OutputArchive rng;
+    auto gen = at::detail::getDefaultCPUGenerator();
+    {
+      std::lock_guard<std::mutex> lock(gen.mutex());
+      rng.write("cpu", gen.get_state());
+    }
+    SaveArchive(rng, (dir / "rng.pt").string());
+  }
+  WriteJsonFile((dir / "state.json").string(), {{"format", "idm-checkpoint"},
+                                                {"version", kCheckpointFormatVersion},
+                                                {"step", step},
+                                                {"training_state", optimizer != nullptr}});
+  WriteJsonFile((root / "checkpoint.json").string(),
+                {{"step", step}, {"dir", "checkpoints/" + StepDirName(step)}});
+  // Retention: the newest `keep` folders.
+  std::set<std::string> names;
+  for (const auto& e : fs::directory_iterator(root / "checkpoints")) {
+    if (e.is_directory()) names.insert(e.path().filename().string());
+  }
+  int to_remove = static_cast<int>(names.size()) - std::max(keep, 1);
+  for (const auto& n : names) {
+    if (to_remove-- <= 0) break;
+    if (n != StepDirName(step)) fs::remove_all(root / "checkpoints" / n);
+  }
+}
+
+void LoadWeights(const std::string& dir, torch::nn::Module& module) {
+  const std::string path = (fs::path(dir) / "weights.pt").string();
+  if (!fs::exists(path)) ThrowInputError(path, "", "a weights file", "missing");
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path);
+  } catch (const c10::Error& e) {
+    ThrowInputError(path, "", "a libtorch archive", e.what_without_backtrace());
+  }
+  std::set<std::string> expected;
+  torch::NoGradGuard guard;
+  const auto copy = [&](const std::string& name, torch::Tensor& target, bool buffer) {
+    expected.insert(name);
+    torch::Tensor value;
+    if (!archive.try_read(name, value, buffer)) {
+      ThrowInputError(path, name, "a tensor of shape " + c10::str(target.sizes()),
+                      "missing (weights of another model or config?)");
+    }
+    if (value.sizes() != target.sizes()) {
+      ThrowInputError(path, name, "shape " + c10::str(target.sizes()),
+                      c10::str(value.sizes()) + " (weights of another model or config?)");
+    }
+    target.copy_(value);
+  };
+  for (auto& p : module.named_parameters(true)) copy(p.key(), p.value(), false);
+  for (auto& b : module.named_buffers(true)) copy(b.key(), b.value(), true);
+  for (const auto& k : archive.keys()) {
+    if (!expected.count(k)) {
+      ThrowInputError(path, k, "only the model's parameters and buffers",
+                      "an extra entry (weights of another model or config?)");
+    }
+  }
+}
+
+void LoadTrainingState(const std::string& dir, torch::optim::Optimizer& optimizer) {
+  const std::string opt_path = (fs::path(dir) / "optimizer.pt").string();
+  const std::string rng_path = (fs::path(dir) / "rng.pt").string();
+  try {
+    torch::serialize::InputArchive opt;
+    opt.load_from(opt_path);
+    optimizer.load(opt);
+    torch::serialize::InputArchive rng;
+    rng.load_from(rng_path);
+    torch::Tensor state;
+    rng.read("cpu", state);
+    auto gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> lock(gen.mutex());
+    gen.set_state(state);
+  } catch (const c10::Error& e) {
+    ThrowInputError(opt_path, "", "the optimizer and RNG state of a checkpoint",
+                    e.what_without_backtrace());
+  }
+}
+
+}  // namespace idm

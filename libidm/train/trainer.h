@@ -1,0 +1,106 @@
+// Training of every IDM of the toolkit (no torch in this header: the CLI and notebooks configure
+// and run training without including libtorch).
+//
+// A run directory (docs/FORMATS.md, "Run directory"):
+//   RUN/model.json          the model config (ModelConfigToJson)
+//   RUN/train.json          these options (TrainOptionsToJson) + the dataset they trained on
+//   RUN/normalizer.json     per-dimension train mean / std of the actions
+//   RUN/checkpoints/step-NNNNNNNN/   one checkpoint: weights.pt, optimizer.pt (libtorch archives),
+//                           state.json (format version, step, RNG state in rng.pt); the newest two
+//                           are kept
+//   RUN/checkpoint.json     {"step": N, "dir": "checkpoints/step-NNNNNNNN"}: the latest complete
+//                           checkpoint, replaced atomically after that folder is fully written, so
+//                           a kill never leaves a partial checkpoint that is taken for a whole one
+//   RUN/log.jsonl           one JSON object per logged step: step, loss, lr, targets_per_s, ...
+//   RUN/COMPLETE            written last, when the final checkpoint is in place
+//
+// Determinism and resume: the batch of optimiser step s is a pure function of (seed, s): epoch
+// e = s / steps_per_epoch, position s % steps_per_epoch of EpochOrder(e), augmentations seeded by
+// (seed, e, window). Weights are initialised from the seed, the optimiser and RNG states are in the
+// checkpoint, so `--resume` after a kill continues to the same final weights as an uninterrupted
+// run (CPU, same thread count).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+#include "libidm/models/model_config.h"
+
+namespace idm {
+
+inline constexpr int kCheckpointFormatVersion = 1;
+
+struct TrainOptions {
+  std::string data;             ///< dataset root (AgiBot World layout)
+  std::string split = "train";  ///< split to train on ("" = all episodes)
+  std::string masks = "masks";  ///< mask folder name
+  int steps = 2000;             ///< optimiser steps (the schedule's length)
+  int batch_size = 8;          ///< clips per step (each K frames, every causal position supervised)
+  double lr = 1e-3;            ///< peak learning rate (AdamW)
+  double weight_decay = 0.01;  ///< AdamW decoupled decay (weights of rank >= 2 only)
+  int warmup_steps = 100;      ///< linear warmup from 0, then cosine to min_lr_ratio * lr
+  double min_lr_ratio = 0.05;
+  double smooth_l1_beta = 1.0;  ///< Smooth-L1 on normalised actions
+  double grad_clip = 1.0;       ///< global gradient-norm clip (0 = off)
+  int window_stride = 1;        ///< frames between consecutive training window ends
+  bool augment = true;          ///< the data pipeline's view + colour augmentations
+  uint64_t seed = 0;
+  int checkpoint_every = 200;  ///< steps between checkpoints (and at the end)
+  int log_every = 10;          ///< steps between log lines
+  int workers = 2;             ///< decode / batch threads
+  int threads = 0;             ///< torch intra-op threads (0 = libtorch's default)
+  std::string device = "auto";
+  /// Throws InputError("train options", field, ...) for an out-of-range value.
+  void Check() const;
+};
+
+nlohmann::json TrainOptionsToJson(const TrainOptions& options);
+/// Unknown or mistyped fields throw InputError(source, field, ...).
+TrainOptions TrainOptionsFromJson(const nlohmann::json& j, const std::string& source);
+
+/// Learning rate at step s (0-based) of the warmup + cosine schedule.
+double ScheduledLr(const TrainOptions& options, int step);
+
+/// One log entry (also a line of log.jsonl).
+struct TrainLogEntry {
+  int step = 0;              ///< optimiser steps done
+  double loss = 0;           ///< total loss of the step (Smooth-L1 + auxiliary terms)
+  double action_loss = 0;    ///< Smooth-L1 part
+  double lr = 0;             ///< learning rate used by the step
+  double targets_per_s = 0;  ///< supervised (valid) frame targets per second, since the last entry
+  double seconds = 0;        ///< wall time since the start of this process
+};
+
+struct TrainResult {
+  int steps_done = 0;              ///< total steps of the run (including those of a resumed part)
+  int resumed_from = 0;            ///< step of the checkpoint resumed from (0 = fresh)
+  double final_loss = 0;           ///< mean loss of the last log_every steps
+  std::vector<TrainLogEntry> log;  ///< entries logged by this process
+  std::string run_dir;
+};
+
+struct TrainCallbacks {
+  /// Called once the dataset is loaded: windows, frames, steps per epoch.
+  std::function<void(size_t windows, size_t frames, int steps_per_epoch)> on_loaded;
+  /// After every step (for a progress bar): steps done, total steps, the step's loss.
+  std::function<void(int step, int total, double loss)> on_step;
+  /// Dataset decode progress (episodes done, total).
+  std::function<void(int64_t, int64_t)> on_decode;
+  /// Test hook: called after the checkpoint of `step` is in place; returning false stops the run
+  /// there as a kill would (no COMPLETE marker).
+  std::function<bool(int step)> after_checkpoint;
+};
+
+/// Trains `model` on options.data into run_dir. With `resume`, continues from run_dir/checkpoint
+/// (the run's model.json and train.json must equal `model` and `options`, except `workers`,
+/// `threads`, `device`, `log_every` and `checkpoint_every`); a run with COMPLETE is not retrained;
+/// a run killed before its first checkpoint starts over. Without `resume`, run_dir must not hold a
+/// run yet. Throws InputError for bad data or a mismatched run.
+TrainResult Train(const ModelConfig& model, const TrainOptions& options, const std::string& run_dir,
+                  bool resume, const TrainCallbacks& callbacks = {});
+
+}  // namespace idm
