@@ -11,6 +11,7 @@ idm_add_library(NAME libidm
        train/trainer.cpp
        infer/predictor.cpp
        eval/evaluate.cpp
+       annotate/annotate.cpp
   PUBLIC_DEPS idm::datasets
   PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}
   PCH <torch/torch.h> <torch/script.h>)

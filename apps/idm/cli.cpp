@@ -17,6 +17,8 @@ const std::vector<Command>& Commands() {
       {"synth", "generate the synthetic truncation benchmark (AgiBot World layout)", RunSynth},
       {"train", "train an IDM (StableIDM, ablations, baselines) into a run folder", RunTrain},
       {"eval", "evaluate a run: predictions.h5 and the paper's metrics", RunEval},
+      {"annotate", "label videos + masks with a trained run (dataset layout out; --shard i/N)",
+       RunAnnotate},
       {"robot", "inspect, pose and render robot descriptions (info, render, export-builtin)",
        RunRobot},
   };

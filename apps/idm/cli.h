@@ -51,6 +51,7 @@ int RunDataset(int argc, char** argv);
 int RunSynth(int argc, char** argv);
 int RunTrain(int argc, char** argv);
 int RunEval(int argc, char** argv);
+int RunAnnotate(int argc, char** argv);
 int RunDatasetInfo(int argc, char** argv);
 int RunDatasetCheck(int argc, char** argv);
 

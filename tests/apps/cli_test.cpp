@@ -11,36 +11,15 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "../datasets/episode_test_util.h"
+#include "tests/apps/cli_util.h"
+#include "tests/datasets/episode_test_util.h"
 
 namespace {
 namespace fs = std::filesystem;
 
-struct CmdResult {
-  int code = -1;
-  std::string out;  // stdout + stderr
-};
-
-CmdResult Idm(const std::string& args) {
-  // One log per call and process: ctest runs these tests in parallel processes.
-  static int counter = 0;
-  const fs::path log = fs::temp_directory_path() / ("idm_cli_test_" + std::to_string(::getpid()) +
-                                                    "_" + std::to_string(counter++) + ".log");
-  const std::string cmd = std::string(IDM_EXE) + " " + args + " > " + log.string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  CmdResult r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.out = ss.str();
-  fs::remove(log);
-  return r;
-}
-
-bool Contains(const std::string& s, const std::string& part) {
-  return s.find(part) != std::string::npos;
-}
+using idm::testing::CmdResult;
+using idm::testing::Contains;
+using idm::testing::Idm;
 
 TEST(Cli, HelpListsCommands) {
   const CmdResult r = Idm("--help");

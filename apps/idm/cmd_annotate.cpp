@@ -1,0 +1,61 @@
+// idm annotate: labels videos + masks with a trained run and writes them in the dataset layout
+// (libidm/annotate/annotate.h); deterministic shards for job arrays.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "apps/idm/cli.h"
+#include "apps/idm/progress.h"
+#include "libidm/annotate/annotate.h"
+
+namespace idm::cli {
+
+int RunAnnotate(int argc, char** argv) {
+  CLI::App app(
+      "Label videos (with their robot masks) with a trained IDM and write the dataset layout with "
+      "the predicted actions",
+      argv[0]);
+  AnnotateOptions o;
+  std::string shard = "0/1";
+  app.add_option("--run", o.run, "run folder of idm train")->required();
+  app.add_option("--input", o.input, "input root (observations/<task>/<episode>/videos + masks)")
+      ->required();
+  app.add_option("--out", o.out, "output root (reruns resume there)")->required();
+  app.add_option("--shard", shard,
+                 "i/N: this job's share (episode k goes to shard k % N), e.g. "
+                 "$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT")
+      ->capture_default_str();
+  app.add_option("--masks", o.masks, "mask folder name")->capture_default_str();
+  app.add_option("--camera", o.camera_name, "camera name (<name>_color.mp4)")
+      ->capture_default_str();
+  app.add_option("--gripper-raw-open", o.gripper_raw_open, "raw state/effector value when open")
+      ->capture_default_str();
+  app.add_option("--gripper-raw-closed", o.gripper_raw_closed,
+                 "raw state/effector value when closed")
+      ->capture_default_str();
+  app.add_option("--device", o.device, "auto, cpu, cuda or cuda:N")->capture_default_str();
+  app.add_option("--batch", o.batch, "frames per encoder call")->capture_default_str();
+  app.add_option("--threads", o.threads, "torch threads (0 = default)")->capture_default_str();
+  return RunApp(app, argc, argv, [&] {
+    ParseShard(shard, &o.shard, &o.num_shards);
+    std::unique_ptr<Progress> bar;
+    const AnnotateResult r = Annotate(o, [&](int64_t done, int64_t total) {
+      if (!bar) bar = std::make_unique<Progress>("annotate", total, "episodes");
+      bar->Advance(1);
+      if (done == total) bar->Finish();
+    });
+    std::cout << "shard " << o.shard << "/" << o.num_shards << ": " << r.written.size()
+              << " episodes labelled (" << r.frames << " frames";
+    if (r.seconds > 0 && r.frames > 0) std::cout << ", " << r.frames / r.seconds << " frames/s";
+    std::cout << "), " << r.skipped.size() << " already complete, " << r.failed.size()
+              << " failed\n";
+    for (const auto& f : r.failed) {
+      std::cerr << "failed: " << f.task << "/" << f.episode << ": " << f.reason << "\n";
+    }
+    std::cout << "report: " << r.shard_report << "\n";
+    if (!r.predictions.empty()) std::cout << "predictions: " << r.predictions << "\n";
+    return r.failed.empty() ? kExitOk : kExitFailure;
+  });
+}
+
+}  // namespace idm::cli

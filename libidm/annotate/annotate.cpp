@@ -1,0 +1,319 @@
+#include "libidm/annotate/annotate.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "datasets/agibot_layout.h"
+#include "datasets/episode.h"
+#include "datasets/predictions.h"
+#include "datasets/window_dataset.h"
+#include "geometry/action_layout.h"
+#include "geometry/error.h"
+#include "geometry/io.h"
+#include "libidm/infer/predictor.h"
+#include "libidm/run.h"
+
+namespace idm {
+namespace fs = std::filesystem;
+namespace {
+
+std::string ShardName(int shard, int n) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "shard-%04d-of-%04d", shard, n);
+  return buf;
+}
+
+void CopyFileAtomic(const fs::path& from, const fs::path& to) {
+  fs::create_directories(to.parent_path());
+  WriteAtomicWith(to.string(), [&](const std::string& tmp) {
+    fs::copy_file(from, tmp, fs::copy_options::overwrite_existing);
+  });
+}
+
+// One episode; throws InputError with the reason when it cannot be labelled.
+Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
+                            const DatasetOptions& dopts, const LoadedRun& run,
+                            const EpisodePredictor& predictor) {
+  const ModelConfig& c = run.model.config;
+  if (!ref.complete) {
+    ThrowInputError(agibot::CompletePath(o.input, ref.task, ref.episode), "COMPLETE",
+                    "a complete input episode", "missing (a partly written episode)");
+  }
+  if (ref.video_path.empty() || !fs::exists(ref.video_path)) {
+    ThrowInputError(ref.video_path.empty() ? ref.task + "/" + ref.episode : ref.video_path, "video",
+                    "a video file", "missing");
+  }
+  const std::vector<cv::Mat> frames = ReadVideo(ref.video_path);
+  if (frames.empty()) ThrowInputError(ref.video_path, "frames", "at least one frame", "none");
+  const std::vector<cv::Mat> masks = ReadMasks(ref, dopts);
+  const std::string mask_dir =
+      ref.mask_dir.empty()
+          ? (fs::path(ref.video_path).parent_path().parent_path() / o.masks).string()
+          : ref.mask_dir;
+  if (masks.empty()) {
+    ThrowInputError(mask_dir, "masks", "robot masks for every frame (robot_mask.h5 or PNGs)",
+                    "none");
+  }
+  if (masks.size() != frames.size()) {
+    ThrowInputError(mask_dir, "masks", std::to_string(frames.size()) + " (one per video frame)",
+                    std::to_string(masks.size()));
+  }
+  if (masks[0].size() != frames[0].size()) {
+    ThrowInputError(
+        mask_dir, "mask size",
+        std::to_string(frames[0].cols) + "x" + std::to_string(frames[0].rows) + " (the video's)",
+        std::to_string(masks[0].cols) + "x" + std::to_string(masks[0].rows));
+  }
+  int T = static_cast<int>(frames.size());
+  std::optional<Episode> truth;
+  if (!ref.proprio_path.empty() && fs::exists(ref.proprio_path)) {
+    truth = ReadProprio(ref.proprio_path);
+    const int tolerance = std::max(2, static_cast<int>(dopts.frame_count_tolerance * T));
+    if (std::abs(truth->NumFrames() - T) > tolerance) {
+      ThrowInputError(
+          ref.proprio_path, "timestamp",
+          std::to_string(T) + " frames (the video's, +-" + std::to_string(tolerance) + ")",
+          std::to_string(truth->NumFrames()));
+    }
+    T = std::min(T, truth->NumFrames());
+  }
+
+  CachedEpisode ce;
+  ce.task = ref.task;
+  ce.episode = ref.episode;
+  ce.frames = T;
+  ce.width = c.image_width;
+  ce.height = c.image_height;
+  const size_t px = static_cast<size_t>(ce.width) * ce.height;
+  ce.rgb.resize(px * 3 * T);
+  ce.mask.resize(px * T);
+  std::vector<float> occupancy(T);
+  for (int t = 0; t < T; ++t) {
+    if (frames[t].size() != frames[0].size() || masks[t].size() != frames[0].size()) {
+      ThrowInputError(mask_dir, "mask size", "the video's frame size at every frame",
+                      "another size at frame " + std::to_string(t));
+    }
+    PrepareFrame(frames[t], masks[t], ce.width, ce.height, ce.rgb.data() + px * 3 * t,
+                 ce.mask.data() + px * t);
+    occupancy[t] = static_cast<float>(cv::countNonZero(masks[t])) / masks[t].total();
+  }
+  const EpisodePrediction pred = predictor.Predict(ce);
+
+  Predictions p;
+  p.model = c.model;
+  p.run = run.dir;
+  p.dataset = o.input;
+  p.action_dim = c.action_dim;
+  if (c.action_dim == kActionDim) p.action_names = ActionLayout::Labels();
+  p.dfa_angles_deg = DfaAnglesDeg(c);
+  p.episode_task = {ref.task};
+  p.episode_id = {ref.episode};
+  Eigen::MatrixXf gt;
+  if (truth) gt = truth->Actions(dopts.gripper);
+  for (int t = 0; t < T; ++t) {
+    std::vector<float> g;
+    if (truth) {
+      g.resize(kActionDim);
+      for (int d = 0; d < kActionDim; ++d) g[d] = gt(t, d);
+    }
+    p.AddRow(
+        0, t, occupancy[t], false, truth ? g.data() : nullptr,
+        pred.actions.data() + static_cast<size_t>(t) * pred.action_dim,
+        pred.angles > 0 ? pred.dfa_weights.data() + static_cast<size_t>(t) * pred.angles : nullptr);
+  }
+
+  // The labelled episode.
+  Episode out;
+  out.task = ref.task;
+  out.episode = ref.episode;
+  double fps = o.default_fps;
+  if (truth && truth->fps > 0) {
+    fps = truth->fps;
+  } else {
+    cv::VideoCapture cap(ref.video_path);
+    const double v = cap.isOpened() ? cap.get(cv::CAP_PROP_FPS) : 0.0;
+    if (v > 0 && v < 1000) fps = v;
+  }
+  out.fps = fps;
+  out.state_joint.resize(T, 14);
+  out.state_effector.resize(T, 2);
+  out.action_joint.resize(T, 14);
+  out.action_effector.resize(T, 2);
+  const GripperRawMapping& raw = dopts.gripper;
+  for (int t = 0; t < T; ++t) {
+    out.timestamp_ns.push_back(truth ? truth->timestamp_ns[t]
+                                     : static_cast<int64_t>(std::llround(t * 1e9 / fps)));
+    const float* a = pred.actions.data() + static_cast<size_t>(t) * pred.action_dim;
+    for (int j = 0; j < 7; ++j) {
+      out.state_joint(t, j) = out.action_joint(t, j) = a[j];
+      out.state_joint(t, 7 + j) = out.action_joint(t, 7 + j) = a[8 + j];
+    }
+    out.state_effector(t, 0) = raw.Raw(a[7]);
+    out.state_effector(t, 1) = raw.Raw(a[15]);
+    out.action_effector(t, 0) = a[7];
+    out.action_effector(t, 1) = a[15];
+  }
+  out.occupancy = occupancy;
+  if (!ref.camera_path.empty()) {
+    try {
+      out.camera = ReadCameraCalibration(ref.camera_path, o.camera_name);
+    } catch (const InputError& e) {
+      spdlog::warn("annotate: {}/{}: calibration not copied: {}", ref.task, ref.episode, e.what());
+    }
+  }
+
+  // Copies first, the episode's proprio and COMPLETE marker last (EpisodeWriter).
+  EpisodeWriter writer(o.out);
+  const fs::path video_to = agibot::VideoPath(o.out, ref.task, ref.episode, o.camera_name);
+  CopyFileAtomic(ref.video_path, video_to);
+  const fs::path mask_to = fs::path(agibot::ObservationDir(o.out, ref.task, ref.episode)) / o.masks;
+  if (fs::is_directory(mask_dir)) {
+    for (const auto& e : fs::directory_iterator(mask_dir)) {
+      if (e.is_regular_file()) CopyFileAtomic(e.path(), mask_to / e.path().filename());
+    }
+  }
+  const std::string params = agibot::ParametersDir(o.out, ref.task, ref.episode);
+  fs::create_directories(params);
+  WritePredictions((fs::path(params) / "idm_predictions.h5").string(), p);
+  writer.Write(out, {}, {});
+  return p;
+}
+
+// Appends the rows of `part` (one or more episodes) to `all`.
+void Append(Predictions* all, const Predictions& part) {
+  if (all->NumEpisodes() == 0 && all->NumFrames() == 0) {
+    Predictions empty = part;
+    empty.episode_task.clear();
+    empty.episode_id.clear();
+    empty.episode.clear();
+    empty.frame.clear();
+    empty.occupancy.clear();
+    empty.mask_corrupted.clear();
+    empty.has_gt.clear();
+    empty.gt.clear();
+    empty.pred.clear();
+    empty.dfa_weights.clear();
+    *all = empty;
+  }
+  const int base = all->NumEpisodes();
+  all->episode_task.insert(all->episode_task.end(), part.episode_task.begin(),
+                           part.episode_task.end());
+  all->episode_id.insert(all->episode_id.end(), part.episode_id.begin(), part.episode_id.end());
+  for (int32_t e : part.episode) all->episode.push_back(base + e);
+  all->frame.insert(all->frame.end(), part.frame.begin(), part.frame.end());
+  all->occupancy.insert(all->occupancy.end(), part.occupancy.begin(), part.occupancy.end());
+  all->mask_corrupted.insert(all->mask_corrupted.end(), part.mask_corrupted.begin(),
+                             part.mask_corrupted.end());
+  all->has_gt.insert(all->has_gt.end(), part.has_gt.begin(), part.has_gt.end());
+  all->gt.insert(all->gt.end(), part.gt.begin(), part.gt.end());
+  all->pred.insert(all->pred.end(), part.pred.begin(), part.pred.end());
+  all->dfa_weights.insert(all->dfa_weights.end(), part.dfa_weights.begin(), part.dfa_weights.end());
+}
+
+}  // namespace
+
+void AnnotateOptions::Check() const {
+  const std::string src = "annotate options";
+  if (run.empty()) ThrowInputError(src, "run", "a run folder", "empty");
+  if (input.empty()) ThrowInputError(src, "input", "an input folder", "empty");
+  if (out.empty()) ThrowInputError(src, "out", "an output folder", "empty");
+  if (num_shards < 1 || shard < 0 || shard >= num_shards) {
+    ThrowInputError(src, "shard", "0 <= i < N",
+                    std::to_string(shard) + "/" + std::to_string(num_shards));
+  }
+  if (fs::exists(input) && fs::exists(out) && fs::equivalent(input, out)) {
+    ThrowInputError(src, "out", "a folder other than the input", out);
+  }
+  if (batch < 1) ThrowInputError(src, "batch", ">= 1", std::to_string(batch));
+  GripperRawMapping{gripper_raw_open, gripper_raw_closed}.Check("--gripper-raw");
+}
+
+void ParseShard(const std::string& text, int* shard, int* num_shards, const std::string& flag) {
+  int i = -1, n = -1;
+  char rest = 0;
+  if (std::sscanf(text.c_str(), "%d/%d%c", &i, &n, &rest) != 2 || n < 1 || i < 0 || i >= n) {
+    ThrowInputError(flag, "shard", "i/N with 0 <= i < N (e.g. 3/10)", "'" + text + "'");
+  }
+  *shard = i;
+  *num_shards = n;
+}
+
+AnnotateResult Annotate(const AnnotateOptions& o,
+                        const std::function<void(int64_t, int64_t)>& progress) {
+  o.Check();
+  if (o.threads > 0) torch::set_num_threads(o.threads);
+  const LoadedRun run = LoadRun(o.run, o.device);
+  DatasetOptions dopts;
+  dopts.masks = o.masks;
+  dopts.camera_name = o.camera_name;
+  dopts.gripper = {o.gripper_raw_open, o.gripper_raw_closed};
+  const std::vector<EpisodeRef> all = ListEpisodes(o.input, dopts);
+  std::vector<EpisodeRef> mine;
+  for (size_t k = 0; k < all.size(); ++k) {
+    if (static_cast<int>(k % o.num_shards) == o.shard) mine.push_back(all[k]);
+  }
+  const EpisodePredictor predictor(run, o.batch);
+  EpisodeWriter writer(o.out);
+  AnnotateResult r;
+  Predictions shard_pred;
+  const auto t0 = std::chrono::steady_clock::now();
+  int64_t done = 0;
+  for (const EpisodeRef& ref : mine) {
+    const std::string key = ref.task + "/" + ref.episode;
+    try {
+      if (writer.IsComplete(ref.task, ref.episode)) {
+        const std::string prev =
+            (fs::path(agibot::ParametersDir(o.out, ref.task, ref.episode)) / "idm_predictions.h5")
+                .string();
+        Append(&shard_pred, ReadPredictions(prev));
+        r.skipped.push_back(key);
+      } else {
+        const Predictions p = AnnotateEpisode(ref, o, dopts, run, predictor);
+        r.frames += p.NumFrames();
+        Append(&shard_pred, p);
+        r.written.push_back(key);
+      }
+    } catch (const std::exception& e) {
+      r.failed.push_back({ref.task, ref.episode, e.what()});
+      spdlog::warn("annotate: {} failed: {}", key, e.what());
+    }
+    ++done;
+    if (progress) progress(done, static_cast<int64_t>(mine.size()));
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  const fs::path dir = fs::path(o.out) / "annotate";
+  fs::create_directories(dir);
+  const std::string name = ShardName(o.shard, o.num_shards);
+  if (shard_pred.NumEpisodes() > 0) {
+    r.predictions = (dir / ("predictions-" + name + ".h5")).string();
+    shard_pred.split = "";
+    WritePredictions(r.predictions, shard_pred);
+  }
+  nlohmann::json failed = nlohmann::json::array();
+  for (const auto& f : r.failed) {
+    failed.push_back({{"task", f.task}, {"episode", f.episode}, {"reason", f.reason}});
+  }
+  r.shard_report = (dir / (name + ".json")).string();
+  WriteJsonFile(r.shard_report, {{"shard", o.shard},
+                                 {"num_shards", o.num_shards},
+                                 {"run", o.run},
+                                 {"model", run.model.config.model},
+                                 {"step", run.step},
+                                 {"input", o.input},
+                                 {"episodes_in_shard", mine.size()},
+                                 {"written", r.written},
+                                 {"skipped_complete", r.skipped},
+                                 {"failed", failed},
+                                 {"frames_labelled", r.frames}});
+  return r;
+}
+
+}  // namespace idm

@@ -1,0 +1,66 @@
+// `idm annotate`: label videos (with their robot masks) with a trained IDM and write them in the
+// dataset layout, so IDM-labelled data can train downstream policies (no torch here).
+//
+// Input: a folder in the AgiBot World layout holding at least
+// observations/<task>/<episode>/videos/<camera>_color.mp4 and the masks folder beside it; proprio
+// and calibration are optional (when proprio exists it is the ground truth of the predictions
+// file). Output, per episode (docs/FORMATS.md, "Annotated episodes"):
+//   proprio_stats/<task>/<episode>/proprio_stats.h5  state and action = the predicted action
+//       (joints rad; grippers as raw values through the gripper mapping in state/effector, [0,1]
+//       in action/effector), timestamps from the input proprio or frame / fps
+//   observations/<task>/<episode>/videos/...           the input video, copied byte for byte
+//   observations/<task>/<episode>/<masks>/...          the input masks, copied
+//   parameters/<task>/<episode>/camera.json            when the input has a calibration
+//   parameters/<task>/<episode>/idm_predictions.h5     this episode's predictions file rows
+//   COMPLETE marker last (a rerun skips complete episodes: resume after a kill)
+// and per shard annotate/shard-IIII-of-NNNN.json (episodes written / skipped / failed with the
+// reason) and annotate/predictions-shard-IIII-of-NNNN.h5 (all episodes of the shard).
+//
+// Shards: the input's episodes in ListEpisodes order (task, then episode); episode k belongs to
+// shard k % N. Any scheduler (a Slurm array, Kubernetes indexed Jobs) runs `--shard i/N` for
+// i = 0..N-1 into the same --out; shards never write the same file.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace idm {
+
+struct AnnotateOptions {
+  std::string run, input, out;
+  int shard = 0, num_shards = 1;
+  std::string masks = "masks";
+  std::string camera_name = "head";
+  double gripper_raw_open = 0.0, gripper_raw_closed = 120.0;  ///< state/effector raw mapping
+  double default_fps = 30.0;  ///< when neither proprio nor the video says
+  std::string device = "auto";
+  int batch = 32;
+  int threads = 0;
+  void Check() const;
+};
+
+/// Parses "i/N" (0 <= i < N) into shard / num_shards; throws InputError(flag, ...).
+void ParseShard(const std::string& text, int* shard, int* num_shards,
+                const std::string& flag = "--shard");
+
+struct AnnotateFailure {
+  std::string task, episode, reason;
+};
+
+struct AnnotateResult {
+  std::vector<std::string> written, skipped;  ///< "task/episode"
+  std::vector<AnnotateFailure> failed;
+  int64_t frames = 0;        ///< frames labelled by this process
+  double seconds = 0;        ///< inference + writing time
+  std::string shard_report;  ///< path of annotate/shard-...json
+  std::string predictions;   ///< path of annotate/predictions-shard-...h5 ("" if no episode)
+};
+
+/// Labels every episode of the shard. A bad episode (unreadable video, mask/frame mismatch, ...)
+/// is recorded in `failed` with the reason and the others continue. Throws InputError for a bad
+/// run, input root or options. `progress(done, total)` after each episode of the shard.
+AnnotateResult Annotate(const AnnotateOptions& options,
+                        const std::function<void(int64_t, int64_t)>& progress = {});
+
+}  // namespace idm
