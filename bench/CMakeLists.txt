@@ -1,5 +1,8 @@
 idm_add_bench(NAME geometry SRCS bench_geometry.cpp DEPS idm::geometry)
 idm_add_bench(NAME renderer SRCS bench_renderer.cpp DEPS idm::viz)
 idm_add_bench(NAME synth SRCS bench_synth.cpp DEPS idm::datasets)
+idm_add_bench(NAME overlay SRCS bench_overlay.cpp DEPS idm::viz)
+idm_add_bench(NAME occupancy SRCS bench_occupancy.cpp DEPS idm::datasets ${OpenCV_LIBS})
+idm_add_bench(NAME orient_geomerr SRCS bench_orient_geomerr.cpp DEPS idm::datasets ${OpenCV_LIBS})
 idm_add_bench(NAME idm SRCS bench_idm.cpp DEPS idm::libidm ${TORCH_LIBRARIES})
 target_compile_options(bench_idm PRIVATE ${TORCH_CXX_FLAGS})

@@ -45,15 +45,17 @@ void BM_TrainStep(benchmark::State& state) {
   const torch::Tensor masks = (torch::rand({B, K, 1, H, W}) > 0.7).to(torch::kFloat32);
   const torch::Tensor target = torch::randn({B, K, c.action_dim});
   torch::optim::AdamW opt(h.module->parameters(), torch::optim::AdamWOptions(1e-4));
-  for (auto _ : state) {
+  const auto step = [&] {
     idm::ModelOutput out = h.module->Forward(images, masks);
     torch::Tensor loss = torch::smooth_l1_loss(out.actions, target);
     for (const auto& [k, v] : out.aux_losses) loss = loss + v;
     opt.zero_grad();
     loss.backward();
     opt.step();
-    benchmark::DoNotOptimize(loss.item<float>());
-  }
+    return loss.item<float>();
+  };
+  step();  // untimed: the first step pays one-time allocations and kernel selection
+  for (auto _ : state) benchmark::DoNotOptimize(step());
   state.SetItemsProcessed(state.iterations() * B * K);
   state.counters["params_M"] = h.NumParameters() / 1e6;
 }
@@ -97,6 +99,7 @@ void BM_ReencodeWindow(benchmark::State& state) {
   const torch::Tensor images = torch::randn({1, c.window, 3, c.image_height, c.image_width});
   const torch::Tensor masks =
       (torch::rand({1, c.window, 1, c.image_height, c.image_width}) > 0.7).to(torch::kFloat32);
+  run.model.module->Forward(images, masks);  // untimed warm-up
   for (auto _ : state) {
     idm::ModelOutput out = run.model.module->Forward(images, masks);
     benchmark::DoNotOptimize(out.actions.data_ptr<float>());

@@ -17,6 +17,9 @@ idm_add_library(NAME datasets
     synth_scene.cpp
     synth_tasks.cpp
     synth.cpp
+    mask_occupancy.cpp
+    geometric_truncation.cpp
+    link_orientation.cpp
     predictions.cpp
     metrics.cpp
   PUBLIC_DEPS idm::geometry idm::viz
@@ -24,3 +27,8 @@ idm_add_library(NAME datasets
 target_include_directories(idm_datasets PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(idm_datasets PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(idm_datasets PRIVATE ${HDF5_C_DEFINITIONS})
+# Geometric truncation (geometric_truncation.cpp): CGAL samples the link surfaces, PCL evens the
+# samples out (UniformSampling).
+find_package(PCL 1.10 REQUIRED COMPONENTS common filters)
+target_include_directories(idm_datasets SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_link_libraries(idm_datasets PRIVATE ${PCL_LIBRARIES} CGAL::CGAL)

@@ -16,8 +16,12 @@ idm_add_library(NAME geometry
     action_layout.cpp
     builtin_robot.cpp
     io.cpp
+    smoothness.cpp
+    orientation_stats.cpp
+    mesh_compare.cpp
   PUBLIC_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE_DEPS assimp::assimp urdfdom::urdfdom_model ${IDM_TINYXML_LIB} ${IDM_CONSOLE_BRIDGE_LIB}
-    CGAL::CGAL spdlog::spdlog)
+    CGAL::CGAL spdlog::spdlog ${OCTOMAP_LIBRARIES})
+target_include_directories(idm_geometry PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_compile_definitions(idm_geometry PRIVATE
   IDM_BUILTIN_ROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/robots/stableidm_dual_arm")

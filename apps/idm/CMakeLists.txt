@@ -2,6 +2,9 @@
 # only dispatches.
 idm_add_library(NAME cli
   SRCS cli.cpp progress.cpp robot_flags.cpp cmd_robot.cpp cmd_demo.cpp cmd_dataset.cpp cmd_synth.cpp
+    cmd_render.cpp
+    cmd_occupancy.cpp cmd_smooth.cpp
+    cmd_orient.cpp cmd_geomerr.cpp
     cmd_train.cpp cmd_eval.cpp cmd_annotate.cpp
   PUBLIC_DEPS idm::libidm idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})

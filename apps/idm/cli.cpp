@@ -21,6 +21,14 @@ const std::vector<Command>& Commands() {
        RunAnnotate},
       {"robot", "inspect, pose and render robot descriptions (info, render, export-builtin)",
        RunRobot},
+      {"render", "predicted vs ground-truth arms over an episode's video (PNG, MP4, glTF/PLY)",
+       RunRender},
+      {"occupancy", "per-frame arm occupancy, border contact, light/heavy, geometric truncation",
+       RunOccupancy},
+      {"smooth", "smoothness (SPARC, LDLJ, RMS jerk, jitter) of predicted and GT trajectories",
+       RunSmooth},
+      {"orient", "link orientation (mask, kinematics) vs DFA direction weights", RunOrient},
+      {"geomerr", "3D errors: end effector, link origins, Hausdorff, swept-volume IoU", RunGeomerr},
   };
   return table;
 }

@@ -54,5 +54,10 @@ int RunEval(int argc, char** argv);
 int RunAnnotate(int argc, char** argv);
 int RunDatasetInfo(int argc, char** argv);
 int RunDatasetCheck(int argc, char** argv);
+int RunRender(int argc, char** argv);
+int RunOccupancy(int argc, char** argv);
+int RunSmooth(int argc, char** argv);
+int RunOrient(int argc, char** argv);
+int RunGeomerr(int argc, char** argv);
 
 }  // namespace idm::cli

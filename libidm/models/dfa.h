@@ -55,9 +55,15 @@ class LineExtractorImpl : public DirectionalExtractorImpl {
   torch::Tensor forward(const torch::Tensor& grid, const torch::Tensor& mask) override;
   /// Depthwise kernel [C,1,k,k] (taps x splat).
   torch::Tensor Kernel() const;
+  /// The depthwise line convolution alone (before the 1x1 conv): equals
+  /// conv2d(grid, Kernel(), padding k/2, groups C), computed as one shifted multiply-add per
+  /// kernel cell the line touches (k cells at multiples of 45 deg, <= 4k otherwise) instead of
+  /// libtorch's CPU depthwise convolution, whose backward pass was the slowest part of training.
+  torch::Tensor LineConv(const torch::Tensor& grid) const;
 
  private:
   torch::Tensor taps_, splat_;
+  std::vector<int64_t> cells_;  ///< kernel cells (y * k + x) with nonzero splat weight
   torch::nn::Conv2d pointwise_{nullptr};
   int64_t k_ = 1, channels_ = 0;
 };

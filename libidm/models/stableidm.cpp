@@ -190,6 +190,10 @@ LineExtractorImpl::LineExtractorImpl(const DirectionalExtractorOptions& o)
       }
   }
   splat_ = register_buffer("splat", splat);
+  const auto col = splat.abs().sum(0);
+  for (int64_t c = 0; c < k_ * k_; ++c) {
+    if (col[c].item<float>() > 0) cells_.push_back(c);
+  }
   taps_ = register_parameter(
       "taps", torch::randn({channels_, taps}) / std::sqrt(static_cast<double>(taps)));
   pointwise_ = register_module("pointwise", nn::Conv2d(nn::Conv2dOptions(channels_, channels_, 1)));
@@ -199,9 +203,22 @@ torch::Tensor LineExtractorImpl::Kernel() const {
   return taps_.mm(splat_).view({channels_, 1, k_, k_});
 }
 
+torch::Tensor LineExtractorImpl::LineConv(const torch::Tensor& grid) const {
+  const int64_t p = k_ / 2, h = grid.size(2), w = grid.size(3);
+  const torch::Tensor kernel = taps_.mm(splat_);  // [C, k*k]
+  const torch::Tensor padded = F::pad(grid, F::PadFuncOptions({p, p, p, p}));
+  torch::Tensor y;
+  for (const int64_t cell : cells_) {
+    const int64_t yy = cell / k_, xx = cell % k_;
+    const torch::Tensor term = padded.slice(2, yy, yy + h).slice(3, xx, xx + w) *
+                               kernel.select(1, cell).view({1, channels_, 1, 1});
+    y = y.defined() ? y + term : term;
+  }
+  return y.defined() ? y : torch::zeros_like(grid);
+}
+
 torch::Tensor LineExtractorImpl::forward(const torch::Tensor& grid, const torch::Tensor& mask) {
-  auto y = F::conv2d(grid, Kernel(), F::Conv2dFuncOptions().padding(k_ / 2).groups(channels_));
-  return F::gelu(pointwise_->forward(y));
+  return F::gelu(pointwise_->forward(LineConv(grid)));
 }
 
 RotatePoolExtractorImpl::RotatePoolExtractorImpl(const DirectionalExtractorOptions& o)

@@ -11,3 +11,5 @@ idm_add_test(NAME synth SRCS synth_test.cpp trajectory_test.cpp mask_corruption_
   DEPS idm::datasets)
 idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
 idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
+idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
+idm_add_test(NAME orientation SRCS orientation_test.cpp DEPS idm::datasets ${OpenCV_LIBS})

@@ -10,3 +10,5 @@ idm_add_test(NAME geometry
     builtin_robot_test.cpp
     real_robots_test.cpp
   DEPS idm::geometry)
+idm_add_test(NAME smoothness SRCS smoothness_test.cpp DEPS idm::geometry)
+idm_add_test(NAME mesh_compare SRCS mesh_compare_test.cpp DEPS idm::geometry)

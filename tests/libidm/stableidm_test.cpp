@@ -83,6 +83,27 @@ TEST(Dfa, LineKernelLiesOnTheLine) {
   EXPECT_NEAR(off, 0, 1e-5);
 }
 
+TEST(Dfa, LineConvEqualsTheDepthwiseConvolution) {
+  torch::manual_seed(3);
+  for (const double angle : {0.0, 45.0, 90.0, 135.0, 30.0, 112.5}) {
+    DirectionalExtractorOptions o;
+    o.channels = 3;
+    o.kernel_size = 7;
+    o.angle_deg = angle;
+    LineExtractorImpl line(o);
+    const torch::Tensor x = torch::randn({2, 3, 9, 11}, torch::requires_grad());
+    const torch::Tensor fast = line.LineConv(x);
+    const torch::Tensor ref = torch::nn::functional::conv2d(
+        x, line.Kernel(), torch::nn::functional::Conv2dFuncOptions().padding(3).groups(3));
+    EXPECT_LT((fast - ref).abs().max().item<float>(), 1e-5) << angle;
+    // Same gradients, too.
+    const torch::Tensor g = torch::randn_like(ref);
+    const torch::Tensor gx_fast = torch::autograd::grad({fast}, {x}, {g})[0];
+    const torch::Tensor gx_ref = torch::autograd::grad({ref}, {x}, {g})[0];
+    EXPECT_LT((gx_fast - gx_ref).abs().max().item<float>(), 1e-5) << angle;
+  }
+}
+
 TEST(Dfa, RotateGridRoundTrips) {
   torch::Tensor x = torch::zeros({1, 1, 9, 9});
   x[0][0][4].fill_(1.0);  // horizontal line through the centre
