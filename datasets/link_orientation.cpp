@@ -172,18 +172,18 @@ std::vector<MaskSegment> ComponentSegments(const cv::Mat& mask, int min_pixels) 
 int TouchedBorders(const cv::Mat& mask) {
   if (mask.empty()) return 0;
   int b = 0;
-  if (cv::countNonZero(mask.col(0)) > 0) b |= kBorderLeft;
-  if (cv::countNonZero(mask.col(mask.cols - 1)) > 0) b |= kBorderRight;
-  if (cv::countNonZero(mask.row(0)) > 0) b |= kBorderTop;
-  if (cv::countNonZero(mask.row(mask.rows - 1)) > 0) b |= kBorderBottom;
+  if (cv::countNonZero(mask.col(0)) > 0) b |= kBorderFlagLeft;
+  if (cv::countNonZero(mask.col(mask.cols - 1)) > 0) b |= kBorderFlagRight;
+  if (cv::countNonZero(mask.row(0)) > 0) b |= kBorderFlagTop;
+  if (cv::countNonZero(mask.row(mask.rows - 1)) > 0) b |= kBorderFlagBottom;
   return b;
 }
 
-std::string BorderName(int borders) {
-  static const std::pair<int, const char*> kNames[] = {{kBorderLeft, "left"},
-                                                       {kBorderRight, "right"},
-                                                       {kBorderTop, "top"},
-                                                       {kBorderBottom, "bottom"}};
+std::string BorderFlagsName(int borders) {
+  static const std::pair<int, const char*> kNames[] = {{kBorderFlagLeft, "left"},
+                                                       {kBorderFlagRight, "right"},
+                                                       {kBorderFlagTop, "top"},
+                                                       {kBorderFlagBottom, "bottom"}};
   std::string s;
   for (const auto& [bit, name] : kNames) {
     if ((borders & bit) == 0) continue;
@@ -441,7 +441,7 @@ std::string OrientFramesCsv(const OrientReport& report, const Predictions& predi
   for (const OrientFrame& f : report.frames) {
     os << predictions.episode_task[f.episode] << "," << predictions.episode_id[f.episode] << ","
        << f.frame << "," << Fmt(f.occupancy, 5) << "," << (f.heavy ? 1 : 0) << ","
-       << BorderName(f.borders);
+       << BorderFlagsName(f.borders);
     for (const BinnedOrientation* o : {&f.mask, &f.kinematics}) {
       const bool has = o->dominant_bin >= 0;
       os << "," << o->segments << "," << (has ? std::to_string(o->dominant_bin) : "") << ","

@@ -54,10 +54,15 @@ std::vector<MaskSegment> LinkIdSegments(const cv::Mat& mask, const std::vector<i
 std::vector<MaskSegment> ComponentSegments(const cv::Mat& mask, int min_pixels);
 
 /// Image borders touched by the nonzero pixels of a mask.
-enum Border : int { kBorderLeft = 1, kBorderRight = 2, kBorderTop = 4, kBorderBottom = 8 };
+enum BorderFlag : int {
+  kBorderFlagLeft = 1,
+  kBorderFlagRight = 2,
+  kBorderFlagTop = 4,
+  kBorderFlagBottom = 8
+};
 int TouchedBorders(const cv::Mat& mask);
 /// "left+bottom", "none".
-std::string BorderName(int borders);
+std::string BorderFlagsName(int borders);
 
 /// An orientation estimate over the DFA bins.
 struct BinnedOrientation {

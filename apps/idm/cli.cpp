@@ -29,6 +29,10 @@ const std::vector<Command>& Commands() {
        RunSmooth},
       {"orient", "link orientation (mask, kinematics) vs DFA direction weights", RunOrient},
       {"geomerr", "3D errors: end effector, link origins, Hausdorff, swept-volume IoU", RunGeomerr},
+      {"figures", "paper figures (PNG/PDF/SVG + data + gnuplot script) from idm eval folders",
+       RunFigures},
+      {"report", "static HTML failure-case browser: metrics, figures, worst heavy cases",
+       RunReport},
   };
   return table;
 }

@@ -59,5 +59,7 @@ int RunOccupancy(int argc, char** argv);
 int RunSmooth(int argc, char** argv);
 int RunOrient(int argc, char** argv);
 int RunGeomerr(int argc, char** argv);
+int RunFigures(int argc, char** argv);
+int RunReport(int argc, char** argv);
 
 }  // namespace idm::cli

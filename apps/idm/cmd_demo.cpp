@@ -1,6 +1,8 @@
-// idm demo: the main job on the built-in default. In this version it poses the built-in robot,
-// renders its head-camera view (RGB, link-ID mask, depth) and reports the arm pixel occupancy
-// that the light/heavy truncation split of the paper is based on (> 15 % light, else heavy).
+// idm demo: the main job on the built-in default, end to end: renders the built-in robot from its
+// head camera (arm pixel occupancy, the basis of the paper's light/heavy split), generates a small
+// synthetic truncation benchmark, trains StableIDM briefly, evaluates it (light / heavy / severe
+// mask failure), and writes the figures and the HTML failure-case report. Every stage resumes: a
+// rerun after a kill continues where it stopped.
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
@@ -10,10 +12,16 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/progress.h"
 #include "apps/idm/robot_flags.h"
+#include "datasets/synth.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
+#include "geometry/error.h"
 #include "geometry/io.h"
+#include "libidm/eval/evaluate.h"
+#include "libidm/models/model_factory.h"
+#include "libidm/train/trainer.h"
 #include "viz/renderer.h"
 
 namespace idm::cli {
@@ -28,20 +36,10 @@ std::vector<char> ArmLinks(const RobotModel& model, const ArmMapping& arm) {
   return in_arm;
 }
 
-}  // namespace
-
-int RunDemo(int argc, char** argv) {
-  CLI::App app("Render the built-in robot from its head camera and report arm occupancy", argv[0]);
-  std::string out = "demo_out", size = "640x480", pose = "home";
-  double heavy_threshold = 0.15;
-  app.add_option("--out", out, "output folder")->capture_default_str();
-  app.add_option("--size", size, "image size WxH")->capture_default_str();
-  app.add_option("--q", pose, "named pose or values")->capture_default_str();
-  app.add_option("--heavy-threshold", heavy_threshold,
-                 "occupancy at or below which a frame counts as heavily truncated")
-      ->check(CLI::Range(0.0, 1.0))
-      ->capture_default_str();
-  return RunApp(app, argc, argv, [&] {
+// Stage 0: the head-camera view of the built-in robot and its arm occupancy, into `out`.
+void RenderRobotView(const std::string& out, const std::string& size, const std::string& pose,
+                     double heavy_threshold) {
+  {
     int width = 0, height = 0;
     ParseSize(size, "--size", &width, &height);
     const RobotModel model = LoadRobot("builtin");
@@ -101,6 +99,165 @@ int RunDemo(int argc, char** argv) {
               << summary["truncation"].get<std::string>() << " truncation (threshold "
               << 100 * heavy_threshold << "%)\n"
               << "wrote " << out << "/{rgb.png, mask.png, depth.tiff, camera.json, summary.json}\n";
+  }
+}
+
+// Runs another command of the table (figures, report) with `args`.
+int RunCommand(const std::string& name, std::vector<std::string> args) {
+  for (const auto& c : Commands()) {
+    if (c.name != name) continue;
+    args.insert(args.begin(), "idm " + name);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    return c.run(static_cast<int>(argv.size()), argv.data());
+  }
+  ThrowInputError("idm demo", name, "a command of this build", "missing");
+}
+
+void Stage(int i, int n, const std::string& what) {
+  std::cout << "\n[" << i << "/" << n << "] " << what << std::endl;
+}
+
+}  // namespace
+
+int RunDemo(int argc, char** argv) {
+  CLI::App app(
+      "The main job on the built-in default: render the robot, generate a small synthetic "
+      "truncation benchmark, train StableIDM briefly, evaluate, write figures and the HTML report",
+      argv[0]);
+  std::string out = "demo_out", size = "640x480", pose = "home", data_size = "128x128";
+  std::string model = "stableidm";
+  double heavy_threshold = 0.15;
+  int episodes = 24, steps = 400, threads = 0;
+  bool render_only = false, quick = false;
+  app.add_option("--out", out, "output folder (a rerun resumes there)")->capture_default_str();
+  app.add_option("--size", size, "robot view image size WxH")->capture_default_str();
+  app.add_option("--q", pose, "robot view pose: named pose or values")->capture_default_str();
+  app.add_option("--heavy-threshold", heavy_threshold,
+                 "occupancy at or below which a frame counts as heavily truncated")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--episodes", episodes, "synthetic episodes (80/20 train/eval)")
+      ->capture_default_str();
+  app.add_option("--data-size", data_size, "synthetic image size WxH")->capture_default_str();
+  app.add_option("--model", model, "model to train (a name of idm train --model)")
+      ->capture_default_str();
+  app.add_option("--steps", steps, "training steps")->capture_default_str();
+  app.add_option("--threads", threads, "torch threads (0 = default)")->capture_default_str();
+  app.add_flag("--render-only", render_only, "only the robot view (stage 1)");
+  app.add_flag("--quick", quick,
+               "smoke run in seconds: 6 episodes at 64x64, a tiny model, 6 steps (numbers mean "
+               "nothing)");
+  return RunApp(app, argc, argv, [&] {
+    namespace fs = std::filesystem;
+    const int n = render_only ? 1 : 6;
+    Stage(1, n, "robot view: the built-in robot from its head camera");
+    RenderRobotView((fs::path(out) / "robot").string(), size, pose, heavy_threshold);
+    if (render_only) return kExitOk;
+
+    ModelConfig config = MakePresetConfig(model, "cpu");
+    if (quick) {
+      episodes = 6;
+      data_size = "64x64";
+      steps = 6;
+      config.image_height = config.image_width = 32;
+      config.window = 4;
+      config.head_hidden = 16;
+      config.encoder.width = 8;
+      config.encoder.stages = 1;
+      config.encoder.channels = config.encoder.global_channels = 16;
+      config.dfa.channels_per_direction = 8;
+      config.dfa.kernel_size = 3;
+      config.fusion.hidden = 8;
+      config.tcn.hidden = 16;
+      config.baseline.anypos_channels = 8;
+      config.baseline.vidar_unet_width = 4;
+    }
+    const std::string data = (fs::path(out) / "data").string();
+    const std::string run = (fs::path(out) / "run").string();
+    const std::string eval = (fs::path(out) / "eval").string();
+    const std::string figures = (fs::path(out) / "figures").string();
+    const std::string report = (fs::path(out) / "report").string();
+
+    Stage(2, n,
+          "synthetic truncation benchmark: " + std::to_string(episodes) + " episodes at " +
+              data_size);
+    SynthOptions so;
+    so.out = data;
+    so.episodes = episodes;
+    so.tasks = std::min(episodes, 10);
+    so.heavy_threshold = heavy_threshold;
+    ParseSize(data_size, "--data-size", &so.width, &so.height);
+    so.Check();
+    {
+      Progress bar("synth", so.episodes, "episodes");
+      int64_t shown = 0;
+      const SynthSummary s = ::idm::RunSynth(so, [&](int64_t done, int64_t) {
+        bar.Advance(done - shown);
+        shown = done;
+      });
+      bar.Finish();
+      std::cout << s.frames << " frames, heavy truncation in " << std::fixed << std::setprecision(1)
+                << 100 * s.heavy_fraction << "% of them\n";
+    }
+
+    Stage(3, n, "train " + model + " for " + std::to_string(steps) + " steps");
+    TrainOptions to;
+    to.data = data;
+    to.steps = steps;
+    to.warmup_steps = std::min(to.warmup_steps, steps / 2);
+    to.checkpoint_every = std::max(1, steps / 4);
+    to.threads = threads;
+    to.batch_size = quick ? 2 : to.batch_size;
+    std::cout << MakeModel(config).Summary() << "\n";
+    {
+      std::unique_ptr<Progress> bar;
+      int shown = 0;
+      TrainCallbacks cb;
+      cb.on_step = [&](int step, int total, double) {
+        if (!bar) {
+          bar = std::make_unique<Progress>("train", total, "steps");
+          bar->Advance(step - 1);
+          shown = step - 1;
+        }
+        bar->Advance(step - shown);
+        shown = step;
+      };
+      const TrainResult r = Train(config, to, run, /*resume=*/true, cb);
+      if (bar) bar->Finish();
+      std::cout << "final loss " << r.final_loss << " after " << r.steps_done << " steps\n";
+    }
+
+    Stage(4, n, "evaluate on the eval split");
+    EvalOptions eo;
+    eo.run = run;
+    eo.data = data;
+    eo.out = eval;
+    eo.threads = threads;
+    eo.metrics.heavy_threshold = heavy_threshold;
+    EvalResult er;
+    {
+      std::unique_ptr<Progress> bar;
+      er = Evaluate(eo, [&](int64_t done, int64_t total) {
+        if (!bar) bar = std::make_unique<Progress>("eval", total, "episodes");
+        bar->Advance(1);
+        if (done == total) bar->Finish();
+      });
+    }
+
+    Stage(5, n, "figures");
+    if (RunCommand("figures", {"--eval", eval, "--data", data, "--out", figures}) != kExitOk) {
+      ThrowInputError("idm demo", "figures", "idm figures to succeed", "a failure (see above)");
+    }
+    Stage(6, n, "HTML failure-case report");
+    if (RunCommand("report", {"--eval", eval, "--data", data, "--figures", figures, "--out",
+                              report}) != kExitOk) {
+      ThrowInputError("idm demo", "report", "idm report to succeed", "a failure (see above)");
+    }
+
+    std::cout << "\n" << MetricsTable(er.metrics);
+    if (quick) std::cout << "(--quick: a smoke run; these numbers mean nothing)\n";
+    std::cout << "report: " << (fs::absolute(report) / "index.html").string() << "\n";
     return kExitOk;
   });
 }

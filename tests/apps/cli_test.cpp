@@ -12,6 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/apps/cli_util.h"
+#include "tests/common/temp_dir.h"
 #include "tests/datasets/episode_test_util.h"
 
 namespace {
@@ -105,16 +106,35 @@ TEST(Cli, RobotRenderWritesRgbMaskAndDepth) {
 TEST(Cli, DemoReportsOccupancy) {
   const fs::path dir = fs::temp_directory_path() / "idm_cli_demo";
   fs::remove_all(dir);
-  const CmdResult r = Idm("demo --size 128x128 --out " + dir.string());
+  const CmdResult r = Idm("demo --render-only --size 128x128 --out " + dir.string());
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(Contains(r.out, "arm pixel occupancy")) << r.out;
-  const auto j = nlohmann::json::parse(std::ifstream(dir / "summary.json"));
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "robot" / "summary.json"));
   const double occ = j["occupancy"];
   EXPECT_GT(occ, 0.0);
   EXPECT_LT(occ, 1.0);
   EXPECT_NEAR(occ, j["occupancy_left_arm"].get<double>() + j["occupancy_right_arm"].get<double>(),
               1e-12);
   fs::remove_all(dir);
+}
+
+// The whole main job (render, synth, train, eval, figures, report) at smoke-test size.
+TEST(Cli, DemoQuickRunsThePipeline) {
+  idm::testing::TempDir dir("demo_quick");
+  const CmdResult r = Idm("demo --quick --threads 1 --out " + dir.path());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(Contains(r.out, "[6/6] HTML failure-case report")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "heavy (occ <= 15%)")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "report: ")) << r.out;
+  for (const char* f :
+       {"robot/summary.json", "data/episodes.csv", "run/COMPLETE", "eval/metrics.json",
+        "eval/predictions.h5", "figures/index.json", "report/index.html"}) {
+    EXPECT_TRUE(fs::exists(fs::path(dir.path()) / f)) << f;
+  }
+  // A rerun resumes every stage (the run is complete: no retraining).
+  const CmdResult again = Idm("demo --quick --threads 1 --out " + dir.path());
+  ASSERT_EQ(again.code, 0) << again.out;
+  EXPECT_TRUE(Contains(again.out, "after 6 steps")) << again.out;
 }
 
 TEST(Cli, DatasetInfoAndCheck) {

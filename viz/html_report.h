@@ -1,0 +1,98 @@
+// The static HTML failure-case browser written by `idm report` (docs/REPORT.md): index.html (the
+// metrics table per method and the figures), cases.html (the worst windows with their images,
+// per-dimension errors, DFA weights vs mask-derived link orientation and a trajectory snippet,
+// filters and sortable columns), and the report's own small report.css / report.js. It opens
+// from file:// with no network: nothing is loaded from outside the folder.
+//
+// Safety. Every string written into HTML by this code goes through HtmlEscape. The cases are
+// embedded once, as JSON inside <script type="application/json">, escaped by ScriptSafeJson so
+// no data string can close the element or open a comment; report.js puts every data string into
+// the DOM through textContent (never innerHTML). Image files are written atomically under the
+// output folder through SafeJoin, named by the case's index, never by a data string.
+//
+// No dataset types here (viz sits below datasets): the caller (apps/idm/cmd_report.cpp) turns
+// predictions, metrics and episodes into a ReportInput.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+#include <opencv2/core.hpp>
+
+namespace idm::viz {
+
+/// Metrics of one subset of frames (datasets/metrics.h SubsetMetrics without the per-dim arrays).
+struct ReportSubset {
+  std::string name;  ///< "all", "light", "heavy", "severe"
+  int64_t frames = 0;
+  double acc = 0, acc_per_dim = 0, l1 = 0;
+};
+
+/// One evaluated method (one --eval folder).
+struct ReportMethod {
+  std::string name;    ///< shown in tables and the method filter
+  std::string source;  ///< the eval folder
+  std::vector<ReportSubset> subsets;
+};
+
+/// A figure of `idm figures` (FIGDIR/index.json), its PNG copied into the report folder.
+struct ReportFigure {
+  std::string name, title, caption;
+  std::string png;                  ///< path relative to the report folder ("figures/x.png")
+  std::vector<std::string> others;  ///< further copied files (pdf, svg, dat, gp), relative
+};
+
+/// One failure case: a predicted frame and its window.
+struct ReportCase {
+  int method = 0;  ///< index into ReportInput::methods
+  std::string task, episode;
+  int frame = 0;
+  double occupancy = 0;
+  bool heavy = false;
+  bool mask_corrupted = false;
+  double l1 = 0;                           ///< summed |pred - gt| of the frame
+  std::vector<double> dim_error;           ///< |pred - gt| per dimension
+  int worst_dim = 0;                       ///< argmax of dim_error
+  std::vector<double> dfa_weights;         ///< w_t (A), empty without DFA
+  std::vector<double> orientation;         ///< mask-derived link orientation histogram over the DFA
+                                           ///< angles, normalised to sum 1 (empty when unavailable)
+  int orientation_segments = 0;            ///< mask segments that went into `orientation`
+  std::vector<int> traj_frames;            ///< the window's frames (ascending)
+  std::vector<double> traj_gt, traj_pred;  ///< worst dimension over traj_frames
+  cv::Mat image;                           ///< BGR overlay (or frame + mask outline); empty = none
+  cv::Mat mask;                            ///< BGR mask visualisation; empty = none
+};
+
+struct ReportInput {
+  std::string title = "IDM failure cases";
+  std::string dataset;                    ///< dataset root, shown on the pages
+  std::vector<std::string> action_names;  ///< dimension names (size = action dim)
+  std::vector<double> dfa_angles_deg;     ///< A, empty when no method has DFA
+  std::vector<ReportMethod> methods;
+  std::vector<ReportFigure> figures;
+  std::vector<ReportCase> cases;
+  double heavy_threshold = 0.15;
+  int window = 15;                 ///< trajectory half-width [frames]
+  std::string image_kind;          ///< how `image` was made (shown on cases.html)
+  std::string orientation_note;    ///< why orientation is missing, "" when present
+  std::vector<std::string> notes;  ///< further lines shown on index.html
+};
+
+/// &, <, >, " and ' as entities.
+std::string HtmlEscape(const std::string& text);
+
+/// JSON text safe inside <script type="application/json">: "<", ">" and "&" as \u003c, \u003e,
+/// \u0026 (so neither "</script>" nor "<!--" can occur), U+2028 / U+2029 as \u2028 / \u2029;
+/// invalid UTF-8 replaced by U+FFFD. JSON.parse gives back the original strings.
+std::string ScriptSafeJson(const nlohmann::json& j);
+
+/// The data blob of cases.html (methods, cases without images, image paths).
+nlohmann::json ReportCasesJson(const ReportInput& input);
+
+/// Writes index.html, cases.html, report.css, report.js and cases/cNNNNN_{image,mask}.png under
+/// `out_dir` (created), each file atomically. Figure files must already be in place.
+void WriteHtmlReport(const ReportInput& input, const std::string& out_dir);
+
+}  // namespace idm::viz
