@@ -50,6 +50,8 @@ if(IDM_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
+add_subdirectory(notebooks_cpp)
+
 if(IDM_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -137,7 +137,7 @@ OccupancyHistogram MakeOccupancyHistogram(const std::vector<float>& occupancy,
   for (float v : occupancy) {
     const int b = std::clamp(static_cast<int>(std::floor(v / kBinWidth)), 0, kBins - 1);
     ++h.counts[b];
-    h.heavy_frames += v < heavy_threshold;
+    h.heavy_frames += v <= heavy_threshold;  // heavy: occupancy <= threshold (metrics.h)
     sum += v;
     h.min = std::min<double>(h.min, v);
     h.max = std::max<double>(h.max, v);
@@ -193,7 +193,7 @@ std::string OccupancyHistogram::ToText() const {
   std::snprintf(
       buf, sizeof(buf),
       "  frames %lld, occupancy min %.1f%% p5 %.1f%% median %.1f%% p95 %.1f%% max %.1f%%, "
-      "heavy (< %.0f%%) %.1f%%\n",
+      "heavy (<= %.0f%%) %.1f%%\n",
       static_cast<long long>(frames), 100 * min, 100 * p05, 100 * p50, 100 * p95, 100 * max,
       100 * heavy_threshold, 100 * HeavyFraction());
   os << buf;

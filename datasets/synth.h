@@ -45,7 +45,7 @@ struct SynthOptions {
   double fps = 15;                    ///< (0, 240]
   double eval_fraction = 0.2;         ///< share of episodes in the eval split, [0, 1]
   double corrupt_fraction = 0.2;      ///< share of episodes with corrupted mask frames, [0, 1]
-  double heavy_threshold = 0.15;      ///< occupancy below which a frame is heavily truncated
+  double heavy_threshold = 0.15;      ///< occupancy at or below which a frame is heavily truncated
   /// Video codec. mp4v (MPEG-4 part 2) by default: byte-reproducible. avc1 (H.264 through
   /// OpenCV's FFmpeg / x264) is 4x smaller but its bytes differ from run to run even for
   /// identical frames, which breaks "same seed, same bytes" for the videos.

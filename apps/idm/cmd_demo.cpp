@@ -155,23 +155,11 @@ int RunDemo(int argc, char** argv) {
     RenderRobotView((fs::path(out) / "robot").string(), size, pose, heavy_threshold);
     if (render_only) return kExitOk;
 
-    ModelConfig config = MakePresetConfig(model, "cpu");
+    const ModelConfig config = MakePresetConfig(model, quick ? "tiny" : "cpu");
     if (quick) {
       episodes = 6;
       data_size = "64x64";
       steps = 6;
-      config.image_height = config.image_width = 32;
-      config.window = 4;
-      config.head_hidden = 16;
-      config.encoder.width = 8;
-      config.encoder.stages = 1;
-      config.encoder.channels = config.encoder.global_channels = 16;
-      config.dfa.channels_per_direction = 8;
-      config.dfa.kernel_size = 3;
-      config.fusion.hidden = 8;
-      config.tcn.hidden = 16;
-      config.baseline.anypos_channels = 8;
-      config.baseline.vidar_unet_width = 4;
     }
     const std::string data = (fs::path(out) / "data").string();
     const std::string run = (fs::path(out) / "run").string();

@@ -37,7 +37,7 @@ int RunSynth(int argc, char** argv) {
                  "share of episodes with SAM-like mask failures in masks_corrupted/")
       ->capture_default_str();
   app.add_option("--heavy-threshold", options.heavy_threshold,
-                 "occupancy below which a frame counts as heavily truncated")
+                 "occupancy at or below which a frame counts as heavily truncated")
       ->capture_default_str();
   app.add_option("--codec", options.video_fourcc,
                  "video fourcc: mp4v (byte-reproducible) or avc1 (H.264, smaller, not "

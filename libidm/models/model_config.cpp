@@ -76,7 +76,7 @@ const std::vector<std::string>& ModelNames() {
 }
 
 const std::vector<std::string>& PresetNames() {
-  static const std::vector<std::string> kNames = {"cpu", "paper"};
+  static const std::vector<std::string> kNames = {"cpu", "paper", "tiny"};
   return kNames;
 }
 
@@ -145,6 +145,26 @@ ModelConfig MakePresetConfig(const std::string& model, const std::string& preset
     }
     if (model == "anypos") c.encoder.output_stride = 16;  // keep a grid for the decoder
     c.encoder.channels = c.encoder.global_channels = 0;   // derived from the ResNet
+  }
+  if (preset == "tiny") {
+    // Smoke runs (tests, notebooks, `idm demo --quick`): the cpu layout at 32x32 px, K = 4 and a
+    // few channels, so a training step takes milliseconds. Its numbers mean nothing.
+    c.image_height = c.image_width = 32;
+    c.window = 4;
+    c.head_hidden = 16;
+    c.encoder.width = 8;
+    if (family) {
+      c.encoder.stages = 1;  // 8x8 grid
+      c.encoder.channels = c.encoder.global_channels = 16;
+      c.dfa.channels_per_direction = 8;
+      c.dfa.kernel_size = 3;
+      c.fusion.hidden = 8;
+      c.tcn.hidden = 16;
+    } else {
+      c.baseline.anypos_channels = 8;
+      c.baseline.anypos_profile = 2;
+      c.baseline.vidar_unet_width = 4;
+    }
   }
   return c;
 }

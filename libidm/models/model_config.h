@@ -81,7 +81,8 @@ struct BaselineConfig {
 struct ModelConfig {
   /// One of ModelNames().
   std::string model = "stableidm";
-  /// "cpu" or "paper": the preset the remaining fields started from (informative after load).
+  /// "cpu", "paper" or "tiny": the preset the remaining fields started from (informative after
+  /// load).
   std::string preset = "cpu";
   int image_height = 96, image_width = 96;  ///< px, input resolution the dataset is resized to
   int window = 8;                           ///< K, causal history length (frames)
@@ -110,7 +111,7 @@ struct ModelConfig {
 /// stableidm, stableidm-no-refinement, stableidm-no-dfa, stableidm-no-tdr, stableidm-no-mask,
 /// resnet, anypos, vidar.
 const std::vector<std::string>& ModelNames();
-/// "cpu", "paper".
+/// "cpu", "paper", "tiny" (smoke runs: 32x32, K = 4, a few channels).
 const std::vector<std::string>& PresetNames();
 
 /// The named configuration of a model. Throws InputError for an unknown name or preset.

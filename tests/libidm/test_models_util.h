@@ -17,28 +17,8 @@ class SingleThreadEnvironment : public ::testing::Environment {
   void SetUp() override { torch::set_num_threads(1); }
 };
 
-/// A tiny CPU config of `name` (32x32 px, K = 4, a few channels) so every test runs in ms.
-inline ModelConfig TinyConfig(const std::string& name) {
-  ModelConfig c = MakePresetConfig(name, "cpu");
-  c.image_height = c.image_width = 32;
-  c.window = 4;
-  c.head_hidden = 16;
-  if (c.IsStableIdmFamily()) {
-    c.encoder.width = 8;
-    c.encoder.stages = 1;  // 8x8 grid
-    c.encoder.channels = c.encoder.global_channels = 16;
-    c.dfa.channels_per_direction = 8;
-    c.dfa.kernel_size = 3;
-    c.fusion.hidden = 8;
-    c.tcn.hidden = 16;
-  } else {
-    c.encoder.width = 8;
-    c.baseline.anypos_channels = 8;
-    c.baseline.anypos_profile = 2;
-    c.baseline.vidar_unet_width = 4;
-  }
-  return c;
-}
+/// The tiny preset of `name` (32x32 px, K = 4, a few channels) so every test runs in ms.
+inline ModelConfig TinyConfig(const std::string& name) { return MakePresetConfig(name, "tiny"); }
 
 /// Random images [B,K,3,H,W] and block masks [B,K,1,H,W] (a random rectangle of 1s per frame).
 inline void RandomClip(int64_t b, int64_t k, int64_t h, int64_t w, torch::Tensor* images,

@@ -1,0 +1,32 @@
+# Literate C++ notebooks (notebooks_cpp/README.md): one program per result of the paper, each
+# using the public API only. `ctest -L notebooks` runs every one at its tiny default.
+
+# idm_add_notebook(NAME nb_x SRCS nb_x.cpp [TORCH])
+function(idm_add_notebook)
+  cmake_parse_arguments(ARG "TORCH" "NAME" "SRCS" ${ARGN})
+  add_executable(${ARG_NAME} ${ARG_SRCS})
+  target_link_libraries(${ARG_NAME} PRIVATE idm::libidm idm::datasets idm::viz idm::geometry
+    CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+  if(ARG_TORCH)
+    # Only the DFA-extension notebook needs libtorch's headers (it defines a torch module).
+    target_link_libraries(${ARG_NAME} PRIVATE ${TORCH_LIBRARIES})
+    target_compile_options(${ARG_NAME} PRIVATE ${TORCH_CXX_FLAGS})
+  endif()
+  target_compile_options(${ARG_NAME} PRIVATE
+    $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>)
+  set_target_properties(${ARG_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
+  if(IDM_BUILD_TESTS)
+    # The tiny default, into a fresh folder of the build tree.
+    add_test(NAME notebook_${ARG_NAME}
+      COMMAND ${ARG_NAME} --clean --out "${CMAKE_CURRENT_BINARY_DIR}/out/${ARG_NAME}")
+    set_tests_properties(notebook_${ARG_NAME} PROPERTIES LABELS notebooks TIMEOUT 300)
+  endif()
+endfunction()
+
+idm_add_notebook(NAME nb_occupancy_split SRCS nb_occupancy_split.cpp)
+idm_add_notebook(NAME nb_table1 SRCS nb_table1.cpp)
+idm_add_notebook(NAME nb_table2 SRCS nb_table2.cpp)
+idm_add_notebook(NAME nb_dfa_orientation SRCS nb_dfa_orientation.cpp)
+idm_add_notebook(NAME nb_smoothness SRCS nb_smoothness.cpp)
+idm_add_notebook(NAME nb_render SRCS nb_render.cpp)
+idm_add_notebook(NAME nb_extend_dfa SRCS nb_extend_dfa.cpp TORCH)
