@@ -38,12 +38,9 @@ int RunAnnotate(int argc, char** argv) {
   app.add_option("--threads", o.threads, "torch threads (0 = default)")->capture_default_str();
   return RunApp(app, argc, argv, [&] {
     ParseShard(shard, &o.shard, &o.num_shards);
-    std::unique_ptr<Progress> bar;
-    const AnnotateResult r = Annotate(o, [&](int64_t done, int64_t total) {
-      if (!bar) bar = std::make_unique<Progress>("annotate", total, "episodes");
-      bar->Advance(1);
-      if (done == total) bar->Finish();
-    });
+    LazyProgress bar("annotate", "episodes");
+    const AnnotateResult r =
+        Annotate(o, [&](int64_t done, int64_t total) { bar.Update(done, total); });
     std::cout << "shard " << o.shard << "/" << o.num_shards << ": " << r.written.size()
               << " episodes labelled (" << r.frames << " frames";
     if (r.seconds > 0 && r.frames > 0) std::cout << ", " << r.frames / r.seconds << " frames/s";

@@ -199,20 +199,11 @@ int RunDemo(int argc, char** argv) {
     to.batch_size = quick ? 2 : to.batch_size;
     std::cout << MakeModel(config).Summary() << "\n";
     {
-      std::unique_ptr<Progress> bar;
-      int shown = 0;
+      LazyProgress bar("train", "steps");
       TrainCallbacks cb;
-      cb.on_step = [&](int step, int total, double) {
-        if (!bar) {
-          bar = std::make_unique<Progress>("train", total, "steps");
-          bar->Advance(step - 1);
-          shown = step - 1;
-        }
-        bar->Advance(step - shown);
-        shown = step;
-      };
+      cb.on_step = [&](int step, int total, double) { bar.Update(step, total); };
       const TrainResult r = Train(config, to, run, /*resume=*/true, cb);
-      if (bar) bar->Finish();
+      bar.Finish();
       std::cout << "final loss " << r.final_loss << " after " << r.steps_done << " steps\n";
     }
 
@@ -223,15 +214,9 @@ int RunDemo(int argc, char** argv) {
     eo.out = eval;
     eo.threads = threads;
     eo.metrics.heavy_threshold = heavy_threshold;
-    EvalResult er;
-    {
-      std::unique_ptr<Progress> bar;
-      er = Evaluate(eo, [&](int64_t done, int64_t total) {
-        if (!bar) bar = std::make_unique<Progress>("eval", total, "episodes");
-        bar->Advance(1);
-        if (done == total) bar->Finish();
-      });
-    }
+    LazyProgress eval_bar("eval", "episodes");
+    const EvalResult er =
+        Evaluate(eo, [&](int64_t done, int64_t total) { eval_bar.Update(done, total); });
 
     Stage(5, n, "figures");
     if (RunCommand("figures", {"--eval", eval, "--data", data, "--out", figures}) != kExitOk) {

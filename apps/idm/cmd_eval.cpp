@@ -32,12 +32,8 @@ int RunEval(int argc, char** argv) {
   app.add_option("--gripper-tol", o.metrics.gripper_tol, "gripper tolerance of acc")
       ->capture_default_str();
   return RunApp(app, argc, argv, [&] {
-    std::unique_ptr<Progress> bar;
-    const EvalResult r = Evaluate(o, [&](int64_t done, int64_t total) {
-      if (!bar) bar = std::make_unique<Progress>("eval", total, "episodes");
-      bar->Advance(1);
-      if (done == total) bar->Finish();
-    });
+    LazyProgress bar("eval", "episodes");
+    const EvalResult r = Evaluate(o, [&](int64_t done, int64_t total) { bar.Update(done, total); });
     std::cout << MetricsTable(r.metrics);
     std::cout << r.episodes << " episodes, " << r.frames << " frames, " << r.frames_per_s
               << " frames/s\nwrote " << r.predictions_path << " and " << r.metrics_path << "\n";

@@ -91,29 +91,16 @@ int RunTrain(int argc, char** argv) {
     o.warmup_steps = std::min(o.warmup_steps, o.steps / 2);
     const ModelConfig config = ResolveModelConfig(model, preset);
     std::cout << MakeModel(config).Summary() << "\n";
-    std::unique_ptr<Progress> decode, bar;
+    LazyProgress decode("decode", "episodes"), bar("train", "steps");
     TrainCallbacks cb;
-    cb.on_decode = [&](int64_t done, int64_t total) {
-      if (!decode) decode = std::make_unique<Progress>("decode", total, "episodes");
-      decode->Advance(1);
-      if (done == total) decode->Finish();
-    };
+    cb.on_decode = [&](int64_t done, int64_t total) { decode.Update(done, total); };
     cb.on_loaded = [&](size_t windows, size_t frames, int spe) {
       std::cout << "data: " << frames << " frames, " << windows << " windows of " << config.window
                 << ", " << spe << " steps per epoch\n";
     };
-    int shown = -1;
-    cb.on_step = [&](int step, int total, double) {
-      if (!bar) {
-        bar = std::make_unique<Progress>("train", total, "steps");
-        bar->Advance(step - 1);
-        shown = step - 1;
-      }
-      bar->Advance(step - shown);
-      shown = step;
-    };
+    cb.on_step = [&](int step, int total, double) { bar.Update(step, total); };
     const TrainResult r = Train(config, o, run, resume, cb);
-    if (bar) bar->Finish();
+    bar.Finish();
     if (r.resumed_from > 0 && r.resumed_from == r.steps_done) {
       std::cout << run << " is already complete (" << r.steps_done << " steps)\n";
       return kExitOk;

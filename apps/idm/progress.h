@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <memory>
 #include <string>
 
 namespace idm::cli {
@@ -31,6 +32,32 @@ class Progress {
   double log_interval_s_;
   bool tty_, finished_ = false;
   std::chrono::steady_clock::time_point start_, last_draw_;
+};
+
+/// A Progress created on the first Update(done, total), for callbacks that report absolute counts
+/// and may start past 0 (a resumed training run): the bar starts at the first `done` - 1.
+class LazyProgress {
+ public:
+  explicit LazyProgress(std::string label, std::string unit = "it")
+      : label_(std::move(label)), unit_(std::move(unit)) {}
+  void Update(int64_t done, int64_t total) {
+    if (!bar_) {
+      bar_ = std::make_unique<Progress>(label_, total, unit_);
+      shown_ = done - 1;
+      bar_->Advance(shown_);
+    }
+    bar_->Advance(done - shown_);
+    shown_ = done;
+    if (done >= total) bar_->Finish();
+  }
+  void Finish() {
+    if (bar_) bar_->Finish();
+  }
+
+ private:
+  std::string label_, unit_;
+  std::unique_ptr<Progress> bar_;
+  int64_t shown_ = 0;
 };
 
 }  // namespace idm::cli

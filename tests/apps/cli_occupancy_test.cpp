@@ -27,28 +27,7 @@ using idm::testing::CmdResult;
 using idm::testing::Contains;
 using idm::testing::Idm;
 
-// A CSV as rows of named fields.
-std::vector<std::map<std::string, std::string>> ReadCsv(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::vector<std::string> header;
-  std::vector<std::map<std::string, std::string>> rows;
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string x;
-    while (std::getline(ss, x, ',')) f.push_back(x);
-    if (!line.empty() && line.back() == ',') f.push_back("");
-    if (header.empty()) {
-      header = f;
-      continue;
-    }
-    std::map<std::string, std::string> row;
-    for (size_t i = 0; i < header.size() && i < f.size(); ++i) row[header[i]] = f[i];
-    rows.push_back(row);
-  }
-  return rows;
-}
+using idm::testing::ReadCsv;
 
 nlohmann::json ReadJson(const std::string& path) {
   std::ifstream in(path);

@@ -16,55 +16,16 @@
 #include "../common/temp_dir.h"
 #include "datasets/episode.h"
 #include "datasets/predictions.h"
+#include "tests/apps/cli_util.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int code = -1;
-  std::string out;  // stdout + stderr
-};
-
-Result RunIdm(const std::string& args) {
-  static int counter = 0;
-  const fs::path log =
-      fs::temp_directory_path() / ("idm_cli_orient_test_" + std::to_string(::getpid()) + "_" +
-                                   std::to_string(counter++) + ".log");
-  const std::string cmd = std::string(IDM_EXE) + " " + args + " > " + log.string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.out = ss.str();
-  fs::remove(log);
-  return r;
-}
-
-using CsvRow = std::map<std::string, std::string>;
-std::vector<CsvRow> Csv(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::vector<std::string> header;
-  std::vector<CsvRow> rows;
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string x;
-    while (std::getline(ss, x, ',')) f.push_back(x);
-    if (!line.empty() && line.back() == ',') f.push_back("");
-    if (header.empty()) {
-      header = f;
-      continue;
-    }
-    CsvRow row;
-    for (size_t i = 0; i < header.size() && i < f.size(); ++i) row[header[i]] = f[i];
-    rows.push_back(row);
-  }
-  return rows;
-}
+using Result = idm::testing::CmdResult;
+using idm::testing::CsvRow;
+Result RunIdm(const std::string& args) { return idm::testing::Idm(args); }
+std::vector<CsvRow> Csv(const std::string& path) { return idm::testing::ReadCsv(path); }
 
 nlohmann::json Json(const std::string& path) {
   std::ifstream in(path);

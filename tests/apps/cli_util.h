@@ -8,8 +8,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace idm::testing {
 
@@ -39,6 +41,31 @@ inline CmdResult Idm(const std::string& args) {
 
 inline bool Contains(const std::string& s, const std::string& part) {
   return s.find(part) != std::string::npos;
+}
+
+/// A CSV file with a header row as rows of named fields (plain commas, no quoting; a trailing
+/// comma is an empty last field).
+using CsvRow = std::map<std::string, std::string>;
+inline std::vector<CsvRow> ReadCsv(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::vector<std::string> header;
+  std::vector<CsvRow> rows;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string x;
+    while (std::getline(ss, x, ',')) f.push_back(x);
+    if (!line.empty() && line.back() == ',') f.push_back("");
+    if (header.empty()) {
+      header = f;
+      continue;
+    }
+    CsvRow row;
+    for (size_t i = 0; i < header.size() && i < f.size(); ++i) row[header[i]] = f[i];
+    rows.push_back(row);
+  }
+  return rows;
 }
 
 }  // namespace idm::testing
