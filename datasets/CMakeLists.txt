@@ -22,6 +22,7 @@ idm_add_library(NAME datasets
     link_orientation.cpp
     predictions.cpp
     metrics.cpp
+    sequential_video.cpp
   PUBLIC_DEPS idm::geometry idm::viz
   PRIVATE_DEPS spdlog::spdlog ${OpenCV_LIBS} ${HDF5_C_LIBRARIES} Threads::Threads)
 target_include_directories(idm_datasets PUBLIC ${OpenCV_INCLUDE_DIRS})

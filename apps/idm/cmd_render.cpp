@@ -23,6 +23,7 @@
 #include "apps/idm/robot_flags.h"
 #include "datasets/episode.h"
 #include "datasets/predictions.h"
+#include "datasets/sequential_video.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
@@ -140,53 +141,6 @@ int FindPredictedEpisode(const Predictions& preds, const std::string& pred_path,
   ThrowInputError(pred_path, "--episode", "--task to choose among the tasks " + tasks,
                   "episode '" + episode + "' in " + std::to_string(matches.size()) + " tasks");
 }
-
-/// Decodes a video front to back and hands out the frames asked for in ascending order, keeping
-/// one frame in memory (ReadVideo would hold the whole episode: about 0.9 MB per 640x480 frame).
-class SequentialVideo {
- public:
-  explicit SequentialVideo(const std::string& path) : path_(path) {
-    std::error_code ec;
-    if (!fs::is_regular_file(path, ec)) ThrowInputError(path, "", "a video file", "no such file");
-    try {
-      cap_.open(path, cv::CAP_FFMPEG);
-    } catch (const cv::Exception& e) {
-      ThrowInputError(path, "", "a readable video (mp4, AV1 or H.264)", e.what());
-    }
-    if (!cap_.isOpened()) {
-      ThrowInputError(path, "", "a readable video (mp4, AV1 or H.264)",
-                      "cannot open it (truncated, corrupt or unsupported codec)");
-    }
-  }
-  /// Frame `index` (>= every earlier request). Throws InputError when the video ends before it.
-  const cv::Mat& Frame(int index) {
-    IDM_ASSERT(index >= current_, "frames must be requested in ascending order");
-    while (current_ < index) {
-      cv::Mat next;
-      bool ok = false;
-      try {
-        ok = cap_.read(next);
-      } catch (const cv::Exception& e) {
-        ThrowInputError(path_, "frame " + std::to_string(current_ + 1), "a decodable frame",
-                        e.what());
-      }
-      if (!ok) {
-        ThrowInputError(path_, "frame " + std::to_string(index),
-                        "a decoded frame (the predictions name it)",
-                        "the video ends after " + std::to_string(current_ + 1) + " frames");
-      }
-      frame_ = next;
-      ++current_;
-    }
-    return frame_;
-  }
-
- private:
-  std::string path_;
-  cv::VideoCapture cap_;
-  cv::Mat frame_;
-  int current_ = -1;
-};
 
 void WritePng(const std::string& path, const cv::Mat& image) {
   WriteAtomicWith(path, [&](const std::string& tmp) {

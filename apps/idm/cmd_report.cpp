@@ -26,6 +26,7 @@
 #include "datasets/link_orientation.h"
 #include "datasets/metrics.h"
 #include "datasets/predictions.h"
+#include "datasets/sequential_video.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
@@ -90,39 +91,6 @@ std::vector<Pick> PickSeparated(std::vector<Pick> candidates, const Predictions&
   }
   return out;
 }
-
-/// Frames of one video handed out in ascending order, decoding front to back.
-class SequentialFrames {
- public:
-  explicit SequentialFrames(const std::string& path) : path_(path) {
-    std::error_code ec;
-    if (!fs::is_regular_file(path, ec)) ThrowInputError(path, "", "a video file", "no such file");
-    cap_.open(path, cv::CAP_FFMPEG);
-    if (!cap_.isOpened()) {
-      ThrowInputError(path, "", "a readable video (mp4, AV1 or H.264)", "cannot open it");
-    }
-  }
-  cv::Mat Frame(int index) {
-    IDM_ASSERT(index >= current_, "frames must be requested in ascending order");
-    while (current_ < index) {
-      cv::Mat next;
-      if (!cap_.read(next)) {
-        ThrowInputError(path_, "frame " + std::to_string(index),
-                        "a decoded frame (the predictions name it)",
-                        "the video ends after " + std::to_string(current_ + 1) + " frames");
-      }
-      frame_ = next;
-      ++current_;
-    }
-    return frame_;
-  }
-
- private:
-  std::string path_;
-  cv::VideoCapture cap_;
-  cv::Mat frame_;
-  int current_ = -1;
-};
 
 /// The video frame enlarged to >= 240 px high with the mask's outline (OpenCV contours, yellow).
 cv::Mat FrameWithMaskOutline(const cv::Mat& frame, const cv::Mat& mask) {
@@ -392,7 +360,7 @@ int RunReport(int argc, char** argv) {
       const std::vector<cv::Mat> masks = ReadMasks(ref, f.dataset);
       const bool link_ids =
           !masks.empty() && MasksAreLinkIds(masks, "auto", static_cast<int>(model->links().size()));
-      SequentialFrames video(ref.video_path);
+      SequentialVideo video(ref.video_path);
       ActionLayout layout;
       Eigen::VectorXd q_base;
       std::vector<int> arm_links;
