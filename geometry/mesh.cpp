@@ -307,6 +307,40 @@ void ExportOrThrow(const aiScene& scene, const char* format, const std::string& 
 
 }  // namespace
 
+void ExportSceneAtomic(const aiScene& scene, const std::string& format, const std::string& path) {
+  if (LowerExtension(path) != ".gltf") {
+    WriteAtomicWith(
+        path, [&](const std::string& tmp) { ExportOrThrow(scene, format.c_str(), tmp, path); });
+    return;
+  }
+  // glTF keeps its buffer in "<stem>.bin" next to the .gltf and names it inside the JSON, so it is
+  // written under its final name in a private temporary folder; the .bin is moved into place
+  // first, then the .gltf atomically replaces the old one.
+  const fs::path target(path);
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  fs::create_directories(dir);
+  static std::atomic<unsigned> counter{0};
+  const fs::path stage = dir / ("." + target.filename().string() + ".stage." +
+                                std::to_string(::getpid()) + "." + std::to_string(counter++));
+  fs::create_directories(stage);
+  try {
+    const fs::path staged = stage / target.filename();
+    ExportOrThrow(scene, format.c_str(), staged.string(), path);
+    for (const auto& entry : fs::directory_iterator(stage)) {
+      if (entry.path().filename() != target.filename()) {
+        fs::rename(entry.path(), dir / entry.path().filename());
+      }
+    }
+    WriteAtomicWith(path, [&](const std::string& tmp) { fs::rename(staged, tmp); });
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(stage, ec);
+    throw;
+  }
+  std::error_code ec;
+  fs::remove_all(stage, ec);
+}
+
 void SaveMesh(const TriangleMesh& mesh, const std::string& path) {
   mesh.CheckValid();
   const std::string ext = LowerExtension(path);
@@ -325,39 +359,7 @@ void SaveMesh(const TriangleMesh& mesh, const std::string& path) {
     ThrowInputError(path, "", "a mesh file extension (.ply, .stl, .obj, .glb or .gltf)",
                     ext.empty() ? "no extension" : "'" + ext + "'");
   }
-  const std::unique_ptr<aiScene> scene = ToScene(mesh);
-
-  if (ext != ".gltf") {
-    WriteAtomicWith(path,
-                    [&](const std::string& tmp) { ExportOrThrow(*scene, format, tmp, path); });
-    return;
-  }
-  // glTF keeps its buffer in "<stem>.bin" next to the .gltf and names it inside the JSON, so it is
-  // written under its final name in a private temporary folder; the .bin is moved into place
-  // first, then the .gltf atomically replaces the old one.
-  const fs::path target(path);
-  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  fs::create_directories(dir);
-  static std::atomic<unsigned> counter{0};
-  const fs::path stage = dir / ("." + target.filename().string() + ".stage." +
-                                std::to_string(::getpid()) + "." + std::to_string(counter++));
-  fs::create_directories(stage);
-  try {
-    const fs::path staged = stage / target.filename();
-    ExportOrThrow(*scene, format, staged.string(), path);
-    for (const auto& entry : fs::directory_iterator(stage)) {
-      if (entry.path().filename() != target.filename()) {
-        fs::rename(entry.path(), dir / entry.path().filename());
-      }
-    }
-    WriteAtomicWith(path, [&](const std::string& tmp) { fs::rename(staged, tmp); });
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(stage, ec);
-    throw;
-  }
-  std::error_code ec;
-  fs::remove_all(stage, ec);
+  ExportSceneAtomic(*ToScene(mesh), format, path);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -16,6 +16,8 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+struct aiScene;  // assimp
+
 namespace idm {
 
 struct TriangleMesh {
@@ -60,6 +62,12 @@ TriangleMesh LoadMesh(const std::string& path, const MeshLoadOptions& options = 
 /// Writes a mesh through assimp; the format follows the extension (.ply, .stl, .obj, .glb, .gltf).
 /// Atomic: written to a temporary file in the same folder and renamed.
 void SaveMesh(const TriangleMesh& mesh, const std::string& path);
+
+/// Exports an assimp scene with the exporter `format` (e.g. "plyb", "glb2", "gltf2") to `path`
+/// atomically; a .gltf and its "<stem>.bin" buffer are staged in a private folder first, the
+/// .bin moved into place, then the .gltf renamed. Throws InputError(path, ...) on failure.
+/// (aiScene is forward-declared: callers that build scenes include assimp themselves.)
+void ExportSceneAtomic(const aiScene& scene, const std::string& format, const std::string& path);
 
 /// Box centred on the origin with edge lengths `size` [m].
 TriangleMesh MakeBox(const Eigen::Vector3d& size);

@@ -1,20 +1,17 @@
 #include "viz/mesh_export.h"
 
-#include <atomic>
 #include <filesystem>
 #include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include <unistd.h>
-
 #include <assimp/material.h>
 #include <assimp/scene.h>
-#include <assimp/Exporter.hpp>
 
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "geometry/mesh.h"
 
 namespace idm::viz {
 namespace {
@@ -132,14 +129,6 @@ std::unique_ptr<aiScene> MakeScene(const std::vector<ExportGroup>& groups,
   return scene;
 }
 
-void ExportOrThrow(const aiScene& scene, const char* format, const std::string& file,
-                   const std::string& reported_path) {
-  Assimp::Exporter exporter;
-  if (exporter.Export(&scene, format, file) != AI_SUCCESS) {
-    ThrowInputError(reported_path, "", "a writable mesh file", exporter.GetErrorString());
-  }
-}
-
 }  // namespace
 
 const std::vector<std::string>& MeshExportExtensions() {
@@ -183,37 +172,7 @@ void ExportPosedMeshes(const std::vector<ExportGroup>& groups, const std::string
     ThrowInputError(path, "", "a posed-mesh file extension (.glb, .gltf or .ply)",
                     ext.empty() ? "no extension" : "'" + ext + "'");
   }
-  const std::unique_ptr<aiScene> scene = MakeScene(groups, path);
-  if (ext != ".gltf") {
-    WriteAtomicWith(path,
-                    [&](const std::string& tmp) { ExportOrThrow(*scene, format, tmp, path); });
-    return;
-  }
-  // A .gltf names its buffer "<stem>.bin" inside the JSON: export under the final name into a
-  // private staging folder, move the .bin into place, then rename the .gltf atomically.
-  const fs::path target(path);
-  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  fs::create_directories(dir);
-  static std::atomic<unsigned> counter{0};
-  const fs::path stage = dir / ("." + target.filename().string() + ".stage." +
-                                std::to_string(::getpid()) + "." + std::to_string(counter++));
-  fs::create_directories(stage);
-  try {
-    const fs::path staged = stage / target.filename();
-    ExportOrThrow(*scene, format, staged.string(), path);
-    for (const auto& entry : fs::directory_iterator(stage)) {
-      if (entry.path().filename() != target.filename()) {
-        fs::rename(entry.path(), dir / entry.path().filename());
-      }
-    }
-    WriteAtomicWith(path, [&](const std::string& tmp) { fs::rename(staged, tmp); });
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(stage, ec);
-    throw;
-  }
-  std::error_code ec;
-  fs::remove_all(stage, ec);
+  ExportSceneAtomic(*MakeScene(groups, path), format, path);
 }
 
 }  // namespace idm::viz
