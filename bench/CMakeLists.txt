@@ -6,3 +6,15 @@ idm_add_bench(NAME occupancy SRCS bench_occupancy.cpp DEPS idm::datasets ${OpenC
 idm_add_bench(NAME orient_geomerr SRCS bench_orient_geomerr.cpp DEPS idm::datasets ${OpenCV_LIBS})
 idm_add_bench(NAME idm SRCS bench_idm.cpp DEPS idm::libidm ${TORCH_LIBRARIES})
 target_compile_options(bench_idm PRIVATE ${TORCH_CXX_FLAGS})
+# RESULTS.md writer of bench/reproduce_tables.sh (no torch: it reads the run folders' outputs).
+add_executable(reproduce_results reproduce_results.cpp)
+target_link_libraries(reproduce_results PRIVATE idm::datasets CLI11::CLI11)
+set_target_properties(reproduce_results PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
+if(IDM_BUILD_TESTS)
+  # Smoke test of the whole table pipeline (not of the numbers): tiny data, tiny models.
+  add_test(NAME reproduce_tables_quick
+    COMMAND bash ${PROJECT_SOURCE_DIR}/bench/reproduce_tables.sh --quick --clean
+            --out ${CMAKE_CURRENT_BINARY_DIR}/reproduce_quick --idm $<TARGET_FILE:idm>
+            --writer $<TARGET_FILE:reproduce_results>)
+  set_tests_properties(reproduce_tables_quick PROPERTIES LABELS bench TIMEOUT 900)
+endif()

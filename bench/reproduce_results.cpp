@@ -1,0 +1,535 @@
+// reproduce_results: writes RESULTS.md from the folder bench/reproduce_tables.sh filled.
+//
+//   reproduce_results --root OUT --mode full|quick --steps N --out docs/RESULTS.md
+//                     [--figures DIR] [--notes FILE] [--wall-s S] [--command TEXT]
+//
+// OUT/runs/seed-S/MODEL/ holds train/ (idm train), eval-masks/ and eval-masks_corrupted/ (idm eval
+// with the clean and the corrupted masks), geomerr/ and smooth/ (summary.json each); OUT/figures/
+// holds idm figures' index.json; OUT/timings.tsv the wall time of every step. Every number in the
+// file is read from those outputs; the only constants are the paper's own numbers (Tables 1 and
+// 2 of ../shared/paper/stableidm.tex), printed beside ours for reference. The "claims" section
+// evaluates the paper's claims on our numbers and says for each whether it holds here.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "datasets/metrics.h"
+#include "datasets/predictions.h"
+#include "geometry/error.h"
+#include "geometry/io.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace idm;
+
+namespace {
+
+const std::vector<std::string> kMethods = {"resnet", "anypos", "vidar", "stableidm"};
+const std::vector<std::string> kAblations = {"stableidm-no-refinement", "stableidm-no-dfa",
+                                             "stableidm-no-tdr", "stableidm-no-mask", "stableidm"};
+
+std::string Label(const std::string& model) {
+  static const std::map<std::string, std::string> names = {
+      {"resnet", "ResNet"},
+      {"anypos", "AnyPos"},
+      {"vidar", "Vidar"},
+      {"stableidm", "**StableIDM**"},
+      {"stableidm-no-refinement", "w/o Refinement"},
+      {"stableidm-no-dfa", "w/o DFA"},
+      {"stableidm-no-tdr", "w/o TDR"},
+      {"stableidm-no-mask", "w/o mask"}};
+  const auto it = names.find(model);
+  return it == names.end() ? model : it->second;
+}
+
+// Paper Table 1: light acc, acc-per-dim, distance, heavy acc, acc-per-dim, distance.
+const std::map<std::string, std::array<double, 6>>& PaperTable1() {
+  static const std::map<std::string, std::array<double, 6>> t = {
+      {"resnet", {0.179, 0.413, 0.189, 0.150, 0.291, 0.679}},
+      {"anypos", {0.148, 0.407, 0.172, 0.159, 0.306, 0.538}},
+      {"vidar", {0.194, 0.454, 0.163, 0.186, 0.322, 0.573}},
+      {"stableidm-no-refinement", {0.163, 0.392, 0.207, 0.142, 0.276, 0.732}},
+      {"stableidm-no-dfa", {0.185, 0.435, 0.182, 0.158, 0.305, 0.645}},
+      {"stableidm-no-tdr", {0.258, 0.449, 0.156, 0.265, 0.385, 0.662}},
+      {"stableidm-no-mask", {0.283, 0.461, 0.161, 0.288, 0.412, 0.475}},
+      {"stableidm", {0.286, 0.476, 0.142, 0.307, 0.447, 0.493}}};
+  return t;
+}
+
+/// Mean, sample standard deviation and count of one cell over seeds.
+struct Stat {
+  std::vector<double> v;
+  void Add(double x) {
+    if (std::isfinite(x)) v.push_back(x);
+  }
+  size_t n() const { return v.size(); }
+  double mean() const {
+    double s = 0;
+    for (double x : v) s += x;
+    return v.empty() ? std::nan("") : s / static_cast<double>(v.size());
+  }
+  double sd() const {
+    if (v.size() < 2) return 0;
+    const double m = mean();
+    double s = 0;
+    for (double x : v) s += (x - m) * (x - m);
+    return std::sqrt(s / static_cast<double>(v.size() - 1));
+  }
+};
+
+std::string Num(double v, int precision = 3) {
+  if (!std::isfinite(v)) return "–";
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(precision) << v;
+  return os.str();
+}
+std::string Cell(const Stat& s, int precision = 3) {
+  if (s.n() == 0) return "–";
+  if (s.n() == 1) return Num(s.mean(), precision);
+  return Num(s.mean(), precision) + " ± " + Num(s.sd(), precision);
+}
+
+/// One trained model at one seed and everything measured on it.
+struct Run {
+  std::string model;
+  int seed = 0;
+  fs::path dir;
+  EvalMetrics clean, corrupted;
+  SubsetMetrics severe_light, severe_heavy;              // corrupted masks, severe frames
+  SubsetMetrics clean_severe_light, clean_severe_heavy;  // clean masks, the same frames
+  json geomerr, smooth;
+  double final_loss = std::nan("");
+  int steps = 0;
+};
+
+json ReadJson(const fs::path& p) {
+  if (!fs::exists(p))
+    ThrowInputError(p.string(), "file", "an output of bench/reproduce_tables.sh", "missing");
+  return ReadJsonFile(p.string());
+}
+
+/// Metrics of `p` over the rows `keep` selects (has_gt cleared elsewhere): light/heavy split.
+EvalMetrics MetricsOfRows(Predictions p, const std::vector<uint8_t>& keep,
+                          const MetricsOptions& options) {
+  for (size_t i = 0; i < p.has_gt.size(); ++i) p.has_gt[i] = p.has_gt[i] && keep[i];
+  return ComputeMetrics(p, options);
+}
+
+Run LoadRun(const fs::path& dir, const std::string& model, int seed) {
+  Run r;
+  r.model = model;
+  r.seed = seed;
+  r.dir = dir;
+  const fs::path clean_dir = dir / "eval-masks", bad_dir = dir / "eval-masks_corrupted";
+  r.clean =
+      MetricsFromJson(ReadJson(clean_dir / "metrics.json"), (clean_dir / "metrics.json").string());
+  r.corrupted =
+      MetricsFromJson(ReadJson(bad_dir / "metrics.json"), (bad_dir / "metrics.json").string());
+  // Table 2 splits the severe-mask-failure frames by truncation; the clean-mask eval of the same
+  // frames says how much of their error the corrupted masks cause.
+  const Predictions bad = ReadPredictions((bad_dir / "predictions.h5").string());
+  const Predictions good = ReadPredictions((clean_dir / "predictions.h5").string());
+  if (bad.frame != good.frame || bad.episode != good.episode) {
+    ThrowInputError((bad_dir / "predictions.h5").string(), "frame",
+                    "the same frames as " + (clean_dir / "predictions.h5").string(),
+                    "other frames");
+  }
+  const EvalMetrics sev = MetricsOfRows(bad, bad.mask_corrupted, r.corrupted.options);
+  const EvalMetrics sev_clean = MetricsOfRows(good, bad.mask_corrupted, r.clean.options);
+  r.severe_light = sev.light;
+  r.severe_heavy = sev.heavy;
+  r.clean_severe_light = sev_clean.light;
+  r.clean_severe_heavy = sev_clean.heavy;
+  r.geomerr = ReadJson(dir / "geomerr" / "summary.json");
+  r.smooth = ReadJson(dir / "smooth" / "summary.json");
+  // The last log line of the run: its step and loss.
+  std::ifstream log(dir / "train" / "log.jsonl");
+  std::string line, last;
+  while (std::getline(log, line))
+    if (!line.empty()) last = line;
+  if (!last.empty()) {
+    const json j = json::parse(last, nullptr, false);
+    if (j.is_object() && j.contains("loss")) {
+      r.final_loss = j["loss"].get<double>();
+      r.steps = j.value("step", 0);
+    }
+  }
+  return r;
+}
+
+double JsonNum(const json& j, const std::vector<std::string>& path) {
+  const json* p = &j;
+  for (const std::string& k : path) {
+    if (!p->is_object() || !p->contains(k)) return std::nan("");
+    p = &(*p)[k];
+  }
+  return p->is_number() ? p->get<double>() : std::nan("");
+}
+
+/// Mean over the joint dimensions (not the grippers) of a smoothness measure of `source`.
+double SmoothMean(const json& smooth, const std::string& source, const std::string& key) {
+  double s = 0;
+  int n = 0;
+  for (const json& d : smooth.at("per_dimension_mean_over_trajectories")) {
+    const std::string name = d.value("name", "");
+    if (name.find("gripper") != std::string::npos) continue;
+    const double v = JsonNum(d, {source, key});
+    if (std::isfinite(v)) {
+      s += v;
+      ++n;
+    }
+  }
+  return n > 0 ? s / n : std::nan("");
+}
+
+std::string MachineLine() {
+  std::ifstream cpu("/proc/cpuinfo");
+  std::string line, model = "unknown CPU";
+  while (std::getline(cpu, line)) {
+    if (line.rfind("model name", 0) == 0) {
+      model = line.substr(line.find(':') + 2);
+      break;
+    }
+  }
+  return std::to_string(std::thread::hardware_concurrency()) + " cores of " + model;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app("Writes RESULTS.md from a bench/reproduce_tables.sh output folder",
+               "reproduce_results");
+  std::string root, mode = "full", out, figures, notes, command = "bench/reproduce_tables.sh";
+  int steps = 0;
+  double wall_s = std::nan("");
+  app.add_option("--root", root, "output folder of reproduce_tables.sh")->required();
+  app.add_option("--mode", mode, "full or quick")->check(CLI::IsMember({"full", "quick"}));
+  app.add_option("--steps", steps, "training steps of every run")->required();
+  app.add_option("--out", out, "RESULTS.md to write")->required();
+  app.add_option("--figures", figures, "folder with the figure PNGs RESULTS.md links to");
+  app.add_option("--notes", notes, "markdown appended as the discussion (hand-written)");
+  app.add_option("--wall-s", wall_s, "wall time of the whole run [s]");
+  app.add_option("--command", command, "the command that produced the folder");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    // Runs: runs/seed-S/MODEL.
+    std::map<std::string, std::vector<Run>> runs;
+    std::vector<std::string> incomplete;
+    const fs::path runs_dir = fs::path(root) / "runs";
+    if (!fs::is_directory(runs_dir))
+      ThrowInputError(runs_dir.string(), "runs", "a folder of seed-N/MODEL runs", "missing");
+    std::vector<fs::path> seed_dirs;
+    for (const auto& e : fs::directory_iterator(runs_dir)) seed_dirs.push_back(e.path());
+    std::sort(seed_dirs.begin(), seed_dirs.end());
+    for (const fs::path& sd : seed_dirs) {
+      const std::string name = sd.filename().string();
+      if (name.rfind("seed-", 0) != 0) continue;
+      const int seed = std::stoi(name.substr(5));
+      std::vector<fs::path> model_dirs;
+      for (const auto& e : fs::directory_iterator(sd)) model_dirs.push_back(e.path());
+      std::sort(model_dirs.begin(), model_dirs.end());
+      for (const fs::path& md : model_dirs) {
+        // A run the script has not finished (killed, or still running) is left out and listed.
+        if (!fs::exists(md / "smooth" / "summary.json")) {
+          incomplete.push_back(fs::relative(md, runs_dir).generic_string());
+          continue;
+        }
+        runs[md.filename().string()].push_back(LoadRun(md, md.filename().string(), seed));
+      }
+    }
+    for (const std::string& m : kMethods)
+      if (!runs.count(m)) ThrowInputError(runs_dir.string(), m, "a run of every model", "missing");
+    for (const std::string& m : kAblations)
+      if (!runs.count(m)) ThrowInputError(runs_dir.string(), m, "a run of every model", "missing");
+
+    // Wall time per step from timings.tsv.
+    std::map<std::string, double> train_s;
+    double total_train = 0, total_eval = 0, total_other = 0;
+    {
+      std::ifstream t(fs::path(root) / "timings.tsv");
+      std::string step, label;
+      double s;
+      while (t >> step >> label >> s) {
+        if (step == "train") {
+          train_s[label] += s;
+          total_train += s;
+        } else if (step == "eval") {
+          total_eval += s;
+        } else {
+          total_other += s;
+        }
+      }
+    }
+
+    const Run& ref = runs.at("stableidm").front();
+    std::ostringstream md;
+    md << "# Results on the synthetic benchmark\n\n";
+    if (mode == "quick") {
+      md << "> **Quick mode** (`bench/reproduce_tables.sh --quick`): a smoke test of the pipeline "
+            "on a tiny dataset with the `tiny` model preset and a few steps. The numbers below "
+            "mean nothing about the methods.\n\n";
+    }
+    md << "Written by `" << command << "` (bench/reproduce_tables.sh, bench/reproduce_results.cpp)"
+       << "; every number below is read from the run folders it wrote under `" << root
+       << "`, except the paper's numbers, quoted for reference.\n\n";
+    md << "- Machine: " << MachineLine() << ".\n";
+    if (std::isfinite(wall_s)) {
+      md << "- Wall time: " << Num(wall_s / 60.0, 1) << " min in all (training "
+         << Num(total_train / 60.0, 1) << " min, evaluation " << Num(total_eval / 60.0, 1)
+         << " min, data, 3D errors, smoothness and figures " << Num(total_other / 60.0, 1)
+         << " min; runs resumed from an earlier start count only the part after the restart).\n";
+    }
+    md << "- Data: `idm synth` (" << (mode == "full" ? "the default benchmark" : "tiny") << "), "
+       << "eval split " << ref.clean.all.frames << " frames: " << ref.clean.light.frames
+       << " light (arm occupancy > " << Num(100 * ref.clean.options.heavy_threshold, 0) << " %), "
+       << ref.clean.heavy.frames << " heavy; " << ref.corrupted.severe.frames
+       << " frames with a corrupted mask in `masks_corrupted/`.\n";
+    md << "- Training: every model " << steps
+       << " steps with the same data, schedule and seed (idm train defaults otherwise); seeds: ";
+    for (const auto& [m, rs] : runs) {
+      if (rs.size() > 1) md << m << " " << rs.size() << " seeds, ";
+    }
+    md << "all others seed 0. Cells with several seeds show mean ± sample standard deviation.\n";
+    if (!incomplete.empty()) {
+      md << "- Left out (the script had not finished them):";
+      for (const std::string& r : incomplete) md << " `" << r << "`";
+      md << ".\n";
+    }
+    md << "- Metrics (datasets/metrics.h): acc = share of frames with every joint within 0.1 rad "
+          "and each gripper within 0.5; acc-per-dim = the per-dimension rate averaged over the "
+          "16 dimensions; distance = mean over frames of the L1 error summed over the 16 "
+          "dimensions (rad, gripper opening in [0, 1]). The paper does not define the scale of "
+          "its distance; it is on AgiBot World, not on this benchmark, so compare rankings, not "
+          "values.\n\n";
+
+    // --- Table 1 -----------------------------------------------------------------------------
+    auto table1 = [&](bool paper) {
+      md << "| Method | light acc ↑ | light acc-per-dim ↑ | light distance ↓ | heavy acc ↑ | heavy "
+            "acc-per-dim ↑ | heavy distance ↓ |\n|---|---:|---:|---:|---:|---:|---:|\n";
+      auto row = [&](const std::string& m) {
+        md << "| " << Label(m);
+        if (paper) {
+          for (double v : PaperTable1().at(m)) md << " | " << Num(v);
+        } else {
+          Stat c[6];
+          for (const Run& r : runs.at(m)) {
+            c[0].Add(r.clean.light.acc);
+            c[1].Add(r.clean.light.acc_per_dim);
+            c[2].Add(r.clean.light.l1);
+            c[3].Add(r.clean.heavy.acc);
+            c[4].Add(r.clean.heavy.acc_per_dim);
+            c[5].Add(r.clean.heavy.l1);
+          }
+          for (const Stat& s : c) md << " | " << Cell(s);
+        }
+        md << " |\n";
+      };
+      for (const std::string& m : kMethods) row(m);
+      md << "| *Ablations* | | | | | | |\n";
+      for (const std::string& m : kAblations) row(m);
+      md << "\n";
+    };
+    md << "## Table 1: methods and ablations under light and heavy truncation\n\n"
+       << "Ours (eval split, clean masks, `idm eval`):\n\n";
+    table1(false);
+    md << "The paper's Table 1 (AgiBot World), for reference:\n\n";
+    table1(true);
+
+    // --- Table 2 -----------------------------------------------------------------------------
+    md << "## Table 2: severe mask failures vs all frames\n\n"
+       << "Distance (↓) of each model trained on clean masks, evaluated with `--masks "
+          "masks_corrupted`. *Severe*: the frames whose mask was corrupted (SAM-like failures: "
+          "missing arm or leaking onto the table); *all*: every eval frame, as the paper's \"All "
+          "Episodes\". *Severe, clean masks*: the same frames with the clean masks, so the "
+          "difference to *severe* is what the corrupted masks cost.\n\n"
+       << "| Model | light: severe | light: all | light: severe, clean masks | heavy: severe | "
+          "heavy: all | heavy: severe, clean masks | severe frames (light / heavy) |\n"
+       << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    std::vector<std::string> order = kMethods;
+    order.insert(order.end(), kAblations.begin(), kAblations.end() - 1);
+    for (const std::string& m : order) {
+      Stat c[6];
+      for (const Run& r : runs.at(m)) {
+        c[0].Add(r.severe_light.l1);
+        c[1].Add(r.corrupted.light.l1);
+        c[2].Add(r.clean_severe_light.l1);
+        c[3].Add(r.severe_heavy.l1);
+        c[4].Add(r.corrupted.heavy.l1);
+        c[5].Add(r.clean_severe_heavy.l1);
+      }
+      md << "| " << Label(m);
+      for (const Stat& s : c) md << " | " << Cell(s);
+      md << " | " << runs.at(m).front().severe_light.frames << " / "
+         << runs.at(m).front().severe_heavy.frames << " |\n";
+    }
+    md << "\nThe paper's Table 2 (StableIDM, AgiBot World): light 0.149 (severe) vs 0.142 (all), "
+          "heavy 0.517 vs 0.493: severe failures cost about 5 %.\n\n";
+
+    // --- 3D errors ---------------------------------------------------------------------------
+    md << "## 3D errors (`idm geomerr`, seed 0)\n\n"
+       << "End-effector position (mm) and orientation (deg) errors through forward kinematics of "
+          "the built-in robot, mean over eval frames; swept-volume IoU of the predicted vs "
+          "ground-truth arms per episode (OctoMap).\n\n"
+       << "| Model | left EE mm (all) | right EE mm (all) | left EE mm (heavy) | right EE mm "
+          "(heavy) | left EE deg | right EE deg | swept IoU ↑ |\n"
+       << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const std::string& m : order) {
+      const json& g = runs.at(m).front().geomerr;
+      md << "| " << Label(m) << " | "
+         << Num(JsonNum(g, {"subsets", "all", "left_ee_pos_mm", "mean"}), 1) << " | "
+         << Num(JsonNum(g, {"subsets", "all", "right_ee_pos_mm", "mean"}), 1) << " | "
+         << Num(JsonNum(g, {"subsets", "heavy", "left_ee_pos_mm", "mean"}), 1) << " | "
+         << Num(JsonNum(g, {"subsets", "heavy", "right_ee_pos_mm", "mean"}), 1) << " | "
+         << Num(JsonNum(g, {"subsets", "all", "left_ee_rot_deg", "mean"}), 1) << " | "
+         << Num(JsonNum(g, {"subsets", "all", "right_ee_rot_deg", "mean"}), 1) << " | "
+         << Num(JsonNum(g, {"swept_volume_iou", "arms", "mean"}), 3) << " |\n";
+    }
+
+    // --- Smoothness --------------------------------------------------------------------------
+    md << "\n## Smoothness (`idm smooth`, seed 0)\n\n"
+       << "Mean over the 14 joint dimensions and the eval episodes of the predicted trajectory's "
+          "SPARC (closer to 0 is smoother), LDLJ (log dimensionless jerk, higher is smoother) and "
+          "jitter (share of velocity energy above 5 Hz); ground truth for reference.\n\n"
+       << "| Model | SPARC | LDLJ | jitter |\n|---|---:|---:|---:|\n";
+    {
+      const json& s = ref.smooth;
+      md << "| ground truth | " << Num(SmoothMean(s, "gt", "sparc"), 2) << " | "
+         << Num(SmoothMean(s, "gt", "ldlj"), 2) << " | " << Num(SmoothMean(s, "gt", "jitter"), 4)
+         << " |\n";
+    }
+    for (const std::string& m : order) {
+      const json& s = runs.at(m).front().smooth;
+      md << "| " << Label(m) << " | " << Num(SmoothMean(s, "pred", "sparc"), 2) << " | "
+         << Num(SmoothMean(s, "pred", "ldlj"), 2) << " | "
+         << Num(SmoothMean(s, "pred", "jitter"), 4) << " |\n";
+    }
+
+    // --- Training ----------------------------------------------------------------------------
+    md << "\n## Training runs\n\n| Model | seed | steps | final loss | train wall min |\n"
+       << "|---|---:|---:|---:|---:|\n";
+    for (const std::string& m : order) {
+      for (const Run& r : runs.at(m)) {
+        const std::string label = "seed-" + std::to_string(r.seed) + "/" + m;
+        md << "| " << Label(m) << " | " << r.seed << " | " << r.steps << " | "
+           << Num(r.final_loss, 4) << " | "
+           << (train_s.count(label) ? Num(train_s.at(label) / 60.0, 1) : "–") << " |\n";
+      }
+    }
+
+    // --- Claims ------------------------------------------------------------------------------
+    auto mean_of = [&](const std::string& m, auto get) {
+      Stat s;
+      for (const Run& r : runs.at(m)) s.Add(get(r));
+      return s.mean();
+    };
+    auto heavy_acc = [](const Run& r) { return r.clean.heavy.acc_per_dim; };
+    auto light_acc = [](const Run& r) { return r.clean.light.acc_per_dim; };
+    auto heavy_l1 = [](const Run& r) { return r.clean.heavy.l1; };
+    md << "\n## The paper's claims on this benchmark\n\n"
+       << "Each line is computed from the tables above (acc-per-dim, since acc is often 0 after "
+          "short training; means over seeds). \"Holds\" means the inequality holds on these "
+          "numbers; with one seed and differences below the seed spread it is not evidence.\n\n";
+    auto claim = [&](const std::string& text, bool holds, const std::string& numbers) {
+      md << "- " << (holds ? "**Holds**" : "**Does not hold**") << ": " << text << " (" << numbers
+         << ").\n";
+    };
+    {
+      const double s = mean_of("stableidm", heavy_acc);
+      double best = -1;
+      std::string best_m;
+      for (const std::string& m : {"resnet", "anypos", "vidar"}) {
+        const double v = mean_of(m, heavy_acc);
+        if (v > best) best = v, best_m = m;
+      }
+      claim("StableIDM has the best heavy-truncation acc-per-dim of the methods", s > best,
+            "StableIDM " + Num(s) + ", best baseline " + Label(best_m) + " " + Num(best));
+      const double sl = mean_of("stableidm", light_acc);
+      double bestl = -1;
+      for (const std::string& m : {"resnet", "anypos", "vidar"})
+        bestl = std::max(bestl, mean_of(m, light_acc));
+      claim("StableIDM has the best light-truncation acc-per-dim of the methods", sl > bestl,
+            "StableIDM " + Num(sl) + ", best baseline " + Num(bestl));
+      const double dh = s - mean_of("stableidm-no-dfa", heavy_acc);
+      const double dl = sl - mean_of("stableidm-no-dfa", light_acc);
+      claim(
+          "DFA helps more under heavy than under light truncation (acc-per-dim gain of "
+          "StableIDM over w/o DFA)",
+          dh > dl && dh > 0, "heavy gain " + Num(dh) + ", light gain " + Num(dl));
+      for (const std::string& m : {"stableidm-no-refinement", "stableidm-no-dfa",
+                                   "stableidm-no-tdr", "stableidm-no-mask"}) {
+        const double v = mean_of(m, heavy_acc);
+        claim("removing a part loses heavy acc-per-dim: " + Label(m) + " below StableIDM", v < s,
+              Label(m) + " " + Num(v) + ", StableIDM " + Num(s));
+      }
+      const double drop_s = mean_of("stableidm", heavy_l1) /
+                            mean_of("stableidm", [](const Run& r) { return r.clean.light.l1; });
+      double drop_b = 1e9;
+      for (const std::string& m : {"resnet", "anypos", "vidar"}) {
+        drop_b = std::min(drop_b, mean_of(m, heavy_l1) /
+                                      mean_of(m, [](const Run& r) { return r.clean.light.l1; }));
+      }
+      claim(
+          "StableIDM's distance grows least from light to heavy truncation (ratio heavy / "
+          "light)",
+          drop_s < drop_b,
+          "StableIDM " + Num(drop_s, 2) + "x, best baseline " + Num(drop_b, 2) + "x");
+      const double sev = mean_of("stableidm", [](const Run& r) { return r.severe_heavy.l1; });
+      const double ctl = mean_of("stableidm", [](const Run& r) { return r.clean_severe_heavy.l1; });
+      const double all = mean_of("stableidm", [](const Run& r) { return r.corrupted.heavy.l1; });
+      claim(
+          "severe mask failures cost StableIDM little under heavy truncation: distance on the "
+          "severe frames with the corrupted masks within +10 % of the same frames with clean "
+          "masks (the paper compares with all episodes: +5 %)",
+          std::isfinite(sev) && std::isfinite(ctl) && sev <= 1.10 * ctl,
+          "corrupted " + Num(sev) + ", clean " + Num(ctl) +
+              (std::isfinite(sev) && ctl > 0 ? " (" + Num(100 * (sev / ctl - 1), 1) + " %)" : "") +
+              "; all heavy frames " + Num(all));
+    }
+
+    // --- Figures -----------------------------------------------------------------------------
+    const fs::path index_path = fs::path(root) / "figures" / "index.json";
+    if (fs::exists(index_path)) {
+      const json index = ReadJsonFile(index_path.string());
+      md << "\n## Figures (`idm figures` over the seed-0 runs)\n\n";
+      for (const json& f : index.at("figures")) {
+        const std::string png = f.value("png", "");
+        if (png.empty()) continue;
+        md << "**" << f.value("title", f.value("name", "")) << ".** " << f.value("caption", "")
+           << "\n\n";
+        if (!figures.empty()) {
+          const fs::path rel = fs::relative(fs::path(figures) / png, fs::path(out).parent_path());
+          md << "![" << f.value("name", "") << "](" << rel.generic_string() << ")\n\n";
+        } else {
+          md << "File: `" << (fs::path(root) / "figures" / png).generic_string() << "`\n\n";
+        }
+      }
+    }
+    if (!notes.empty()) {
+      std::ifstream in(notes);
+      if (!in) ThrowInputError(notes, "--notes", "a readable markdown file", "cannot open");
+      md << "\n" << std::string(std::istreambuf_iterator<char>(in), {});
+    }
+    WriteFileAtomic(out, md.str());
+    std::cout << "wrote " << out << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,181 @@
+#!/usr/bin/env bash
+# Reproduces the paper's Table 1 and Table 2 on the synthetic benchmark and writes RESULTS.md
+# (docs/RESULTS.md explains every column). Everything goes through the idm CLI, so each step can be
+# rerun by hand:
+#
+#   idm synth    the default benchmark (100 episodes, ten tasks, 80/20 split, 20 % with corrupted masks)
+#   idm train    all eight models of Table 1, identical data, schedule and seed (per seed)
+#   idm eval     each run on the eval split, with the clean masks (Table 1) and with masks_corrupted
+#                (Table 2: the severe-mask-failure frames vs all frames)
+#   idm geomerr  3D end-effector errors and swept-volume IoU of every model
+#   idm smooth   smoothness (SPARC, LDLJ, jitter) of predicted vs ground-truth trajectories
+#   idm figures  the paper's figures over all models
+#   reproduce_results  assembles RESULTS.md (bench/reproduce_results.cpp)
+#
+# Usage:
+#   bench/reproduce_tables.sh                 # full run (see docs/RESULTS.md for its time), writes
+#                                             # docs/RESULTS.md and docs/results/*.png
+#   bench/reproduce_tables.sh --quick         # smoke test of the pipeline (minutes; numbers mean
+#                                             # nothing), writes OUT/RESULTS.md only
+#   options: --out DIR (default out/reproduce-full or out/reproduce-quick), --steps N,
+#            --seeds N (seeds 0..N-1 for the models in --seed-models; seed 0 for all the others),
+#            --seed-models a,b,..., --idm PATH, --writer PATH, --results FILE, --build DIR,
+#            --clean (start over: removes OUT, only if this script wrote it)
+#
+# Every step resumes: a killed run continues where it stopped when started again with the same
+# arguments (idm synth/train/eval resume; geomerr/smooth/figures are skipped once their output exists).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ARGS="$*"
+
+QUICK=0
+CLEAN=0
+SEED_MODELS_SET=0
+OUT=""
+STEPS=""
+SEEDS=""
+SEED_MODELS="stableidm,stableidm-no-dfa"
+IDM=""
+WRITER=""
+RESULTS=""
+BUILD=${BUILD_DIR:-build}
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --quick) QUICK=1 ;;
+    --clean) CLEAN=1 ;;
+    --out) OUT=$2; shift ;;
+    --steps) STEPS=$2; shift ;;
+    --seeds) SEEDS=$2; shift ;;
+    --seed-models) SEED_MODELS=$2; SEED_MODELS_SET=1; shift ;;
+    --idm) IDM=$2; shift ;;
+    --writer) WRITER=$2; shift ;;
+    --results) RESULTS=$2; shift ;;
+    --build) BUILD=$2; shift ;;
+    -h|--help) sed -n 2,28p "$0"; exit 0 ;;
+    *) echo "reproduce_tables.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+  shift
+done
+
+MODELS=(resnet anypos vidar stableidm stableidm-no-refinement stableidm-no-dfa stableidm-no-tdr
+        stableidm-no-mask)
+if [[ $QUICK == 1 ]]; then
+  MODE=quick
+  OUT=${OUT:-out/reproduce-quick}
+  STEPS=${STEPS:-12}
+  SEEDS=${SEEDS:-2}
+  [[ $SEED_MODELS_SET == 1 ]] || SEED_MODELS=stableidm
+  RESULTS=${RESULTS:-$OUT/RESULTS.md}
+  SYNTH=(--episodes 8 --tasks 2 --size 64x64 --eval-fraction 0.25 --corrupt-fraction 0.5)
+  TRAIN=(--preset tiny --batch-size 2 --warmup 2 --checkpoint-every 1000 --log-every 4 --workers 1
+         --threads 1 --device cpu)
+  EVAL=(--workers 1 --threads 1 --device cpu)
+  GEOMERR=(--hausdorff-every 0)
+else
+  MODE=full
+  OUT=${OUT:-out/reproduce-full}
+  STEPS=${STEPS:-600}
+  SEEDS=${SEEDS:-1}
+  RESULTS=${RESULTS:-docs/RESULTS.md}
+  SYNTH=()
+  TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 100 --log-every 10)
+  EVAL=()
+  GEOMERR=(--hausdorff-every 5)
+fi
+if ! [[ $STEPS =~ ^[1-9][0-9]*$ ]]; then echo "--steps: expected a positive integer, got '$STEPS'" >&2; exit 2; fi
+if ! [[ $SEEDS =~ ^[1-9][0-9]*$ ]]; then echo "--seeds: expected a positive integer, got '$SEEDS'" >&2; exit 2; fi
+
+if [[ -z $IDM || -z $WRITER ]]; then
+  if [[ ! -f $BUILD/CMakeCache.txt ]]; then
+    cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+  fi
+  cmake --build "$BUILD" --target idm reproduce_results -j "$(nproc)"
+  IDM=${IDM:-$BUILD/bin/idm}
+  WRITER=${WRITER:-$BUILD/bin/reproduce_results}
+fi
+if [[ $CLEAN == 1 && -d $OUT ]]; then
+  if [[ ! -f $OUT/.reproduce_tables ]]; then
+    echo "--clean: $OUT was not written by reproduce_tables.sh (no .reproduce_tables marker); not removing it" >&2
+    exit 2
+  fi
+  rm -rf "$OUT"
+fi
+mkdir -p "$OUT"
+touch "$OUT/.reproduce_tables"
+DATA=$OUT/data
+TIMES=$OUT/timings.tsv
+log() { echo "[reproduce $(date -u +%H:%M:%S)] $*"; }
+# Runs a step and appends its wall time to timings.tsv (step, label, seconds).
+timed() {
+  local step=$1 label=$2; shift 2
+  local t0; t0=$(date +%s%N)
+  "$@"
+  local ms=$((($(date +%s%N) - t0) / 1000000))
+  printf '%s\t%s\t%d.%03d\n' "$step" "$label" $((ms / 1000)) $((ms % 1000)) >>"$TIMES"
+}
+T_START=$(date +%s)
+
+log "mode $MODE: out $OUT, $STEPS steps, seeds 0..$((SEEDS - 1)) for $SEED_MODELS, seed 0 for the others"
+timed synth data "$IDM" synth --out "$DATA" --seed 0 "${SYNTH[@]}"
+
+has_seeds() { [[ ",$SEED_MODELS," == *",$1,"* ]]; }
+RUNS=()
+for seed in $(seq 0 $((SEEDS - 1))); do
+  for m in "${MODELS[@]}"; do
+    if [[ $seed -gt 0 ]] && ! has_seeds "$m"; then continue; fi
+    RUNS+=("seed-$seed/$m")
+  done
+done
+
+for r in "${RUNS[@]}"; do
+  seed=${r%%/*}; seed=${seed#seed-}; m=${r#*/}
+  dir=$OUT/runs/$r
+  if [[ -f $dir/train/COMPLETE ]]; then log "train $r: complete"; else
+    log "train $r ($STEPS steps)"
+    resume=(); [[ -d $dir/train ]] && resume=(--resume)
+    mkdir -p "$dir"
+    timed train "$r" "$IDM" train --data "$DATA" --model "$m" --out "$dir/train" --steps "$STEPS" \
+      --seed "$seed" "${TRAIN[@]}" "${resume[@]}"
+  fi
+  for masks in masks masks_corrupted; do
+    ev=$dir/eval-$masks
+    if [[ -f $ev/metrics.json ]]; then continue; fi
+    log "eval $r with $masks"
+    timed eval "$r/$masks" "$IDM" eval --run "$dir/train" --data "$DATA" --out "$ev" --masks "$masks" \
+      "${EVAL[@]}"
+  done
+  if [[ ! -f $dir/geomerr/summary.json ]]; then
+    log "geomerr $r"
+    timed geomerr "$r" "$IDM" geomerr --data "$DATA" --pred "$dir/eval-masks/predictions.h5" \
+      --out "$dir/geomerr" "${GEOMERR[@]}"
+  fi
+  if [[ ! -f $dir/smooth/summary.json ]]; then
+    log "smooth $r"
+    timed smooth "$r" "$IDM" smooth --pred "$dir/eval-masks/predictions.h5" --out "$dir/smooth"
+  fi
+done
+
+FIG=$OUT/figures
+if [[ ! -f $FIG/index.json ]]; then
+  evals=()
+  for m in "${MODELS[@]}"; do evals+=("$OUT/runs/seed-0/$m/eval-masks"); done
+  log "figures"
+  timed figures all "$IDM" figures --eval "${evals[@]}" --data "$DATA" --out "$FIG" --formats png
+fi
+
+T_END=$(date +%s)
+FIGDIR=""
+NOTES=""
+if [[ $MODE == full ]]; then
+  # The hand-written discussion of the full run's numbers (kept in the repo, appended verbatim).
+  [[ -f docs/results_discussion.md ]] && NOTES=docs/results_discussion.md
+  # The figures RESULTS.md shows, next to it (docs/results/).
+  FIGDIR=$(dirname "$RESULTS")/results
+  mkdir -p "$FIGDIR"
+  cp "$FIG"/*.png "$FIGDIR"/
+fi
+log "writing $RESULTS"
+"$WRITER" --root "$OUT" --mode "$MODE" --steps "$STEPS" --wall-s $((T_END - T_START)) \
+  --out "$RESULTS" ${FIGDIR:+--figures "$FIGDIR"} \
+  ${NOTES:+--notes "$NOTES"} --command "bench/reproduce_tables.sh${ARGS:+ $ARGS}"
+log "done in $((T_END - T_START)) s: $RESULTS"
