@@ -17,7 +17,8 @@
 #                                             # docs/RESULTS.md and docs/results/*.png
 #   bench/reproduce_tables.sh --quick         # smoke test of the pipeline (minutes; numbers mean
 #                                             # nothing), writes OUT/RESULTS.md only
-#   options: --out DIR (default out/reproduce-full or out/reproduce-quick), --steps N,
+#   options: --out DIR (default out/reproduce-full or out/reproduce-quick), --steps N (full: 400),
+#            --image-size N (full: 64; the model preset's input size is used when empty in quick),
 #            --seeds N (seeds 0..N-1 for the models in --seed-models; seed 0 for all the others),
 #            --seed-models a,b,..., --idm PATH, --writer PATH, --results FILE, --build DIR,
 #            --clean (start over: removes OUT, only if this script wrote it)
@@ -33,6 +34,7 @@ CLEAN=0
 SEED_MODELS_SET=0
 OUT=""
 STEPS=""
+IMAGE=""
 SEEDS=""
 SEED_MODELS="stableidm,stableidm-no-dfa"
 IDM=""
@@ -45,13 +47,14 @@ while [[ $# -gt 0 ]]; do
     --clean) CLEAN=1 ;;
     --out) OUT=$2; shift ;;
     --steps) STEPS=$2; shift ;;
+    --image-size) IMAGE=$2; shift ;;
     --seeds) SEEDS=$2; shift ;;
     --seed-models) SEED_MODELS=$2; SEED_MODELS_SET=1; shift ;;
     --idm) IDM=$2; shift ;;
     --writer) WRITER=$2; shift ;;
     --results) RESULTS=$2; shift ;;
     --build) BUILD=$2; shift ;;
-    -h|--help) sed -n 2,28p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,29p "$0"; exit 0 ;;
     *) echo "reproduce_tables.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -67,6 +70,7 @@ if [[ $QUICK == 1 ]]; then
   [[ $SEED_MODELS_SET == 1 ]] || SEED_MODELS=stableidm
   RESULTS=${RESULTS:-$OUT/RESULTS.md}
   SYNTH=(--episodes 8 --tasks 2 --size 64x64 --eval-fraction 0.25 --corrupt-fraction 0.5)
+  PRESET=tiny
   TRAIN=(--preset tiny --batch-size 2 --warmup 2 --checkpoint-every 1000 --log-every 4 --workers 1
          --threads 1 --device cpu)
   EVAL=(--workers 1 --threads 1 --device cpu)
@@ -74,15 +78,20 @@ if [[ $QUICK == 1 ]]; then
 else
   MODE=full
   OUT=${OUT:-out/reproduce-full}
-  STEPS=${STEPS:-600}
-  SEEDS=${SEEDS:-1}
+  # 64x64 input (the cpu preset's layout at 4/9 of its 96x96 pixels) and 400 steps: what fits in
+  # 90 minutes on the 2-core machine with other work on it (docs/RESULTS.md gives the time).
+  STEPS=${STEPS:-400}
+  IMAGE=${IMAGE:-64}
+  SEEDS=${SEEDS:-2}
   RESULTS=${RESULTS:-docs/RESULTS.md}
   SYNTH=()
+  PRESET=cpu
   TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 100 --log-every 10)
   EVAL=()
   GEOMERR=(--hausdorff-every 5)
 fi
 if ! [[ $STEPS =~ ^[1-9][0-9]*$ ]]; then echo "--steps: expected a positive integer, got '$STEPS'" >&2; exit 2; fi
+if [[ -n $IMAGE ]] && ! [[ $IMAGE =~ ^[1-9][0-9]*$ ]]; then echo "--image-size: expected a positive integer, got '$IMAGE'" >&2; exit 2; fi
 if ! [[ $SEEDS =~ ^[1-9][0-9]*$ ]]; then echo "--seeds: expected a positive integer, got '$SEEDS'" >&2; exit 2; fi
 
 if [[ -z $IDM || -z $WRITER ]]; then
@@ -134,7 +143,15 @@ for r in "${RUNS[@]}"; do
     log "train $r ($STEPS steps)"
     resume=(); [[ -d $dir/train ]] && resume=(--resume)
     mkdir -p "$dir"
-    timed train "$r" "$IDM" train --data "$DATA" --model "$m" --out "$dir/train" --steps "$STEPS" \
+    model=$m
+    if [[ -n $IMAGE ]]; then
+      # The preset's config at another input size (docs/MODELS.md: a model config JSON).
+      model=$OUT/configs/$m.json
+      mkdir -p "$OUT/configs"
+      printf '{"model": "%s", "preset": "%s", "image_height": %d, "image_width": %d}\n' \
+        "$m" "$PRESET" "$IMAGE" "$IMAGE" >"$model"
+    fi
+    timed train "$r" "$IDM" train --data "$DATA" --model "$model" --out "$dir/train" --steps "$STEPS" \
       --seed "$seed" "${TRAIN[@]}" "${resume[@]}"
   fi
   for masks in masks masks_corrupted; do
