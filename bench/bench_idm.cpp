@@ -3,7 +3,9 @@
 //    AdamW) at the model's cpu preset: batch 8 clips of K frames at its resolution; items =
 //    supervised targets (B x K frame positions; the encoder runs once per frame).
 //  * BM_StreamPush/<model>: StreamingIdm::PushPrepared, one camera frame -> current action
-//    (encode the new frame, Head over the ring of K cached features).
+//    (StableIDM family: encode the new frame, fuse it with its predecessor, DFA on it, then the
+//    temporal regressor over the ring of K cached descriptors; baselines: encode the new frame,
+//    Head over the ring of K cached features).
 //  * BM_ReencodeWindow/<model>: the naive alternative: Forward over the whole K-frame window for
 //    every new frame. Its time / BM_StreamPush's is the streaming speed-up.
 // Inputs are random (timing does not depend on values). Wall-clock time, libtorch's default

@@ -8,6 +8,7 @@
 
 #include "geometry/error.h"
 #include "libidm/models/idm_model.h"
+#include "libidm/models/stableidm.h"
 
 namespace idm {
 namespace {
@@ -97,6 +98,45 @@ EpisodePrediction EpisodePredictor::Predict(const CachedEpisode& ep) const {
     parts.push_back(model.EncodeFrame(images, masks));
   }
   const FrameFeatures all = Concat(parts);
+  if (auto* stable = dynamic_cast<StableIdmImpl*>(&model)) {
+    // StableIDM family: the per-frame part of Head once per frame (as StreamingIdm does), then
+    // only Regress per window. Window position k >= 1 holds frame idx[k] fused with idx[k-1],
+    // which is idx[k] - 1, or frame 0 itself where the window repeats it: both are
+    // DescribeStep(max(t-1, 0), t).z; position 0 is unfused (z_first).
+    std::vector<torch::Tensor> zf, zs, ws;
+    for (int64_t t0 = 0; t0 < T; t0 += batch_) {
+      const int64_t n = std::min<int64_t>(batch_, T - t0);
+      const torch::Tensor cur = torch::arange(t0, t0 + n, torch::kInt64).to(device);
+      const torch::Tensor prev = (cur - 1).clamp_min(0);
+      const StableIdmImpl::StepDescriptor step =
+          stable->DescribeStep(Select(all, prev), Select(all, cur));
+      zf.push_back(step.z_first);
+      zs.push_back(step.z);
+      if (step.weights.defined()) ws.push_back(step.weights);
+    }
+    const torch::Tensor z_first = torch::cat(zf), z = torch::cat(zs);
+    const torch::Tensor w = ws.empty() ? torch::Tensor() : torch::cat(ws);
+    for (int64_t t0 = 0; t0 < T; t0 += batch_) {
+      const int64_t n = std::min<int64_t>(batch_, T - t0);
+      std::vector<int64_t> idx;
+      idx.reserve(n * K);
+      for (int64_t t = t0; t < t0 + n; ++t) {
+        for (int64_t k = 0; k < K; ++k) idx.push_back(std::max<int64_t>(t - K + 1 + k, 0));
+      }
+      const torch::Tensor index = torch::tensor(idx, torch::kInt64).to(device).view({n, K});
+      const torch::Tensor first = z_first.index_select(0, index.select(1, 0)).unsqueeze(1);
+      torch::Tensor window = first;
+      if (K > 1) {
+        const torch::Tensor rest =
+            z.index_select(0, index.slice(1, 1).reshape({-1})).view({n, K - 1, -1});
+        window = torch::cat({first, rest}, 1);
+      }
+      const torch::Tensor weights =
+          w.defined() ? w.index_select(0, index.reshape({-1})).view({n, K, -1}) : torch::Tensor();
+      Collect(stable->Regress(window, weights), run_, &p.actions, &p.dfa_weights);
+    }
+    return p;
+  }
   for (int64_t t0 = 0; t0 < T; t0 += batch_) {
     const int64_t n = std::min<int64_t>(batch_, T - t0);
     std::vector<int64_t> idx;
@@ -113,16 +153,28 @@ EpisodePrediction EpisodePredictor::Predict(const CachedEpisode& ep) const {
 
 struct StreamingIdm::Impl {
   const LoadedRun& run;
-  std::deque<FrameFeatures> ring;  // oldest first, K entries once started
-  std::vector<uint8_t> rgb, mask;  // one prepared frame
-  explicit Impl(const LoadedRun& r) : run(r) {}
+  // StableIDM family: the per-frame part of Head is cached (StableIdmImpl::DescribeStep), so a
+  // push runs the encoder, one fusion pair and the descriptor of one frame, then Regress on the
+  // ring of K descriptors. Other models: the ring of K frame features and Head on it.
+  StableIdmImpl* stable = nullptr;
+  std::deque<StableIdmImpl::StepDescriptor> steps;  // oldest first, K entries once started
+  FrameFeatures last;                               // the previous frame's features
+  std::deque<FrameFeatures> ring;                   // oldest first, K entries once started
+  std::vector<uint8_t> rgb, mask;                   // one prepared frame
+  explicit Impl(const LoadedRun& r)
+      : run(r), stable(dynamic_cast<StableIdmImpl*>(r.model.module.get())) {}
+  void Clear() {
+    steps.clear();
+    ring.clear();
+    last = FrameFeatures();
+  }
 };
 
 StreamingIdm::StreamingIdm(const LoadedRun& run) : impl_(std::make_unique<Impl>(run)) {}
 StreamingIdm::~StreamingIdm() = default;
 
 void StreamingIdm::Reset() {
-  impl_->ring.clear();
+  impl_->Clear();
   pushed_ = 0;
 }
 
@@ -152,6 +204,33 @@ FramePrediction StreamingIdm::PushPrepared(const uint8_t* rgb, const uint8_t* ma
   const int64_t H = c.image_height, W = c.image_width, K = c.window;
   FrameFeatures f = run.model.module->EncodeFrame(ImagesFromBytes(rgb, 1, H, W).to(device),
                                                   MasksFromBytes(mask, 1, H, W).to(device));
+  ++pushed_;
+  if (impl_->stable) {
+    StableIdmImpl& model = *impl_->stable;
+    // The first frame is its own predecessor and fills the window, as the offline windows
+    // repeat frame 0.
+    StableIdmImpl::StepDescriptor step =
+        model.DescribeStep(impl_->last.grid.defined() ? impl_->last : f, f);
+    auto& steps = impl_->steps;
+    if (steps.empty()) {
+      steps.assign(static_cast<size_t>(K), step);
+    } else {
+      steps.pop_front();
+      steps.push_back(std::move(step));
+    }
+    impl_->last = std::move(f);
+    // Window position 0 is unfused; positions >= 1 are fused with their predecessor.
+    std::vector<torch::Tensor> z = {steps.front().z_first}, w;
+    for (size_t k = 1; k < steps.size(); ++k) z.push_back(steps[k].z);
+    for (const auto& s : steps) {
+      if (s.weights.defined()) w.push_back(s.weights);
+    }
+    const ModelOutput out =
+        model.Regress(torch::stack(z, 1), w.empty() ? torch::Tensor() : torch::stack(w, 1));
+    FramePrediction p;
+    Collect(out, run, &p.action, &p.dfa_weights);
+    return p;
+  }
   auto& ring = impl_->ring;
   if (ring.empty()) {
     // The first frame fills the window, as the offline windows repeat frame 0.
@@ -160,7 +239,6 @@ FramePrediction StreamingIdm::PushPrepared(const uint8_t* rgb, const uint8_t* ma
     ring.pop_front();
     ring.push_back(std::move(f));
   }
-  ++pushed_;
   const ModelOutput out =
       run.model.module->Head(StackWindow(std::vector<FrameFeatures>(ring.begin(), ring.end())));
   FramePrediction p;

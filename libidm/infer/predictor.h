@@ -6,9 +6,11 @@
 // units (denormalised; grippers clamped to [0,1]).
 //  * EpisodePredictor: a whole decoded episode at once (eval, annotate): all frames encoded in
 //    chunks, then the windows batched through Head.
-//  * StreamingIdm: one frame at a time (a robot's camera stream): each frame is encoded once into
-//    a ring buffer of the last K frames' features; Head runs on the ring. Its outputs equal
-//    EpisodePredictor's to 1e-5 (tested).
+//  * StreamingIdm: one frame at a time (a robot's camera stream). StableIDM family: each frame is
+//    encoded once, fused with its predecessor and described (DFA) once
+//    (StableIdmImpl::DescribeStep); a ring buffer keeps the last K descriptors and only the
+//    temporal regressor (TCN + h) runs over the window. Baselines: a ring of the last K frames'
+//    features and Head on it. Its outputs equal EpisodePredictor's to 1e-5 (tested).
 #pragma once
 
 #include <cstdint>

@@ -47,6 +47,19 @@ std::vector<std::string> DirectionalExtractorNames();
 std::shared_ptr<DirectionalExtractorImpl> MakeDirectionalExtractor(
     const std::string& name, const DirectionalExtractorOptions& options);
 
+/// The line convolution as one autograd function on CPU tensors: grid [N,C,h,w], kernel [C,k*k]
+/// -> sum over `cells` (y * k + x) of kernel[:, cell] * grid shifted by (y - k/2, x - k/2), zeros
+/// outside (= conv2d(grid, kernel.view({C,1,k,k}), padding k/2, groups C) when the kernel is zero
+/// off `cells`). Plain loops per (n, c) plane, forward and both gradients (grad_kernel is zero off
+/// `cells`); at::parallel_for over planes. First-order gradients only (no double backward).
+struct LineConvFunction : public torch::autograd::Function<LineConvFunction> {
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& grid,
+                               const torch::Tensor& kernel, int64_t kernel_size,
+                               const std::vector<int64_t>& cells);
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grads);
+};
+
 /// "line": depthwise k x k conv whose taps lie on a line through the centre at theta (L = k
 /// learnable taps per channel, splatted bilinearly into the kernel), then 1x1 conv and GELU.
 class LineExtractorImpl : public DirectionalExtractorImpl {
@@ -56,10 +69,14 @@ class LineExtractorImpl : public DirectionalExtractorImpl {
   /// Depthwise kernel [C,1,k,k] (taps x splat).
   torch::Tensor Kernel() const;
   /// The depthwise line convolution alone (before the 1x1 conv): equals
-  /// conv2d(grid, Kernel(), padding k/2, groups C), computed as one shifted multiply-add per
-  /// kernel cell the line touches (k cells at multiples of 45 deg, <= 4k otherwise) instead of
-  /// libtorch's CPU depthwise convolution, whose backward pass was the slowest part of training.
+  /// conv2d(grid, Kernel(), padding k/2, groups C), summed over only the kernel cells the line
+  /// touches (k cells at multiples of 45 deg, <= 4k otherwise). On the CPU (float, double) this is
+  /// LineConvFunction; elsewhere LineConvShifted.
   torch::Tensor LineConv(const torch::Tensor& grid) const;
+  /// The same as tensor ops (one shifted multiply-add per touched cell, autograd through the
+  /// slices): any device. On the CPU its backward (a zero-filled padded gradient per cell, then
+  /// their sum) cost more than the rest of a train step, hence LineConvFunction there.
+  torch::Tensor LineConvShifted(const torch::Tensor& grid) const;
 
  private:
   torch::Tensor taps_, splat_;

@@ -6,6 +6,9 @@
 #include <map>
 #include <mutex>
 
+#include <ATen/Dispatch.h>
+#include <ATen/Parallel.h>
+
 #include "geometry/error.h"
 
 namespace idm {
@@ -56,7 +59,115 @@ Registry& GetRegistry() {
   return *registry;
 }
 
+// ---- Line convolution on the CPU ----------------------------------------------------------------
+//
+// The depthwise line convolution y[n,c] = sum_t kernel[c, cell_t] * shift_t(x[n,c]) (zeros outside)
+// as plain loops over the touched kernel cells, one (n, c) plane at a time so a plane and its
+// output stay in L1. Both gradients are the same loop: grad_x is the correlation of grad_y with the
+// mirrored shifts, grad_kernel[c, cell] the dot product of grad_y[n,c] with the shifted x[n,c].
+// Written out because autograd of the shifted slices (one zero-filled padded gradient per cell,
+// then their sum) was ~2/3 of a StableIDM train step in the profile (docs/BENCHMARKS.md, "IDM
+// core"); after this it is ~4%.
+
+// out[i, j] += v * in[i + dy, j + dx] wherever both lie inside the h x w plane.
+template <typename T>
+void ShiftedAxpy(const T* in, T* out, int64_t h, int64_t w, int64_t dy, int64_t dx, T v) {
+  const int64_t i0 = std::max<int64_t>(0, -dy), i1 = std::min<int64_t>(h, h - dy);
+  const int64_t j0 = std::max<int64_t>(0, -dx), j1 = std::min<int64_t>(w, w - dx);
+  for (int64_t i = i0; i < i1; ++i) {
+    const T* src = in + (i + dy) * w + dx;
+    T* dst = out + i * w;
+    for (int64_t j = j0; j < j1; ++j) dst[j] += v * src[j];
+  }
+}
+
+// sum over the plane of a[i, j] * b[i + dy, j + dx] (both inside).
+template <typename T>
+double ShiftedDot(const T* a, const T* b, int64_t h, int64_t w, int64_t dy, int64_t dx) {
+  const int64_t i0 = std::max<int64_t>(0, -dy), i1 = std::min<int64_t>(h, h - dy);
+  const int64_t j0 = std::max<int64_t>(0, -dx), j1 = std::min<int64_t>(w, w - dx);
+  double s = 0;
+  for (int64_t i = i0; i < i1; ++i) {
+    const T* pa = a + i * w;
+    const T* pb = b + (i + dy) * w + dx;
+    T row = 0;
+    for (int64_t j = j0; j < j1; ++j) row += pa[j] * pb[j];
+    s += row;
+  }
+  return s;
+}
+
+// y = sum over cells of kernel[c, cell] * x shifted by sign * (cell offset); x, y [N,C,h,w]
+// contiguous, kernel [C, k*k] contiguous.
+void ShiftedSum(const torch::Tensor& x, const torch::Tensor& kernel, int64_t k,
+                const std::vector<int64_t>& cells, int64_t sign, torch::Tensor* y) {
+  const int64_t n = x.size(0), c = x.size(1), h = x.size(2), w = x.size(3), p = k / 2;
+  AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "LineConv", [&] {
+    const scalar_t* px = x.data_ptr<scalar_t>();
+    const scalar_t* pk = kernel.data_ptr<scalar_t>();
+    scalar_t* py = y->data_ptr<scalar_t>();
+    at::parallel_for(0, n * c, 1, [&](int64_t begin, int64_t end) {
+      for (int64_t plane = begin; plane < end; ++plane) {
+        const scalar_t* kc = pk + (plane % c) * k * k;
+        for (const int64_t cell : cells) {
+          const int64_t dy = sign * (cell / k - p), dx = sign * (cell % k - p);
+          ShiftedAxpy(px + plane * h * w, py + plane * h * w, h, w, dy, dx, kc[cell]);
+        }
+      }
+    });
+  });
+}
+
 }  // namespace
+
+torch::Tensor LineConvFunction::forward(torch::autograd::AutogradContext* ctx,
+                                        const torch::Tensor& grid, const torch::Tensor& kernel,
+                                        int64_t kernel_size, const std::vector<int64_t>& cells) {
+  const torch::Tensor x = grid.contiguous(), kc = kernel.contiguous();
+  torch::Tensor y = torch::zeros_like(x);
+  ShiftedSum(x, kc, kernel_size, cells, 1, &y);
+  ctx->save_for_backward({x, kc});
+  ctx->saved_data["k"] = kernel_size;
+  ctx->saved_data["cells"] = cells;
+  return y;
+}
+
+torch::autograd::variable_list LineConvFunction::backward(torch::autograd::AutogradContext* ctx,
+                                                          torch::autograd::variable_list grads) {
+  const auto saved = ctx->get_saved_variables();
+  const torch::Tensor &x = saved[0], &kernel = saved[1];
+  const int64_t k = ctx->saved_data["k"].toInt(), p = k / 2;
+  const std::vector<int64_t> cells = ctx->saved_data["cells"].toIntVector();
+  const torch::Tensor gy = grads[0].contiguous();
+  torch::Tensor gx, gk;
+  if (ctx->needs_input_grad(0)) {
+    gx = torch::zeros_like(x);
+    ShiftedSum(gy, kernel, k, cells, -1, &gx);  // the adjoint: mirrored shifts
+  }
+  if (ctx->needs_input_grad(1)) {
+    const int64_t n = x.size(0), c = x.size(1), h = x.size(2), w = x.size(3);
+    const int64_t nc = static_cast<int64_t>(cells.size());
+    // Per-plane partial sums [N, C, cells] (no races), then the sum over N.
+    torch::Tensor partial = torch::empty({n, c, nc}, x.options().dtype(torch::kDouble));
+    double* pp = partial.data_ptr<double>();
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "LineConvBackward", [&] {
+      const scalar_t* px = x.data_ptr<scalar_t>();
+      const scalar_t* pg = gy.data_ptr<scalar_t>();
+      at::parallel_for(0, n * c, 1, [&](int64_t begin, int64_t end) {
+        for (int64_t plane = begin; plane < end; ++plane) {
+          for (int64_t t = 0; t < nc; ++t) {
+            const int64_t dy = cells[t] / k - p, dx = cells[t] % k - p;
+            pp[plane * nc + t] = ShiftedDot(pg + plane * h * w, px + plane * h * w, h, w, dy, dx);
+          }
+        }
+      });
+    });
+    gk = torch::zeros_like(kernel);
+    const torch::Tensor index = torch::tensor(cells, torch::kInt64);
+    gk.index_copy_(1, index, partial.sum(0).to(kernel.scalar_type()));
+  }
+  return {gx, gk, torch::Tensor(), torch::Tensor()};
+}
 
 // ---- Common interface --------------------------------------------------------------------------
 
@@ -204,6 +315,13 @@ torch::Tensor LineExtractorImpl::Kernel() const {
 }
 
 torch::Tensor LineExtractorImpl::LineConv(const torch::Tensor& grid) const {
+  if (!grid.is_cpu() ||
+      !(grid.scalar_type() == torch::kFloat || grid.scalar_type() == torch::kDouble))
+    return LineConvShifted(grid);
+  return LineConvFunction::apply(grid, taps_.mm(splat_), k_, cells_);
+}
+
+torch::Tensor LineExtractorImpl::LineConvShifted(const torch::Tensor& grid) const {
   const int64_t p = k_ / 2, h = grid.size(2), w = grid.size(3);
   const torch::Tensor kernel = taps_.mm(splat_);  // [C, k*k]
   const torch::Tensor padded = F::pad(grid, F::PadFuncOptions({p, p, p, p}));
@@ -299,9 +417,36 @@ TemporalFusionImpl::TemporalFusionImpl(int64_t channels, const FusionConfig& con
   beta_ = register_module("beta", NonNegativeScalar(config.beta_init, config.beta_learnable));
 }
 
+FusionOutput TemporalFusionImpl::FusePairs(const torch::Tensor& cur, const torch::Tensor& prev,
+                                           const torch::Tensor& mcur, const torch::Tensor& mprev) {
+  const int64_t h = cur.size(2), w = cur.size(3);
+  const torch::Tensor feat =
+      torch::cat({reduce_->forward(cur), reduce_->forward(prev), mcur, mprev}, 1);
+  const torch::Tensor head = conv2_->forward(F::gelu(conv1_->forward(feat)));
+  const torch::Tensor offsets =
+      config_.max_offset * torch::tanh(head.slice(1, 0, 2));       // cells (dx, dy)
+  const torch::Tensor gate = torch::sigmoid(head.slice(1, 2, 3));  // Pi
+  // W_phi: sample G_{tau-1} at p + phi(p).
+  auto scale = torch::tensor({2.0 / w, 2.0 / h}, cur.options()).view({1, 1, 1, 2});
+  const torch::Tensor sample =
+      BaseGrid(h, w, cur.options()) + offsets.permute({0, 2, 3, 1}) * scale;
+  auto opt = F::GridSampleFuncOptions()
+                 .mode(torch::kBilinear)
+                 .padding_mode(torch::kZeros)
+                 .align_corners(false);
+  const torch::Tensor warped = F::grid_sample(prev, sample, opt);
+  const torch::Tensor warped_mask = F::grid_sample(mprev, sample, opt);
+  const torch::Tensor beta = beta_->forward();
+  FusionOutput out;
+  out.grid = cur + beta * gate * (warped - cur);
+  out.mask = (mcur + beta * gate * (warped_mask - mcur)).clamp(0.0, 1.0);
+  out.gate = gate;
+  out.offsets = offsets;
+  return out;
+}
+
 FusionOutput TemporalFusionImpl::forward(const torch::Tensor& grid, const torch::Tensor& mask) {
-  const int64_t b = grid.size(0), k = grid.size(1), c = grid.size(2), h = grid.size(3),
-                w = grid.size(4);
+  const int64_t b = grid.size(0), k = grid.size(1), h = grid.size(3), w = grid.size(4);
   FusionOutput out;
   if (k < 2) {
     out.grid = grid;
@@ -310,33 +455,14 @@ FusionOutput TemporalFusionImpl::forward(const torch::Tensor& grid, const torch:
     out.offsets = torch::zeros({b, k, 2, h, w}, grid.options());
     return out;
   }
-  const torch::Tensor cur = Flat(grid.slice(1, 1, k)), prev = Flat(grid.slice(1, 0, k - 1));
-  const torch::Tensor mcur = Flat(mask.slice(1, 1, k)), mprev = Flat(mask.slice(1, 0, k - 1));
-  const torch::Tensor feat =
-      torch::cat({reduce_->forward(cur), reduce_->forward(prev), mcur, mprev}, 1);
-  const torch::Tensor head = conv2_->forward(F::gelu(conv1_->forward(feat)));
-  const torch::Tensor offsets =
-      config_.max_offset * torch::tanh(head.slice(1, 0, 2));       // cells (dx, dy)
-  const torch::Tensor gate = torch::sigmoid(head.slice(1, 2, 3));  // Pi
-  // W_phi: sample G_{tau-1} at p + phi(p).
-  auto scale = torch::tensor({2.0 / w, 2.0 / h}, grid.options()).view({1, 1, 1, 2});
-  const torch::Tensor sample =
-      BaseGrid(h, w, grid.options()) + offsets.permute({0, 2, 3, 1}) * scale;
-  auto opt = F::GridSampleFuncOptions()
-                 .mode(torch::kBilinear)
-                 .padding_mode(torch::kZeros)
-                 .align_corners(false);
-  const torch::Tensor warped = F::grid_sample(prev, sample, opt);
-  const torch::Tensor warped_mask = F::grid_sample(mprev, sample, opt);
-  const torch::Tensor beta = beta_->forward();
-  const torch::Tensor fused = cur + beta * gate * (warped - cur);
-  const torch::Tensor fused_mask = (mcur + beta * gate * (warped_mask - mcur)).clamp(0.0, 1.0);
-  out.grid = torch::cat({grid.slice(1, 0, 1), Unflat(fused, b, k - 1)}, 1);
-  out.mask = torch::cat({mask.slice(1, 0, 1), Unflat(fused_mask, b, k - 1)}, 1);
-  out.gate = torch::cat({torch::zeros({b, 1, 1, h, w}, grid.options()), Unflat(gate, b, k - 1)}, 1);
+  const FusionOutput f = FusePairs(Flat(grid.slice(1, 1, k)), Flat(grid.slice(1, 0, k - 1)),
+                                   Flat(mask.slice(1, 1, k)), Flat(mask.slice(1, 0, k - 1)));
+  out.grid = torch::cat({grid.slice(1, 0, 1), Unflat(f.grid, b, k - 1)}, 1);
+  out.mask = torch::cat({mask.slice(1, 0, 1), Unflat(f.mask, b, k - 1)}, 1);
+  out.gate =
+      torch::cat({torch::zeros({b, 1, 1, h, w}, grid.options()), Unflat(f.gate, b, k - 1)}, 1);
   out.offsets =
-      torch::cat({torch::zeros({b, 1, 2, h, w}, grid.options()), Unflat(offsets, b, k - 1)}, 1);
-  (void)c;
+      torch::cat({torch::zeros({b, 1, 2, h, w}, grid.options()), Unflat(f.offsets, b, k - 1)}, 1);
   return out;
 }
 
@@ -424,27 +550,22 @@ FrameFeatures StableIdmImpl::EncodeFrame(const torch::Tensor& images, const torc
   return f;
 }
 
-ModelOutput StableIdmImpl::Head(const FrameFeatures& window) {
-  const int64_t b = window.grid.size(0), k = window.grid.size(1);
-  ModelOutput out;
-  torch::Tensor grid = window.grid, mask = window.mask;
-  if (fusion_) {
-    FusionOutput fo = fusion_->forward(grid, mask);
-    grid = fo.grid;
-    mask = fo.mask;
-    out.extras["fusion_gate"] = fo.gate;
-    out.extras["fusion_offsets"] = fo.offsets;
-    out.extras["beta_fusion"] = fusion_->beta()->forward();
-  }
-  torch::Tensor z;
+StableIdmImpl::Descriptor StableIdmImpl::Describe(const torch::Tensor& grid,
+                                                  const torch::Tensor& global,
+                                                  const torch::Tensor& mask) {
+  Descriptor d;
   if (dfa_) {
-    DfaOutput d = dfa_->forward(Flat(grid), Flat(window.global), Flat(mask));
-    z = d.z;
-    out.dfa_weights = Unflat(d.weights, b, k);
+    DfaOutput o = dfa_->forward(grid, global, mask);
+    d.z = o.z;
+    d.weights = o.weights;
   } else {
-    z = isotropic_->forward(MaskedAveragePool(Flat(grid), Flat(mask)));
+    d.z = isotropic_->forward(MaskedAveragePool(grid, mask));
   }
-  z = Unflat(z, b, k);                             // z_t, [B,K,A*P]
+  return d;
+}
+
+ModelOutput StableIdmImpl::Regress(const torch::Tensor& z, const torch::Tensor& dfa_weights) {
+  ModelOutput out;
   torch::Tensor actions = regressor_->forward(z);  // h(z_t)
   if (tcn_) {
     const torch::Tensor beta = beta_tcn_->forward();
@@ -452,7 +573,48 @@ ModelOutput StableIdmImpl::Head(const FrameFeatures& window) {
     out.extras["beta_tcn"] = beta;
   }
   out.actions = actions;
+  out.dfa_weights = dfa_weights;
   return out;
+}
+
+ModelOutput StableIdmImpl::Head(const FrameFeatures& window) {
+  const int64_t b = window.grid.size(0), k = window.grid.size(1);
+  torch::Tensor grid = window.grid, mask = window.mask;
+  std::map<std::string, torch::Tensor> extras;
+  if (fusion_) {
+    FusionOutput fo = fusion_->forward(grid, mask);
+    grid = fo.grid;
+    mask = fo.mask;
+    extras["fusion_gate"] = fo.gate;
+    extras["fusion_offsets"] = fo.offsets;
+    extras["beta_fusion"] = fusion_->beta()->forward();
+  }
+  const Descriptor d = Describe(Flat(grid), Flat(window.global), Flat(mask));  // z_t, [B*K,A*P]
+  ModelOutput out =
+      Regress(Unflat(d.z, b, k), d.weights.defined() ? Unflat(d.weights, b, k) : d.weights);
+  out.extras.insert(extras.begin(), extras.end());
+  return out;
+}
+
+StableIdmImpl::StepDescriptor StableIdmImpl::DescribeStep(const FrameFeatures& prev,
+                                                          const FrameFeatures& cur) {
+  StepDescriptor s;
+  if (!fusion_) {
+    const Descriptor d = Describe(cur.grid, cur.global, cur.mask);
+    s.z_first = s.z = d.z;
+    s.weights = d.weights;
+    return s;
+  }
+  const int64_t n = cur.grid.size(0);
+  const FusionOutput f = fusion_->FusePairs(cur.grid, prev.grid, cur.mask, prev.mask);
+  // One descriptor call for both: rows [0, n) unfused (window position 0), [n, 2n) fused.
+  const Descriptor d =
+      Describe(torch::cat({cur.grid, f.grid}), torch::cat({cur.global, cur.global}),
+               torch::cat({cur.mask, f.mask}));
+  s.z_first = d.z.slice(0, 0, n);
+  s.z = d.z.slice(0, n, 2 * n);
+  if (d.weights.defined()) s.weights = d.weights.slice(0, 0, n);  // depends on g only
+  return s;
 }
 
 }  // namespace idm

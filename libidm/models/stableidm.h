@@ -38,6 +38,10 @@ class TemporalFusionImpl : public torch::nn::Module {
  public:
   TemporalFusionImpl(int64_t channels, const FusionConfig& config);
   FusionOutput forward(const torch::Tensor& grid, const torch::Tensor& mask);
+  /// The fusion of N independent pairs (G_tau = cur, G_{tau-1} = prev), all [N,...]: fields [N,...]
+  /// (forward runs it on the B*(K-1) consecutive pairs of the window).
+  FusionOutput FusePairs(const torch::Tensor& cur, const torch::Tensor& prev,
+                         const torch::Tensor& mcur, const torch::Tensor& mprev);
   NonNegativeScalar beta() const { return beta_; }
 
  private:
@@ -68,7 +72,31 @@ class StableIdmImpl : public IdmModelImpl {
  public:
   StableIdmImpl(const ModelConfig& config, const std::string& source);
   FrameFeatures EncodeFrame(const torch::Tensor& images, const torch::Tensor& masks) override;
+  /// Head(window) = Regress over k of Describe(fused grid k): the fused grid at window position
+  /// k >= 1 depends on frames k-1 and k only, position 0 is the unfused frame.
   ModelOutput Head(const FrameFeatures& window) override;
+
+  /// z_t (DFA or the isotropic pool) and the DFA weights w_t of N grids [N,C,h,w] (already fused),
+  /// global [N,Cg], mask [N,1,h,w]: z [N,A*P], weights [N,A] (undefined without DFA).
+  struct Descriptor {
+    torch::Tensor z, weights;
+  };
+  Descriptor Describe(const torch::Tensor& grid, const torch::Tensor& global,
+                      const torch::Tensor& mask);
+  /// The temporal regressor on a window of descriptors z [B,K,A*P]: actions [B,K,D] (h + beta_TCN
+  /// f_TCN), extras["beta_tcn"]; dfa_weights [B,K,A] is passed through to the output.
+  ModelOutput Regress(const torch::Tensor& z, const torch::Tensor& dfa_weights);
+
+  /// Streaming (StreamingIdm): the per-frame part of Head for frame `cur` whose predecessor is
+  /// `prev` (both EncodeFrame outputs [N,...]; the episode's first frame is its own predecessor,
+  /// as the offline windows repeat it). z: the descriptor at window positions >= 1 (fused with
+  /// prev), z_first: at position 0 (no fusion), weights: w_t. Head(window) equals Regress of
+  /// [z_first of frame 0, z of frames 1..K-1] (tested), so a stream caches one StepDescriptor
+  /// per frame and runs only Regress over the window.
+  struct StepDescriptor {
+    torch::Tensor z_first, z, weights;
+  };
+  StepDescriptor DescribeStep(const FrameFeatures& prev, const FrameFeatures& cur);
 
   int64_t descriptor_channels() const { return descriptor_; }
 

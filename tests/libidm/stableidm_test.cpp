@@ -85,23 +85,47 @@ TEST(Dfa, LineKernelLiesOnTheLine) {
 
 TEST(Dfa, LineConvEqualsTheDepthwiseConvolution) {
   torch::manual_seed(3);
+  namespace F = torch::nn::functional;
   for (const double angle : {0.0, 45.0, 90.0, 135.0, 30.0, 112.5}) {
-    DirectionalExtractorOptions o;
-    o.channels = 3;
-    o.kernel_size = 7;
-    o.angle_deg = angle;
-    LineExtractorImpl line(o);
-    const torch::Tensor x = torch::randn({2, 3, 9, 11}, torch::requires_grad());
-    const torch::Tensor fast = line.LineConv(x);
-    const torch::Tensor ref = torch::nn::functional::conv2d(
-        x, line.Kernel(), torch::nn::functional::Conv2dFuncOptions().padding(3).groups(3));
-    EXPECT_LT((fast - ref).abs().max().item<float>(), 1e-5) << angle;
-    // Same gradients, too.
-    const torch::Tensor g = torch::randn_like(ref);
-    const torch::Tensor gx_fast = torch::autograd::grad({fast}, {x}, {g})[0];
-    const torch::Tensor gx_ref = torch::autograd::grad({ref}, {x}, {g})[0];
-    EXPECT_LT((gx_fast - gx_ref).abs().max().item<float>(), 1e-5) << angle;
+    for (const int64_t k : {3, 7}) {
+      // The CPU kernel (LineConv) and the device-agnostic tensor ops (LineConvShifted), on a grid
+      // smaller than the kernel in one side (shifts past the border), in float and double.
+      for (const auto dtype : {torch::kFloat, torch::kDouble}) {
+        SCOPED_TRACE(::testing::Message() << angle << " deg, k " << k << ", " << dtype);
+        DirectionalExtractorOptions o;
+        o.channels = 3;
+        o.kernel_size = k;
+        o.angle_deg = angle;
+        LineExtractorImpl line(o);
+        line.to(dtype);
+        const torch::Tensor x =
+            torch::randn({2, 3, 9, 5}, torch::TensorOptions(dtype).requires_grad(true));
+        const torch::Tensor ref =
+            F::conv2d(x, line.Kernel(), F::Conv2dFuncOptions().padding(k / 2).groups(3));
+        const torch::Tensor g = torch::randn_like(ref);
+        const auto ref_grads = torch::autograd::grad({ref}, {x, line.parameters()[0]}, {g});
+        ASSERT_EQ(line.parameters()[0].sizes(), (std::vector<int64_t>{3, k}));  // taps
+        for (const bool cpu_kernel : {true, false}) {
+          SCOPED_TRACE(cpu_kernel ? "LineConv" : "LineConvShifted");
+          const torch::Tensor fast = cpu_kernel ? line.LineConv(x) : line.LineConvShifted(x);
+          EXPECT_LT((fast - ref).abs().max().item<double>(), 1e-5);
+          // Same gradients w.r.t. the input and the taps.
+          const auto grads = torch::autograd::grad({fast}, {x, line.parameters()[0]}, {g});
+          EXPECT_LT((grads[0] - ref_grads[0]).abs().max().item<double>(), 1e-5);
+          EXPECT_LT((grads[1] - ref_grads[1]).abs().max().item<double>(), 1e-4);
+        }
+      }
+    }
   }
+  // No input gradient requested (a frozen grid): only the taps get one.
+  DirectionalExtractorOptions o;
+  o.channels = 4;
+  o.angle_deg = 60;
+  LineExtractorImpl line(o);
+  const torch::Tensor y = line.LineConv(torch::randn({1, 4, 6, 6}));
+  y.sum().backward();
+  EXPECT_TRUE(line.parameters()[0].grad().defined());
+  EXPECT_GT(line.parameters()[0].grad().abs().sum().item<float>(), 0);
 }
 
 TEST(Dfa, RotateGridRoundTrips) {
@@ -178,6 +202,80 @@ TEST(StableIdm, ForwardIsCausalAndEqualsEncodeFramePlusHead) {
         torch::allclose(out.actions.slice(1, 0, 3), out2.actions.slice(1, 0, 3), 1e-5, 1e-6));
     EXPECT_FALSE(torch::allclose(out.actions.slice(1, 3), out2.actions.slice(1, 3)));
   }
+}
+
+TEST(StableIdm, HeadEqualsRegressOfPerFrameStepDescriptors) {
+  // What StreamingIdm caches: one DescribeStep per frame (fused with its predecessor), then
+  // Regress over the window, must equal Head on the window, for every switch combination.
+  for (const std::string name :
+       {"stableidm", "stableidm-no-dfa", "stableidm-no-tdr", "stableidm-no-refinement"}) {
+    for (const int k : {1, 2, 5}) {
+      SCOPED_TRACE(::testing::Message() << name << ", K " << k);
+      torch::manual_seed(11);
+      ModelConfig c = TinyConfig(name);
+      c.window = k;
+      auto model = std::dynamic_pointer_cast<StableIdmImpl>(Build(c));
+      ASSERT_TRUE(model);
+      model->eval();
+      torch::NoGradGuard ng;
+      torch::Tensor images, masks;
+      RandomClip(2, k, 32, 32, &images, &masks);
+      const ModelOutput head = model->Forward(images, masks);
+      std::vector<FrameFeatures> frames;
+      for (int t = 0; t < k; ++t)
+        frames.push_back(model->EncodeFrame(images.select(1, t), masks.select(1, t)));
+      std::vector<torch::Tensor> z, w;
+      for (int t = 0; t < k; ++t) {
+        // Position 0 has no predecessor in the window: any prev gives the same z_first.
+        const auto s = model->DescribeStep(frames[t > 0 ? t - 1 : 1 % k], frames[t]);
+        z.push_back(t == 0 ? s.z_first : s.z);
+        if (s.weights.defined()) w.push_back(s.weights);
+      }
+      const ModelOutput step =
+          model->Regress(torch::stack(z, 1), w.empty() ? torch::Tensor() : torch::stack(w, 1));
+      EXPECT_LT((step.actions - head.actions).abs().max().item<float>(), 1e-5);
+      ASSERT_EQ(step.dfa_weights.defined(), head.dfa_weights.defined());
+      if (head.dfa_weights.defined()) {
+        EXPECT_LT((step.dfa_weights - head.dfa_weights).abs().max().item<float>(), 1e-6);
+      }
+      if (c.use_fusion && k > 1) {  // fusion changes the descriptor after position 0
+        const auto s = model->DescribeStep(frames[0], frames[1]);
+        EXPECT_FALSE(torch::allclose(s.z, s.z_first));
+      }
+    }
+  }
+}
+
+TEST(StableIdm, ParameterNamesAndOrderAreStable) {
+  // Checkpoints and the Python peer load weights by name: the DFA speed-ups must not move them.
+  auto model = Build(TinyConfig("stableidm"));
+  std::vector<std::string> names;
+  for (const auto& p : model->named_parameters(true)) {
+    if (p.key().rfind("dfa.", 0) == 0) names.push_back(p.key());
+  }
+  const std::vector<std::string> expect = {"dfa.extractor0.taps",
+                                           "dfa.extractor0.pointwise.weight",
+                                           "dfa.extractor0.pointwise.bias",
+                                           "dfa.projection0.weight",
+                                           "dfa.projection0.bias",
+                                           "dfa.extractor1.taps",
+                                           "dfa.extractor1.pointwise.weight",
+                                           "dfa.extractor1.pointwise.bias",
+                                           "dfa.projection1.weight",
+                                           "dfa.projection1.bias",
+                                           "dfa.extractor2.taps",
+                                           "dfa.extractor2.pointwise.weight",
+                                           "dfa.extractor2.pointwise.bias",
+                                           "dfa.projection2.weight",
+                                           "dfa.projection2.bias",
+                                           "dfa.extractor3.taps",
+                                           "dfa.extractor3.pointwise.weight",
+                                           "dfa.extractor3.pointwise.bias",
+                                           "dfa.projection3.weight",
+                                           "dfa.projection3.bias",
+                                           "dfa.context.weight",
+                                           "dfa.context.bias"};
+  EXPECT_EQ(names, expect);
 }
 
 TEST(StableIdm, MaskGatesTheInputAndEmptyMaskIsFinite) {

@@ -261,6 +261,47 @@ TEST_F(TrainTest, StreamingEqualsOffline) {
   }
 }
 
+TEST_F(TrainTest, StreamingCacheIsExactAcrossAnEpisodeReset) {
+  // StableIDM streams cache each frame's fusion + DFA descriptor: after a Reset in the middle of
+  // one episode, a whole other episode must still equal its offline prediction frame by frame.
+  for (const std::string name : {"stableidm", "stableidm-no-dfa"}) {
+    SCOPED_TRACE(name);
+    ModelConfig config = testing_util::TinyConfig(name);
+    config.window = 3;  // shorter than the episodes, so the ring wraps
+    Train(config, TinyOptions(Data(), 2), Run("stream-reset-" + name), false);
+    const LoadedRun run = LoadRun(Run("stream-reset-" + name));
+    WindowOptions wo;
+    wo.window = config.window;
+    wo.width = config.image_width;
+    wo.height = config.image_height;
+    wo.workers = 1;
+    const WindowDataset data = WindowDataset::Load(Data(), "", wo);
+    ASSERT_GE(data.episodes().size(), 2u);
+    const CachedEpisode& a = data.episodes().at(0);
+    const CachedEpisode& b = data.episodes().at(1);
+    ASSERT_GT(b.frames, config.window);
+    const EpisodePrediction offline = EpisodePredictor(run, 5).Predict(b);
+    const int64_t px = static_cast<int64_t>(a.width) * a.height;
+    StreamingIdm stream(run);
+    for (int t = 0; t < std::min(a.frames, 4); ++t) {
+      stream.PushPrepared(a.rgb.data() + t * px * 3, a.mask.data() + t * px);
+    }
+    stream.Reset();
+    EXPECT_EQ(stream.frames_pushed(), 0);
+    double max_diff = 0;
+    for (int t = 0; t < b.frames; ++t) {
+      const FramePrediction f =
+          stream.PushPrepared(b.rgb.data() + t * px * 3, b.mask.data() + t * px);
+      for (int d = 0; d < 16; ++d)
+        max_diff = std::max<double>(max_diff, std::abs(f.action[d] - offline.actions[t * 16 + d]));
+      for (int k = 0; k < offline.angles; ++k)
+        EXPECT_NEAR(f.dfa_weights[k], offline.dfa_weights[t * offline.angles + k], 1e-5);
+    }
+    EXPECT_LT(max_diff, 1e-5);
+    EXPECT_EQ(stream.frames_pushed(), b.frames);
+  }
+}
+
 TEST_F(TrainTest, EvalWritesPredictionsAndMetrics) {
   const ModelConfig config = testing_util::TinyConfig("stableidm");
   Train(config, TinyOptions(Data(), 3), Run("eval"), false);
