@@ -6,6 +6,17 @@ idm_add_bench(NAME occupancy SRCS bench_occupancy.cpp DEPS idm::datasets ${OpenC
 idm_add_bench(NAME orient_geomerr SRCS bench_orient_geomerr.cpp DEPS idm::datasets ${OpenCV_LIBS})
 idm_add_bench(NAME idm SRCS bench_idm.cpp DEPS idm::libidm ${TORCH_LIBRARIES})
 target_compile_options(bench_idm PRIVATE ${TORCH_CXX_FLAGS})
+# PyTorch peer (bench/peers/README.md): export + timing + equality check against the Python model.
+idm_add_bench(NAME peer_reference SRCS peer_reference.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} CLI11::CLI11)
+target_compile_options(bench_peer_reference PRIVATE ${TORCH_CXX_FLAGS})
+if(IDM_BUILD_TESTS)
+  add_test(NAME peer_equality
+    COMMAND bench_peer_reference --check --threads 2 --batch 2
+            --out ${CMAKE_CURRENT_BINARY_DIR}/peer_check
+            --peer ${CMAKE_CURRENT_SOURCE_DIR}/peers/stableidm_peer.py --python /usr/bin/python3)
+  set_tests_properties(peer_equality PROPERTIES LABELS peer SKIP_RETURN_CODE 77 TIMEOUT 120)
+endif()
 # RESULTS.md writer of bench/reproduce_tables.sh (no torch: it reads the run folders' outputs).
 add_executable(reproduce_results reproduce_results.cpp)
 target_link_libraries(reproduce_results PRIVATE idm::datasets CLI11::CLI11)
