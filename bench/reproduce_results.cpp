@@ -289,12 +289,17 @@ int main(int argc, char** argv) {
        << "; every number below is read from the run folders it wrote under `" << root
        << "`, except the paper's numbers, quoted for reference.\n\n";
     md << "- Machine: " << MachineLine() << ".\n";
-    if (std::isfinite(wall_s)) {
-      md << "- Wall time: " << Num(wall_s / 60.0, 1) << " min in all (training "
-         << Num(total_train / 60.0, 1) << " min, evaluation " << Num(total_eval / 60.0, 1)
-         << " min, data, 3D errors, smoothness and figures " << Num(total_other / 60.0, 1)
-         << " min; runs resumed from an earlier start count only the part after the restart).\n";
+    // The steps' own times (timings.tsv) add up across restarts; the wall time of the last start
+    // alone would understate a run that was resumed.
+    const double total_s = total_train + total_eval + total_other;
+    md << "- Time: " << Num(total_s / 60.0, 1) << " min, the sum of the step times in timings.tsv "
+       << "(training " << Num(total_train / 60.0, 1) << " min, evaluation "
+       << Num(total_eval / 60.0, 1) << " min, data, 3D errors, smoothness and figures "
+       << Num(total_other / 60.0, 1) << " min)";
+    if (std::isfinite(wall_s) && wall_s + 60 < total_s) {
+      md << "; the run was resumed, its last start took " << Num(wall_s / 60.0, 1) << " min";
     }
+    md << ".\n";
     md << "- Data: `idm synth` (" << (mode == "full" ? "the default benchmark" : "tiny") << "), "
        << "eval split " << ref.clean.all.frames << " frames: " << ref.clean.light.frames
        << " light (arm occupancy > " << Num(100 * ref.clean.options.heavy_threshold, 0) << " %), "

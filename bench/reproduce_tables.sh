@@ -88,7 +88,7 @@ else
   PRESET=cpu
   TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 100 --log-every 10)
   EVAL=()
-  GEOMERR=(--hausdorff-every 5)
+  GEOMERR=(--hausdorff-every 0)  # RESULTS.md reports EE errors and swept IoU, not Hausdorff
 fi
 if ! [[ $STEPS =~ ^[1-9][0-9]*$ ]]; then echo "--steps: expected a positive integer, got '$STEPS'" >&2; exit 2; fi
 if [[ -n $IMAGE ]] && ! [[ $IMAGE =~ ^[1-9][0-9]*$ ]]; then echo "--image-size: expected a positive integer, got '$IMAGE'" >&2; exit 2; fi
