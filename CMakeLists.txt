@@ -15,10 +15,15 @@ option(IDM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(IDM_BUILD_BENCH "Build the Google Benchmark suite" ON)
 option(IDM_USE_CCACHE "Use ccache when it is installed" ON)
 option(IDM_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
+# Sanitizers for every project target (scripts/test.sh --sanitize): ON or a list such as
+# "address;undefined". Fuzz targets (fuzz/, clang only): scripts/fuzz.sh.
+set(IDM_SANITIZE "" CACHE STRING "Sanitizers on every project target: ON (= address;undefined) or a list")
+option(IDM_FUZZ "Build only the libFuzzer targets in fuzz/ (clang) and the libraries they use" OFF)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(IdmHelpers)
 idm_setup_ccache()
+idm_setup_sanitizers()
 
 # ---- Dependencies (Debian packages; see scripts/setup.sh) --------------------------------------
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -33,6 +38,14 @@ find_package(octomap REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 find_package(Threads REQUIRED)
+
+# IDM_FUZZ: only fuzz/ (scripts/fuzz.sh), which builds the reader sources of geometry/ and
+# datasets/ it fuzzes (no torch, no GL).
+if(IDM_FUZZ)
+  idm_setup_fuzzing()
+  add_subdirectory(fuzz)
+  return()
+endif()
 
 # libtorch: Debian's libtorch-dev by default; a user's own (e.g. CUDA) build through -DTorch_DIR=...
 find_package(Torch REQUIRED)

@@ -11,6 +11,37 @@ function(idm_setup_ccache)
   endif()
 endfunction()
 
+# IDM_SANITIZE (ON or e.g. "address;undefined"): compile and link every target of this project with
+# those sanitizers; UBSan findings abort (-fno-sanitize-recover) so CTest sees them as failures.
+function(idm_setup_sanitizers)
+  if(NOT IDM_SANITIZE)
+    return()
+  endif()
+  set(list ${IDM_SANITIZE})
+  if(IDM_SANITIZE STREQUAL "ON" OR IDM_SANITIZE STREQUAL "1" OR IDM_SANITIZE STREQUAL "TRUE")
+    set(list address undefined)
+  endif()
+  list(JOIN list "," joined)
+  set(flags -fsanitize=${joined} -fno-omit-frame-pointer)
+  if("undefined" IN_LIST list)
+    list(APPEND flags -fno-sanitize-recover=undefined)
+  endif()
+  message(STATUS "Sanitizers: ${joined}")
+  add_compile_options(${flags})
+  add_link_options(-fsanitize=${joined})
+endfunction()
+
+# IDM_FUZZ: clang only; every target gets libFuzzer's coverage instrumentation (fuzzer-no-link)
+# with ASan and UBSan; the fuzz targets themselves link -fsanitize=fuzzer (fuzz/CMakeLists.txt).
+function(idm_setup_fuzzing)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "IDM_FUZZ=ON needs clang: CC=clang CXX=clang++ cmake ... (scripts/fuzz.sh)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+    -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endfunction()
+
 function(_idm_target_defaults target)
   target_compile_options(${target} PRIVATE
     $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>)
@@ -48,6 +79,9 @@ function(idm_add_test)
   _idm_target_defaults(${target})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
+  endif()
+  if(IDM_SANITIZE)  # instrumented code runs ~2-3x slower
+    math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * 3")
   endif()
   include(GoogleTest)
   gtest_discover_tests(${target}

@@ -270,8 +270,10 @@ Episode ReadProprioImpl(const std::string& path, Problems& pr) {
   // interval would be off by a frame per second.
   const size_t n = ep.timestamp_ns.size();
   if (!have_fps && n >= 2 && ep.timestamp_ns[n - 1] > ep.timestamp_ns[0]) {
-    ep.fps = 1e9 * static_cast<double>(n - 1) /
-             static_cast<double>(ep.timestamp_ns[n - 1] - ep.timestamp_ns[0]);
+    // The span in double: int64 subtraction overflows for extreme stamps (UBSan).
+    ep.fps =
+        1e9 * static_cast<double>(n - 1) /
+        (static_cast<double>(ep.timestamp_ns[n - 1]) - static_cast<double>(ep.timestamp_ns[0]));
   }
   return ep;
 }
@@ -650,6 +652,7 @@ std::vector<EpisodeRef> ListEpisodes(const std::string& root, const DatasetOptio
         const std::string id = IdFromJson(j[i]["episode_id"]);
         if (id.empty())
           ThrowInputError(file, field, "a number or string", j[i]["episode_id"].dump());
+        agibot::CheckId(id, file, field);  // refuses '../x', '/abs'
         if (!found.count({task, id})) ++missing;
       }
       if (missing > 0) {

@@ -1,5 +1,6 @@
 #include "datasets/npy.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cstring>
 #include <map>
@@ -109,6 +110,9 @@ uint32_t ReadLe(const std::string& b, size_t at, int bytes) {
 }  // namespace
 
 int64_t NpyArray::NumElements() const {
+  // An empty array may have huge other dimensions (ParseNpy bounds them only when non-empty):
+  // their product must not be formed (UBSan, fuzz/fuzz_npy).
+  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) return 0;
   int64_t n = 1;
   for (int64_t d : shape) n *= d;
   return n;
@@ -156,11 +160,21 @@ NpyArray ParseNpy(const std::string& bytes, const std::string& source) {
   NpyArray a;
   a.shape = dict["shape"].tuple;
   const size_t item = descr == "<f8" ? 8 : 4;
-  const size_t n = static_cast<size_t>(a.NumElements());
-  if (bytes.size() - data_at < n * item) {
+  // The element count, multiplied only while it fits in the payload: a shape such as
+  // (2**48, 2**48) must not overflow (UBSan, fuzz/fuzz_npy).
+  const size_t available = (bytes.size() - data_at) / item;
+  const bool empty = std::find(a.shape.begin(), a.shape.end(), 0) != a.shape.end();
+  size_t n = empty ? 0 : 1;
+  bool fits = true;
+  for (size_t i = 0; i < a.shape.size() && !empty && fits; ++i) {
+    const size_t d = static_cast<size_t>(a.shape[i]);
+    fits = d <= available / n;
+    if (fits) n *= d;
+  }
+  if (!fits || bytes.size() - data_at < n * item) {
     ThrowInputError(
         source, "data",
-        std::to_string(n * item) + " bytes for shape " +
+        (fits ? std::to_string(n * item) + " bytes" : "the payload") + " for shape " +
             [&] {
               std::string s = "(";
               for (size_t i = 0; i < a.shape.size(); ++i)

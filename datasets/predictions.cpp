@@ -3,6 +3,7 @@
 #include <cmath>
 #include <map>
 
+#include "datasets/agibot_layout.h"
 #include "datasets/episode.h"
 #include "datasets/hdf5_util.h"
 #include "geometry/error.h"
@@ -176,6 +177,13 @@ Predictions ReadPredictions(const std::string& path) {
   p.dfa_angles_deg = f.ReadDouble("dfa_angles_deg");
   p.episode_task = f.ReadStrings("episodes/task");
   p.episode_id = f.ReadStrings("episodes/id");
+  // Ids from a file become paths (dataset lookups, output names): one folder name each.
+  for (size_t e = 0; e < p.episode_id.size(); ++e) {
+    agibot::CheckId(p.episode_id[e], path, "episodes/id[" + Num(e) + "]");
+    if (e < p.episode_task.size()) {
+      agibot::CheckId(p.episode_task[e], path, "episodes/task[" + Num(e) + "]");
+    }
+  }
   const auto shape2 = [&](const std::string& key, int64_t rows) {
     const auto info = f.Info(key);
     if (info.shape.size() != 2 || info.shape[0] != rows) {
@@ -185,6 +193,16 @@ Predictions ReadPredictions(const std::string& path) {
   };
   const auto ep = f.ReadInt64("frames/episode");
   const auto fr = f.ReadInt64("frames/frame");
+  // Held as int32: a larger index must not wrap into a valid-looking one.
+  for (const auto& [key, values] :
+       {std::pair{"frames/episode", &ep}, std::pair{"frames/frame", &fr}}) {
+    for (size_t r = 0; r < values->size(); ++r) {
+      if ((*values)[r] < INT32_MIN || (*values)[r] > INT32_MAX) {
+        ThrowInputError(path, std::string(key) + "[" + Num(static_cast<int64_t>(r)) + "]",
+                        "an index that fits int32", Num((*values)[r]));
+      }
+    }
+  }
   const int64_t n = static_cast<int64_t>(fr.size());
   p.episode.assign(ep.begin(), ep.end());
   p.frame.assign(fr.begin(), fr.end());

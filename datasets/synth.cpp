@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "datasets/agibot_layout.h"
 #include "datasets/mask_corruption.h"
 #include "datasets/synth_random.h"
 #include "datasets/synth_scene.h"
@@ -421,11 +422,11 @@ SynthSummary RunSynth(const SynthOptions& options,
                       const std::function<void(int64_t done, int64_t total)>& progress) {
   options.Check();
   const auto start = std::chrono::steady_clock::now();
-  fs::create_directories(options.out);
   const std::string config_path = (fs::path(options.out) / kConfigFile).string();
   const nlohmann::json config = options.ToJson();
   std::error_code ec;
-  if (fs::exists(config_path, ec)) {
+  const bool resuming = fs::exists(config_path, ec);
+  if (resuming) {
     const nlohmann::json old = ReadJsonFile(config_path);
     if (old != config) {
       std::string was, now;
@@ -440,11 +441,11 @@ SynthSummary RunSynth(const SynthOptions& options,
                           "): rerun with them or use another --out",
                       now);
     }
-  } else {
-    WriteJsonFile(config_path, config);
   }
-
+  // Loads the robot and creates the renderer: a bad URDF fails before anything is written.
   SynthGenerator generator(options);
+  fs::create_directories(options.out);
+  if (!resuming) WriteJsonFile(config_path, config);
   EpisodeWriter::Options wopt;
   wopt.video_fourcc = options.video_fourcc;
   EpisodeWriter writer(options.out, wopt);
@@ -471,6 +472,14 @@ SynthSummary RunSynth(const SynthOptions& options,
     if (skipped) {
       ++summary.episodes_skipped;
     } else {
+      // What a killed run left of this episode (no COMPLETE marker), temporaries of atomic
+      // writes included, goes first: the episode is rewritten from scratch.
+      for (const std::string& dir :
+           {agibot::ObservationDir(options.out, task, id),
+            agibot::ParametersDir(options.out, task, id),
+            fs::path(agibot::ProprioPath(options.out, task, id)).parent_path().string()}) {
+        fs::remove_all(dir, ec);
+      }
       SynthEpisode e = generator.Generate(i);
       generator.Write(e, &writer);
       summary.frames_written += e.episode.NumFrames();

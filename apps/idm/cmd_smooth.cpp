@@ -187,6 +187,7 @@ int RunSmooth(int argc, char** argv) {
       // fps per episode: --fs, else the dataset's, else 30.
       std::map<std::pair<std::string, std::string>, double> fps;
       const std::string root = data.empty() ? p.dataset : data;
+      bool from_dataset = false;  // then every predicted episode must be in it
       if (fs_flag > 0) {
         fs_source = "--fs";
       } else if (!root.empty() && fs::is_directory(root)) {
@@ -198,6 +199,7 @@ int RunSmooth(int argc, char** argv) {
           }
         }
         fs_source = "dataset " + root;
+        from_dataset = true;
       } else {
         if (!data.empty()) ThrowInputError(data, "--data", "a dataset folder", "no such folder");
         spdlog::warn("no --fs and no dataset to read the fps from: using 30 Hz");
@@ -207,7 +209,7 @@ int RunSmooth(int argc, char** argv) {
       for (int e = 0; e < p.NumEpisodes(); ++e) {
         const auto [begin, end] = p.EpisodeRows(e);
         double fs = fs_flag > 0 ? fs_flag : 30.0;
-        if (fs_flag <= 0 && !fps.empty()) {
+        if (fs_flag <= 0 && from_dataset) {
           const auto it = fps.find({p.episode_task[e], p.episode_id[e]});
           if (it == fps.end()) {
             ThrowInputError(pred_path, "episodes",

@@ -1,5 +1,6 @@
 #include "libidm/annotate/annotate.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -40,7 +41,7 @@ void CopyFileAtomic(const fs::path& from, const fs::path& to) {
 // One episode; throws InputError with the reason when it cannot be labelled.
 Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
                             const DatasetOptions& dopts, const LoadedRun& run,
-                            const EpisodePredictor& predictor) {
+                            const EpisodePredictor& predictor, std::string* warning) {
   const ModelConfig& c = run.model.config;
   if (!ref.complete) {
     ThrowInputError(agibot::CompletePath(o.input, ref.task, ref.episode), "COMPLETE",
@@ -103,6 +104,10 @@ Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
     PrepareFrame(frames[t], masks[t], ce.width, ce.height, ce.rgb.data() + px * 3 * t,
                  ce.mask.data() + px * t);
     occupancy[t] = static_cast<float>(cv::countNonZero(masks[t])) / masks[t].total();
+  }
+  if (std::all_of(occupancy.begin(), occupancy.end(), [](float v) { return v == 0.f; })) {
+    *warning = mask_dir + ": no robot pixel in any of its " + std::to_string(T) +
+               " masks (labels predicted without a visible arm are unreliable)";
   }
   const EpisodePrediction pred = predictor.Predict(ce);
 
@@ -275,7 +280,20 @@ AnnotateResult Annotate(const AnnotateOptions& o,
         Append(&shard_pred, ReadPredictions(prev));
         r.skipped.push_back(key);
       } else {
-        const Predictions p = AnnotateEpisode(ref, o, dopts, run, predictor);
+        // Files a killed run left (no COMPLETE marker: never taken for a labelled episode) go
+        // first, temporaries of atomic writes included, so the episode is redone from scratch.
+        for (const std::string& d :
+             {agibot::ObservationDir(o.out, ref.task, ref.episode),
+              agibot::ParametersDir(o.out, ref.task, ref.episode),
+              fs::path(agibot::ProprioPath(o.out, ref.task, ref.episode)).parent_path().string()}) {
+          fs::remove_all(d);
+        }
+        std::string warning;
+        const Predictions p = AnnotateEpisode(ref, o, dopts, run, predictor, &warning);
+        if (!warning.empty()) {
+          r.warnings.push_back({ref.task, ref.episode, warning});
+          spdlog::warn("annotate: {}: {}", key, warning);
+        }
         r.frames += p.NumFrames();
         Append(&shard_pred, p);
         r.written.push_back(key);
@@ -301,6 +319,10 @@ AnnotateResult Annotate(const AnnotateOptions& o,
   for (const auto& f : r.failed) {
     failed.push_back({{"task", f.task}, {"episode", f.episode}, {"reason", f.reason}});
   }
+  nlohmann::json warnings = nlohmann::json::array();
+  for (const auto& w : r.warnings) {
+    warnings.push_back({{"task", w.task}, {"episode", w.episode}, {"reason", w.reason}});
+  }
   r.shard_report = (dir / (name + ".json")).string();
   WriteJsonFile(r.shard_report, {{"shard", o.shard},
                                  {"num_shards", o.num_shards},
@@ -312,6 +334,7 @@ AnnotateResult Annotate(const AnnotateOptions& o,
                                  {"written", r.written},
                                  {"skipped_complete", r.skipped},
                                  {"failed", failed},
+                                 {"warnings", warnings},
                                  {"frames_labelled", r.frames}});
   return r;
 }

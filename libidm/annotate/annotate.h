@@ -51,6 +51,8 @@ struct AnnotateFailure {
 struct AnnotateResult {
   std::vector<std::string> written, skipped;  ///< "task/episode"
   std::vector<AnnotateFailure> failed;
+  /// Episodes labelled with a caveat (no robot pixel in any of their masks).
+  std::vector<AnnotateFailure> warnings;
   int64_t frames = 0;        ///< frames labelled by this process
   double seconds = 0;        ///< inference + writing time
   std::string shard_report;  ///< path of annotate/shard-...json
@@ -58,7 +60,8 @@ struct AnnotateResult {
 };
 
 /// Labels every episode of the shard. A bad episode (unreadable video, mask/frame mismatch, ...)
-/// is recorded in `failed` with the reason and the others continue. Throws InputError for a bad
+/// is recorded in `failed` with the reason and the others continue. An output episode without
+/// its COMPLETE marker (a killed run) is removed and redone. Throws InputError for a bad
 /// run, input root or options. `progress(done, total)` after each episode of the shard.
 AnnotateResult Annotate(const AnnotateOptions& options,
                         const std::function<void(int64_t, int64_t)>& progress = {});

@@ -1,5 +1,6 @@
 #include "libidm/eval/evaluate.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -64,6 +65,10 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
   const int64_t total = static_cast<int64_t>(data.episodes().size());
   int unknown_occupancy = 0;
   for (const CachedEpisode& ep : data.episodes()) {
+    if (std::none_of(ep.mask.begin(), ep.mask.end(), [](uint8_t m) { return m != 0; })) {
+      spdlog::warn("eval: {}/{}: no robot pixel in any of its {} masks (the model sees no arm)",
+                   ep.task, ep.episode, ep.frames);
+    }
     const EpisodePrediction pred = predictor.Predict(ep);
     const int e = p.NumEpisodes();
     p.episode_task.push_back(ep.task);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <set>
 
 #include <ATen/CPUGeneratorImpl.h>
@@ -22,9 +23,16 @@ std::string StepDirName(int step) {
   return buf;
 }
 
-// Saves an archive atomically (libtorch writes the file itself, so through a temp path).
+// Saves an archive atomically. Through a stream: given a file name, libtorch names the archive's
+// records after it, and the temporary name (with the pid) would make the bytes differ from run
+// to run; a stream archive's records are always "archive/...".
 void SaveArchive(torch::serialize::OutputArchive& archive, const std::string& path) {
-  WriteAtomicWith(path, [&](const std::string& tmp) { archive.save_to(tmp); });
+  WriteAtomicWith(path, [&](const std::string& tmp) {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    archive.save_to(out);
+    out.close();
+    if (!out) ThrowInputError(path, "", "a writable file", "writing failed (disk full?)");
+  });
 }
 
 }  // namespace

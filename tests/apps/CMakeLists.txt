@@ -1,3 +1,10 @@
 idm_add_test(NAME cli SRCS cli_test.cpp cli_train_test.cpp cli_occupancy_test.cpp cli_orient_test.cpp cli_render_test.cpp cli_figures_test.cpp DEPS idm::cli ${OpenCV_LIBS})
 target_compile_definitions(test_cli PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli idm)
+
+# Reliability through the executable (docs/RELIABILITY.md): bad input, SIGKILL + resume, hostile
+# paths, the annotate soak. Its own target (ctest -L reliability): the kill tests run whole jobs.
+idm_add_test(NAME cli_reliability SRCS cli_reliability_test.cpp cli_kill_test.cpp
+  DEPS idm::cli ${OpenCV_LIBS} LABELS reliability TIMEOUT 600)
+target_compile_definitions(test_cli_reliability PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_reliability idm)

@@ -13,3 +13,4 @@ idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::datasets ${Open
 idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
 idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
 idm_add_test(NAME orientation SRCS orientation_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
+idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::datasets ${OpenCV_LIBS})
