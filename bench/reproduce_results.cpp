@@ -517,7 +517,7 @@ int main(int argc, char** argv) {
         if (png.empty()) continue;
         md << "**" << f.value("title", f.value("name", "")) << ".** " << f.value("caption", "")
            << "\n\n";
-        if (!figures.empty()) {
+        if (!figures.empty() && fs::exists(fs::path(figures) / png)) {
           const fs::path rel = fs::relative(fs::path(figures) / png, fs::path(out).parent_path());
           md << "![" << f.value("name", "") << "](" << rel.generic_string() << ")\n\n";
         } else {

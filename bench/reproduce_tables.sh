@@ -189,7 +189,12 @@ if [[ $MODE == full ]]; then
   # The figures RESULTS.md shows, next to it (docs/results/).
   FIGDIR=$(dirname "$RESULTS")/results
   mkdir -p "$FIGDIR"
-  cp "$FIG"/*.png "$FIGDIR"/
+  # All figures except the per-model galleries of the baselines and ablations (about 0.45 MB each;
+  # they stay in OUT/figures and RESULTS.md names them there).
+  for f in "$FIG"/*.png; do
+    case $(basename "$f") in gallery_heavy_*) [[ $(basename "$f") == gallery_heavy_stableidm.png ]] || continue ;; esac
+    cp "$f" "$FIGDIR"/
+  done
 fi
 log "writing $RESULTS"
 "$WRITER" --root "$OUT" --mode "$MODE" --steps "$STEPS" --wall-s $((T_END - T_START)) \
