@@ -60,6 +60,17 @@ void Collect(const ModelOutput& out, const LoadedRun& run, std::vector<float>* a
   }
 }
 
+/// Frame indices [n*K] of the causal windows ending at frames t0..t0+n-1: frames t-K+1..t, with
+/// positions before the episode start repeating frame 0 (as in training).
+torch::Tensor WindowIndex(int64_t t0, int64_t n, int64_t K) {
+  std::vector<int64_t> idx;
+  idx.reserve(static_cast<size_t>(n * K));
+  for (int64_t t = t0; t < t0 + n; ++t) {
+    for (int64_t k = 0; k < K; ++k) idx.push_back(std::max<int64_t>(t - K + 1 + k, 0));
+  }
+  return torch::tensor(idx, torch::kInt64);
+}
+
 }  // namespace
 
 std::vector<double> DfaAnglesDeg(const ModelConfig& c) {
@@ -118,12 +129,7 @@ EpisodePrediction EpisodePredictor::Predict(const CachedEpisode& ep) const {
     const torch::Tensor w = ws.empty() ? torch::Tensor() : torch::cat(ws);
     for (int64_t t0 = 0; t0 < T; t0 += batch_) {
       const int64_t n = std::min<int64_t>(batch_, T - t0);
-      std::vector<int64_t> idx;
-      idx.reserve(n * K);
-      for (int64_t t = t0; t < t0 + n; ++t) {
-        for (int64_t k = 0; k < K; ++k) idx.push_back(std::max<int64_t>(t - K + 1 + k, 0));
-      }
-      const torch::Tensor index = torch::tensor(idx, torch::kInt64).to(device).view({n, K});
+      const torch::Tensor index = WindowIndex(t0, n, K).to(device).view({n, K});
       const torch::Tensor first = z_first.index_select(0, index.select(1, 0)).unsqueeze(1);
       torch::Tensor window = first;
       if (K > 1) {
@@ -139,12 +145,7 @@ EpisodePrediction EpisodePredictor::Predict(const CachedEpisode& ep) const {
   }
   for (int64_t t0 = 0; t0 < T; t0 += batch_) {
     const int64_t n = std::min<int64_t>(batch_, T - t0);
-    std::vector<int64_t> idx;
-    idx.reserve(n * K);
-    for (int64_t t = t0; t < t0 + n; ++t) {
-      for (int64_t k = 0; k < K; ++k) idx.push_back(std::max<int64_t>(t - K + 1 + k, 0));
-    }
-    const torch::Tensor index = torch::tensor(idx, torch::kInt64).to(device);
+    const torch::Tensor index = WindowIndex(t0, n, K).to(device);
     const ModelOutput out = model.Head(ToWindow(Select(all, index), n, K));
     Collect(out, run_, &p.actions, &p.dfa_weights);
   }

@@ -30,7 +30,9 @@ namespace {
 namespace fs = std::filesystem;
 using idm::testing::CmdResult;
 using idm::testing::Contains;
+using idm::testing::FilesUnder;
 using idm::testing::Idm;
+using idm::testing::IsTempName;
 using idm::testing::TempDir;
 
 std::string ReadAll(const std::string& path) {
@@ -38,21 +40,6 @@ std::string ReadAll(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
-}
-
-std::set<std::string> FilesUnder(const std::string& dir) {
-  std::set<std::string> out;
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return out;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    if (e.is_regular_file()) out.insert(fs::relative(e.path(), dir).string());
-  }
-  return out;
-}
-
-bool IsTempName(const std::string& rel) {
-  const std::string name = fs::path(rel).filename().string();
-  return !name.empty() && name[0] == '.' && Contains(name, ".tmp.");
 }
 
 /// `idm args` started in the background (stdout + stderr to a log), its pid kept.

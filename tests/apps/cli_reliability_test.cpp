@@ -30,7 +30,9 @@ namespace {
 namespace fs = std::filesystem;
 using idm::testing::CmdResult;
 using idm::testing::Contains;
+using idm::testing::FilesUnder;
 using idm::testing::Idm;
+using idm::testing::IsTempName;
 using idm::testing::TempDir;
 
 // ---------------------------------------------------------------------------------------------
@@ -51,22 +53,6 @@ void WriteAll(const std::string& path, const std::string& text) {
 void CopyTree(const std::string& from, const std::string& to) {
   fs::remove_all(to);
   fs::copy(from, to, fs::copy_options::recursive);
-}
-
-/// Every regular file under `dir`, relative to it.
-std::set<std::string> FilesUnder(const std::string& dir) {
-  std::set<std::string> out;
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return out;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    if (e.is_regular_file()) out.insert(fs::relative(e.path(), dir).string());
-  }
-  return out;
-}
-
-bool IsTempName(const std::string& rel) {
-  const std::string name = fs::path(rel).filename().string();
-  return !name.empty() && name[0] == '.' && Contains(name, ".tmp.");
 }
 
 /// Nothing under `dir` looks complete: no COMPLETE marker, none of `final_names` (file names of

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -66,6 +67,24 @@ inline std::vector<CsvRow> ReadCsv(const std::string& path) {
     rows.push_back(row);
   }
   return rows;
+}
+
+/// Every regular file under `dir`, relative to it (empty when `dir` is not a folder).
+inline std::set<std::string> FilesUnder(const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::set<std::string> out;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return out;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) out.insert(fs::relative(e.path(), dir).string());
+  }
+  return out;
+}
+
+/// A temporary name of geometry/io.h's atomic writes (".NAME.tmp.*").
+inline bool IsTempName(const std::string& rel) {
+  const std::string name = std::filesystem::path(rel).filename().string();
+  return !name.empty() && name[0] == '.' && Contains(name, ".tmp.");
 }
 
 }  // namespace idm::testing
