@@ -33,14 +33,8 @@ using idm::testing::Contains;
 using idm::testing::FilesUnder;
 using idm::testing::Idm;
 using idm::testing::IsTempName;
+using idm::testing::ReadAll;
 using idm::testing::TempDir;
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 /// `idm args` started in the background (stdout + stderr to a log), its pid kept.
 class Job {

@@ -33,17 +33,11 @@ using idm::testing::Contains;
 using idm::testing::FilesUnder;
 using idm::testing::Idm;
 using idm::testing::IsTempName;
+using idm::testing::ReadAll;
 using idm::testing::TempDir;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 void WriteAll(const std::string& path, const std::string& text) {
   fs::create_directories(fs::path(path).parent_path());

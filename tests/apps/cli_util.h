@@ -87,4 +87,12 @@ inline bool IsTempName(const std::string& rel) {
   return !name.empty() && name[0] == '.' && Contains(name, ".tmp.");
 }
 
+/// The bytes of `path` ("" when it cannot be read).
+inline std::string ReadAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
 }  // namespace idm::testing

@@ -28,6 +28,16 @@ namespace fs = std::filesystem;
 ::testing::Environment* const kSingleThread =
     ::testing::AddGlobalTestEnvironment(new testing_util::SingleThreadEnvironment);
 
+/// Every episode of `root` decoded at `config`'s input size and window (one worker).
+WindowDataset LoadForModel(const std::string& root, const ModelConfig& config) {
+  WindowOptions wo;
+  wo.window = config.window;
+  wo.width = config.image_width;
+  wo.height = config.image_height;
+  wo.workers = 1;
+  return WindowDataset::Load(root, "", wo);
+}
+
 TrainOptions TinyOptions(const std::string& data, int steps) {
   TrainOptions o;
   o.data = data;
@@ -221,12 +231,7 @@ TEST_F(TrainTest, StreamingEqualsOffline) {
     TrainOptions o = TinyOptions(Data(), 3);
     Train(config, o, Run("stream-" + name), false);
     const LoadedRun run = LoadRun(Run("stream-" + name));
-    WindowOptions wo;
-    wo.window = config.window;
-    wo.width = config.image_width;
-    wo.height = config.image_height;
-    wo.workers = 1;
-    const WindowDataset data = WindowDataset::Load(Data(), "", wo);
+    const WindowDataset data = LoadForModel(Data(), config);
     const CachedEpisode& ep = data.episodes().at(1);
     const EpisodePrediction offline = EpisodePredictor(run, 7).Predict(ep);
     ASSERT_EQ(offline.frames, ep.frames);
@@ -270,12 +275,7 @@ TEST_F(TrainTest, StreamingCacheIsExactAcrossAnEpisodeReset) {
     config.window = 3;  // shorter than the episodes, so the ring wraps
     Train(config, TinyOptions(Data(), 2), Run("stream-reset-" + name), false);
     const LoadedRun run = LoadRun(Run("stream-reset-" + name));
-    WindowOptions wo;
-    wo.window = config.window;
-    wo.width = config.image_width;
-    wo.height = config.image_height;
-    wo.workers = 1;
-    const WindowDataset data = WindowDataset::Load(Data(), "", wo);
+    const WindowDataset data = LoadForModel(Data(), config);
     ASSERT_GE(data.episodes().size(), 2u);
     const CachedEpisode& a = data.episodes().at(0);
     const CachedEpisode& b = data.episodes().at(1);
@@ -335,12 +335,7 @@ TEST_F(TrainTest, EvalWritesPredictionsAndMetrics) {
   EXPECT_FALSE(MetricsTable(stored).empty());
   // Predictions equal the offline predictor's.
   const LoadedRun run = LoadRun(Run("eval"));
-  WindowOptions wo;
-  wo.window = config.window;
-  wo.width = config.image_width;
-  wo.height = config.image_height;
-  wo.workers = 1;
-  const WindowDataset data = WindowDataset::Load(Data(), "", wo);
+  const WindowDataset data = LoadForModel(Data(), config);
   const EpisodePrediction off = EpisodePredictor(run).Predict(data.episodes()[0]);
   for (int i = 0; i < 16 * testing::kT; ++i) EXPECT_FLOAT_EQ(p.pred[i], off.actions[i]);
   // An eval split without episodes is an error naming the split.
