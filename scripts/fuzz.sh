@@ -6,6 +6,7 @@
 #   scripts/fuzz.sh                      # every target, 60 s each
 #   scripts/fuzz.sh --seconds 30         # 30 s each
 #   scripts/fuzz.sh fuzz_npy fuzz_urdf   # only these
+#   FUZZ_ARGS="-seed=1" scripts/fuzz.sh  # extra libFuzzer flags for every target
 # Corpora grow in build-fuzz/corpus/<target>/ across runs. Seeds: fuzz_make_seeds (the toolkit's
 # own writers), the built-in robot's URDF and ../shared/robots URDFs, and `idm synth --episodes 1`
 # output when an idm binary is there ($IDM, else build/bin/idm).
@@ -18,7 +19,7 @@ while (($#)); do
   case "$1" in
     --seconds) SECS=$2; shift 2 ;;
     --seconds=*) SECS=${1#*=}; shift ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     fuzz_*) TARGETS+=("$1"); shift ;;
     *) echo "fuzz.sh: unknown argument '$1'" >&2; exit 2 ;;
   esac
@@ -79,13 +80,27 @@ for t in "${TARGETS[@]}"; do
   args=(-max_total_time="$SECS" -timeout=20 -rss_limit_mb=2048 -max_len=4194304
         -artifact_prefix="$crashes/" -print_final_stats=1)
   [[ -f "fuzz/${t#fuzz_}.dict" ]] && args+=(-dict="fuzz/${t#fuzz_}.dict")
+  # Extra libFuzzer flags, e.g. FUZZ_ARGS="-seed=1" (later flags win).
+  read -r -a extra <<<"${FUZZ_ARGS:-}"
+  args+=("${extra[@]}")
   log=$BUILD_DIR/$t.log
   echo "== $t (${SECS} s)"
+  touch "$log.start"
   if "$BIN/$t" "${args[@]}" "$corpus" "$SEEDS/$t" >"$log" 2>&1; then
     grep -E "^stat::number_of_executed_units|^#[0-9]+.*DONE" "$log" | tail -2 || true
   else
     echo "FAILED: $t (log: $log)"
-    grep -E "ERROR:|runtime error:|terminate called|what\(\)|Test unit written" "$log" | head -5
+    grep -E "INFO: Seed:|ERROR:|runtime error:|terminate called|what\(\)|Test unit written" "$log" | head -6
+    # The input, for a CI log that is all one has: decode with `base64 -d > crash` and run
+    # build-fuzz/bin/<target> crash.
+    while IFS= read -r -d '' c; do
+      if (($(stat -c %s "$c") <= 65536)); then
+        echo "input $(basename "$c") (base64):"
+        base64 -w 100 "$c"
+      else
+        echo "input $(basename "$c"): $(stat -c %s "$c") bytes, kept in $crashes/"
+      fi
+    done < <(find "$crashes" -type f -newer "$log.start" -print0)
     FAILED+=("$t")
   fi
 done

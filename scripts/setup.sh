@@ -19,6 +19,7 @@ PACKAGES=(
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox python3-torch
+  clang libclang-rt-14-dev clang-format
   chromium
 )
 

@@ -73,11 +73,20 @@ bool HasExtension(const char* list, const char* ext) {
   return false;
 }
 
-/// EGL displays are process-wide and one eglTerminate() ends every user, so renderers share a
-/// reference count per display and the last one terminates it.
+/// EGL displays are process-wide and one eglTerminate() ends every user. A display that has given
+/// a working context stays initialised until the process exits; only a display that failed (or was
+/// never used) is terminated. eglTerminate() unloads the driver (Mesa's swrast_dri.so), so every
+/// later renderer would pay the driver's load and LLVM start again, and allocations the driver
+/// keeps in its own globals become unreachable when it is unloaded: LeakSanitizer reports them as
+/// leaks from an "<unknown module>" (112 bytes on Mesa 22.3, seen in every renderer test) that no
+/// suppression can name. Contexts and GL objects are still destroyed with their renderer.
+struct DisplayState {
+  int users = 0;
+  bool keep = false;  ///< gave a working context: never terminated
+};
 struct DisplayRegistry {
   std::mutex mutex;
-  std::map<EGLDisplay, int> users;
+  std::map<EGLDisplay, DisplayState> displays;
 };
 
 DisplayRegistry& Registry() {
@@ -88,26 +97,34 @@ DisplayRegistry& Registry() {
 bool AcquireDisplay(EGLDisplay display, std::string* error) {
   DisplayRegistry& reg = Registry();
   std::lock_guard<std::mutex> lock(reg.mutex);
-  int& users = reg.users[display];
-  if (users == 0) {
+  auto it = reg.displays.find(display);
+  if (it == reg.displays.end()) {
     EGLint major = 0, minor = 0;
     if (!eglInitialize(display, &major, &minor)) {
       *error = "eglInitialize failed (" + LastEglError() + ")";
-      reg.users.erase(display);
       return false;
     }
+    it = reg.displays.emplace(display, DisplayState{}).first;
   }
-  ++users;
+  ++it->second.users;
   return true;
+}
+
+/// Marks `display` as working: it stays initialised after its last renderer.
+void KeepDisplay(EGLDisplay display) {
+  DisplayRegistry& reg = Registry();
+  std::lock_guard<std::mutex> lock(reg.mutex);
+  auto it = reg.displays.find(display);
+  if (it != reg.displays.end()) it->second.keep = true;
 }
 
 void ReleaseDisplay(EGLDisplay display) {
   DisplayRegistry& reg = Registry();
   std::lock_guard<std::mutex> lock(reg.mutex);
-  auto it = reg.users.find(display);
-  if (it == reg.users.end()) return;
-  if (--it->second == 0) {
-    reg.users.erase(it);
+  auto it = reg.displays.find(display);
+  if (it == reg.displays.end() || it->second.users == 0) return;
+  if (--it->second.users == 0 && !it->second.keep) {
+    reg.displays.erase(it);
     eglTerminate(display);
   }
 }
@@ -186,6 +203,7 @@ bool TryCreateContext(EGLDisplay display, const std::string& label, EglSetup* ou
     return fail_release("context is OpenGL " + std::to_string(version / 10) + "." +
                         std::to_string(version % 10) + ", need desktop OpenGL >= 3.3 core");
   }
+  KeepDisplay(display);
   out->display = display;
   out->context = context;
   out->label = label;

@@ -191,32 +191,59 @@ std::string BarPlot(const std::vector<BarSeries>& series) {
   return s + "\n";
 }
 
+/// Height [in] under the lower panel for the method labels: 0.3 in for horizontal ones; rotated
+/// ones (MethodTics) need about 0.036 in per character of the longest (7 pt text at 30 degrees)
+/// plus the tics' offset.
+double MethodLabelsHeightIn(const std::vector<EvalInput>& evals) {
+  if (MethodTics(evals, true).find("rotate") == std::string::npos) return 0.3;
+  size_t longest = 0;
+  for (const EvalInput& e : evals) longest = std::max(longest, e.label.size());
+  return 0.2 + 0.036 * static_cast<double>(longest);
+}
+
 /// Two stacked panels of grouped bars (one group per method) sharing the method axis, the key
-/// on top.
-std::string StackedBars(const std::vector<EvalInput>& evals, const std::string& top_ylabel,
-                        const std::string& top_yrange, double top_step,
-                        const std::vector<BarSeries>& top, const std::string& bottom_ylabel,
-                        const std::string& bottom_yrange, double bottom_step,
-                        const std::vector<BarSeries>& bottom) {
+/// on top. Sets f->width_in and f->height_in so that each panel's plot area keeps its size
+/// (about 2.7 x 0.9 in) whatever room the method labels take.
+std::string StackedBars(FigureSpec* f, const std::vector<EvalInput>& evals,
+                        const std::string& top_ylabel, const std::string& top_yrange,
+                        double top_step, const std::vector<BarSeries>& top,
+                        const std::string& bottom_ylabel, const std::string& bottom_yrange,
+                        double bottom_step, const std::vector<BarSeries>& bottom) {
+  const double labels_in = MethodLabelsHeightIn(evals);
+  f->height_in = 2.66 + (labels_in - 0.3);
+  // Rotated labels end at their tic and reach down-left, about 0.062 in per character; label i's
+  // tic lies (i + 0.6) / n plot widths right of the plot's left edge. The plot keeps its width
+  // (that of the default 3.5 in figure) and the figure widens when a label needs more room on
+  // the left.
+  const double right_in = 0.12, plot_in = f->width_in - 0.72 - right_in;
+  double left_in = 0.72;
+  if (MethodTics(evals, true).find("rotate") != std::string::npos) {
+    const double n = static_cast<double>(evals.size());
+    for (size_t i = 0; i < evals.size(); ++i) {
+      const double reach_in = 0.05 + 0.062 * static_cast<double>(evals[i].label.size());
+      left_in = std::max(left_in, reach_in - (static_cast<double>(i) + 0.6) / n * plot_in);
+    }
+  }
+  f->width_in = left_in + plot_in + right_in;
   std::ostringstream s;
   s << "n_methods = " << evals.size() << "\n"
     << "bw = 0.38  # bar width\n"
     << "set xrange [-0.6:n_methods - 0.4]\n"
     << "set grid ytics lw 0.5 lc rgb '#dddddd'\n"
-    << "set lmargin 8; set rmargin 1.5\n"
-    << "set multiplot layout 2,1\n"
+    << "# Margins in inches: left (tics and y label), right, below the panels (method labels),\n"
+    << "# above them (the key), between them.\n"
+    << "left_in = " << left_in << "; right_in = " << right_in << "; labels_in = " << labels_in
+    << "; key_in = 0.42; gap_in = 0.16\n"
+    << "set multiplot layout 2,1 margins left_in / width_in, 1 - right_in / width_in, "
+       "labels_in / height_in, 1 - key_in / height_in spacing 0, gap_in / height_in\n"
     << "# top panel\n"
-    << "set tmargin 2.8; set bmargin 0.4\n"
     << "set key at screen 0.55, screen 0.995 center top Left reverse samplen 1 font smallfont\n"
     << MethodTics(evals, false) << "set ylabel " << GnuplotQuote(top_ylabel) << "\n"
     << "set yrange " << top_yrange << "\n"
     << "set ytics " << top_step << "\n"
     << BarPlot(top) << "unset key\n"
     << "# bottom panel\n";
-  const std::string tics = MethodTics(evals, true);
-  s << "set tmargin 0.4; set bmargin " << (tics.find("rotate") != std::string::npos ? 4 : 1.6)
-    << "\n"
-    << tics << "set ylabel " << GnuplotQuote(bottom_ylabel) << "\n"
+  s << MethodTics(evals, true) << "set ylabel " << GnuplotQuote(bottom_ylabel) << "\n"
     << "set yrange " << bottom_yrange << "\n"
     << "set ytics " << bottom_step << "\n"
     << BarPlot(bottom) << "unset multiplot\n";
@@ -312,12 +339,11 @@ void TeaserFigure(Context& ctx, const std::vector<EvalInput>& evals) {
              "joints, [0,1] for grippers). Bottom: acc (every joint within the tolerance).",
              "Bars: light (occupancy > threshold) and heavy (occupancy <= threshold)."};
   f.blocks = {b};
-  f.height_in = 2.6;
   std::ostringstream s;
   s << "light_title = " << GnuplotQuote("light (occ > " + Pct(thr) + ")") << "\n"
     << "heavy_title = " << GnuplotQuote("heavy (occ ≤ " + Pct(thr) + ")") << "\n"
     << "light_colour = " << Colour(0) << "; heavy_colour = " << Colour(1) << "\n"
-    << StackedBars(evals, "L1 [rad]", "[0:*]", NiceStep(MaxAbs(b, {{1, -1}, {2, -1}})),
+    << StackedBars(&f, evals, "L1 [rad]", "[0:*]", NiceStep(MaxAbs(b, {{1, -1}, {2, -1}})),
                    {{2, 0, "- bw/2", "light_colour", "light_title"},
                     {3, 0, "+ bw/2", "heavy_colour", "heavy_title"}},
                    "acc [%]", "[0:100]", 25,
@@ -637,11 +663,10 @@ void SmoothnessFigure(Context& ctx, const std::vector<EvalInput>& evals, const F
   f.about = {"Bars: mean SPARC (top) and LDLJ (bottom) over trajectories x dimensions with",
              "motion; error bars: one standard deviation. Closer to 0 = smoother."};
   f.blocks = {b};
-  f.height_in = 2.6;
   std::ostringstream s;
   s << "pred_colour = " << Colour(0) << "; gt_colour = '#777777'\n"
     << "set errorbars small\n"
-    << StackedBars(evals, "SPARC", "[*:0]", NiceStep(MaxAbs(b, {{1, 2}, {3, 4}})),
+    << StackedBars(&f, evals, "SPARC", "[*:0]", NiceStep(MaxAbs(b, {{1, 2}, {3, 4}})),
                    {{2, 3, "- bw/2", "pred_colour", "'predicted'"},
                     {4, 5, "+ bw/2", "gt_colour", "'ground truth'"}},
                    "LDLJ", "[*:0]", NiceStep(MaxAbs(b, {{5, 6}, {7, 8}})),

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/apps/cli_util.h"
@@ -112,6 +113,27 @@ TEST(CliFigures, TwoEvalsAllFigures) {
   EXPECT_EQ(index2["figures"].size(), 5u) << index2.dump(1);
   EXPECT_TRUE(index2["figures"][0]["pdf"].is_null());
   EXPECT_FALSE(index2["notes"].empty());
+
+  // Eight methods with long labels (the two evals four times each, labelled like
+  // "stableidm-no-dfa (eval_stableidm-no-dfa) #8"): the rotated method labels must fit the
+  // stacked-bar figures, so nothing is drawn in their outermost pixel rows and columns (a clipped
+  // label crosses the border).
+  std::string eight;
+  for (int i = 0; i < 4; ++i) eight += " " + d + "/eval_stableidm " + d + "/eval_stableidm-no-dfa";
+  r = Idm("figures --eval" + eight + " --out " + d + "/figs8 --formats png");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(
+      Contains(Read(d + "/figs8/teaser.gp"), "stableidm-no-dfa (eval_stableidm-no-dfa) #8"));
+  for (const std::string name : {"teaser", "smoothness"}) {
+    const cv::Mat png = cv::imread(d + "/figs8/" + name + ".png", cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(png.empty()) << name;
+    double lowest = 0;
+    for (const cv::Mat& edge : {png.rowRange(0, 3), png.rowRange(png.rows - 3, png.rows),
+                                png.colRange(0, 3), png.colRange(png.cols - 3, png.cols)}) {
+      cv::minMaxLoc(edge, &lowest);
+      EXPECT_GE(lowest, 250) << name << ": something is drawn at the border (clipped labels?)";
+    }
+  }
 
   // Bad input: an EVAL without metrics.json names the file.
   fs::create_directories(d + "/not_an_eval");

@@ -331,6 +331,27 @@ TEST(RendererTest, TwoRenderersInOneThread) {
   ExpectSameImages(a->Render(scene, TestCamera()), first);
 }
 
+// The display stays initialised after its last renderer (viz/renderer.cpp, DisplayRegistry): a
+// renderer made after every earlier one is destroyed reuses it and renders the same images.
+TEST(RendererTest, NewRendererAfterTheLastOneWasDestroyed) {
+  RenderScene scene;
+  scene.instances.push_back(Instance(Box(0.3), Pose({0.02, -0.03, 1.0}, kTilted), 3));
+  RenderResult first;
+  std::string device;
+  {
+    auto a = MakeRenderer();
+    ASSERT_NE(a, nullptr);
+    first = a->Render(scene, TestCamera());
+    device = a->DeviceDescription();
+  }
+  for (int round = 0; round < 2; ++round) {
+    auto b = MakeRenderer();
+    ASSERT_NE(b, nullptr);
+    EXPECT_EQ(b->DeviceDescription(), device);
+    ExpectSameImages(b->Render(scene, TestCamera()), first);
+  }
+}
+
 // 6. Lambert shading and background colour.
 TEST(RendererTest, ShadingAndBackground) {
   auto renderer = MakeRenderer();
