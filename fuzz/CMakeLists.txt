@@ -1,7 +1,7 @@
 # libFuzzer targets (IDM_FUZZ=ON, clang; scripts/fuzz.sh builds and runs them). The libraries
 # they use are instrumented by idm_setup_fuzzing() (cmake/IdmHelpers.cmake); each target links
-# libFuzzer's main. fuzz_config compiles libidm's model_config.cpp itself: it has no torch
-# include, so the fuzz build needs no libtorch.
+# libFuzzer's main. fuzz_config compiles libidm's model_config.cpp and train/train_options.cpp
+# itself: they have no torch include, so the fuzz build needs no libtorch.
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_library(IDM_TINYXML_LIB tinyxml REQUIRED)
 find_library(IDM_CONSOLE_BRIDGE_LIB console_bridge REQUIRED)
@@ -53,11 +53,12 @@ idm_add_fuzzer(NAME fuzz_masks SRCS fuzz_masks.cpp DEPS idm_fuzz_datasets idm_fu
 idm_add_fuzzer(NAME fuzz_predictions SRCS fuzz_predictions.cpp
   DEPS idm_fuzz_datasets idm_fuzz_h5_mutator)
 idm_add_fuzzer(NAME fuzz_config SRCS fuzz_config.cpp ${PROJECT_SOURCE_DIR}/libidm/models/model_config.cpp
-  DEPS idm_fuzz_geometry)
+  ${PROJECT_SOURCE_DIR}/libidm/train/train_options.cpp DEPS idm_fuzz_geometry)
 
 # Seeds the fuzzers start from, written by the toolkit's own writers (scripts/fuzz.sh adds
 # `idm synth` output and robot URDFs when they are there).
-add_executable(fuzz_make_seeds make_seeds.cpp ${PROJECT_SOURCE_DIR}/libidm/models/model_config.cpp)
+add_executable(fuzz_make_seeds make_seeds.cpp ${PROJECT_SOURCE_DIR}/libidm/models/model_config.cpp
+  ${PROJECT_SOURCE_DIR}/libidm/train/train_options.cpp)
 target_link_libraries(fuzz_make_seeds PRIVATE idm_fuzz_datasets ${OpenCV_LIBS})
 target_link_options(fuzz_make_seeds PRIVATE -fsanitize=address,undefined)
 _idm_target_defaults(fuzz_make_seeds)

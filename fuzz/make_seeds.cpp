@@ -15,6 +15,7 @@
 #include "datasets/predictions.h"
 #include "geometry/io.h"
 #include "libidm/models/model_config.h"
+#include "libidm/train/train_options.h"
 
 namespace fs = std::filesystem;
 using namespace idm;
@@ -114,6 +115,15 @@ int main(int argc, char** argv) {
     WriteJsonFile((out / ("fuzz_config/" + model + "_short.json")).string(),
                   nlohmann::json{{"model", model}, {"preset", "tiny"}});
   }
+  // Training options (idm train --options): the defaults, a short run, and one with every field.
+  TrainOptions train;
+  train.data = "data";
+  WriteJsonFile((out / "fuzz_config/train_defaults.json").string(), TrainOptionsToJson(train));
+  WriteJsonFile((out / "fuzz_config/train_short.json").string(),
+                nlohmann::json{{"steps", 100}, {"batch_size", 4}, {"lr", 3e-4}});
+  train.steps = 400, train.warmup_steps = 0, train.augment = false, train.seed = 7;
+  train.device = "cpu", train.split = "", train.threads = 1;
+  WriteJsonFile((out / "fuzz_config/train_full.json").string(), TrainOptionsToJson(train));
   std::cout << "seeds in " << out.string() << "\n";
   return 0;
 }

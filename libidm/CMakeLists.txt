@@ -8,6 +8,7 @@ idm_add_library(NAME libidm
        models/factory.cpp
        run.cpp
        train/checkpoint.cpp
+       train/train_options.cpp
        train/trainer.cpp
        infer/predictor.cpp
        eval/evaluate.cpp

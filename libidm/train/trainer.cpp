@@ -14,7 +14,6 @@
 #include "datasets/window_dataset.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
-#include "geometry/json_fields.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/model_factory.h"
 #include "libidm/run.h"
@@ -26,14 +25,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-
-void Require(bool ok, const std::string& field, const std::string& expected, double found) {
-  if (!ok) {
-    std::ostringstream s;
-    s << found;
-    ThrowInputError("train options", field, expected, s.str());
-  }
-}
 
 // Fields whose change does not alter the result of a run.
 json ComparableOptions(const TrainOptions& o) {
@@ -69,81 +60,6 @@ json LogToJson(const TrainLogEntry& e) {
 }
 
 }  // namespace
-
-void TrainOptions::Check() const {
-  Require(!data.empty(), "data", "a dataset folder", 0);
-  Require(steps >= 1, "steps", ">= 1", steps);
-  Require(batch_size >= 1, "batch_size", ">= 1", batch_size);
-  Require(lr > 0 && std::isfinite(lr), "lr", "> 0", lr);
-  Require(weight_decay >= 0, "weight_decay", ">= 0", weight_decay);
-  Require(warmup_steps >= 0, "warmup_steps", ">= 0", warmup_steps);
-  Require(min_lr_ratio >= 0 && min_lr_ratio <= 1, "min_lr_ratio", "in [0,1]", min_lr_ratio);
-  Require(smooth_l1_beta > 0, "smooth_l1_beta", "> 0", smooth_l1_beta);
-  Require(grad_clip >= 0, "grad_clip", ">= 0 (0 = off)", grad_clip);
-  Require(window_stride >= 1, "window_stride", ">= 1", window_stride);
-  Require(checkpoint_every >= 1, "checkpoint_every", ">= 1", checkpoint_every);
-  Require(log_every >= 1, "log_every", ">= 1", log_every);
-  Require(workers >= 1, "workers", ">= 1", workers);
-  Require(threads >= 0, "threads", ">= 0 (0 = default)", threads);
-}
-
-json TrainOptionsToJson(const TrainOptions& o) {
-  return {{"data", o.data},
-          {"split", o.split},
-          {"masks", o.masks},
-          {"steps", o.steps},
-          {"batch_size", o.batch_size},
-          {"lr", o.lr},
-          {"weight_decay", o.weight_decay},
-          {"warmup_steps", o.warmup_steps},
-          {"min_lr_ratio", o.min_lr_ratio},
-          {"smooth_l1_beta", o.smooth_l1_beta},
-          {"grad_clip", o.grad_clip},
-          {"window_stride", o.window_stride},
-          {"augment", o.augment},
-          {"seed", o.seed},
-          {"checkpoint_every", o.checkpoint_every},
-          {"log_every", o.log_every},
-          {"workers", o.workers},
-          {"threads", o.threads},
-          {"device", o.device}};
-}
-
-TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
-  TrainOptions o;
-  json_fields::StrictObject s(j, source, "");
-  s.Get("data", &o.data);
-  s.Get("split", &o.split);
-  s.Get("masks", &o.masks);
-  s.Get("steps", &o.steps);
-  s.Get("batch_size", &o.batch_size);
-  s.Get("lr", &o.lr);
-  s.Get("weight_decay", &o.weight_decay);
-  s.Get("warmup_steps", &o.warmup_steps);
-  s.Get("min_lr_ratio", &o.min_lr_ratio);
-  s.Get("smooth_l1_beta", &o.smooth_l1_beta);
-  s.Get("grad_clip", &o.grad_clip);
-  s.Get("window_stride", &o.window_stride);
-  s.Get("augment", &o.augment);
-  s.Get("seed", &o.seed);
-  s.Get("checkpoint_every", &o.checkpoint_every);
-  s.Get("log_every", &o.log_every);
-  s.Get("workers", &o.workers);
-  s.Get("threads", &o.threads);
-  s.Get("device", &o.device);
-  s.Finish();
-  return o;
-}
-
-double ScheduledLr(const TrainOptions& o, int step) {
-  if (o.warmup_steps > 0 && step < o.warmup_steps) {
-    return o.lr * static_cast<double>(step + 1) / o.warmup_steps;
-  }
-  const int decay_steps = std::max(o.steps - o.warmup_steps, 1);
-  const double progress = std::min(1.0, static_cast<double>(step - o.warmup_steps) / decay_steps);
-  const double cosine = 0.5 * (1.0 + std::cos(M_PI * progress));
-  return o.lr * (o.min_lr_ratio + (1.0 - o.min_lr_ratio) * cosine);
-}
 
 TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                   const std::string& run_dir, bool resume, const TrainCallbacks& cb) {
