@@ -196,6 +196,31 @@ class CliReliability : public ::testing::Test {
     return "eval --run " + run + " --data " + data + " --split '' --out " + out +
            " --threads 1 --device cpu";
   }
+  /// Runs `idm eval` on bad input: exit 1, every needle in the output, nothing complete-looking
+  /// (COMPLETE, metrics.json, predictions.h5, temporaries) left in `out`.
+  CmdResult ExpectEvalFails(const std::string& run, const std::string& data, const std::string& out,
+                            const std::vector<std::string>& needles) {
+    CmdResult r = Idm(EvalCmd(run, data, out));
+    EXPECT_EQ(r.code, 1) << r.out;
+    for (const std::string& needle : needles) {
+      EXPECT_TRUE(Contains(r.out, needle)) << "no '" << needle << "' in:\n" << r.out;
+    }
+    ExpectNothingComplete(out, {"metrics.json", "predictions.h5"});
+    return r;
+  }
+  /// Runs `idm synth --robot urdf` (one 32x32 episode) on a bad robot: exit 1, every needle in the
+  /// output, nothing complete-looking (COMPLETE, episodes.csv, synth_config.json, proprio,
+  /// temporaries) left in `out`.
+  CmdResult ExpectSynthFails(const std::string& urdf, const std::string& out,
+                             const std::vector<std::string>& needles) {
+    CmdResult r = Idm("synth --out " + out + " --episodes 1 --size 32x32 --robot " + urdf);
+    EXPECT_EQ(r.code, 1) << r.out;
+    for (const std::string& needle : needles) {
+      EXPECT_TRUE(Contains(r.out, needle)) << "no '" << needle << "' in:\n" << r.out;
+    }
+    ExpectNothingComplete(out, {"episodes.csv", "synth_config.json", "proprio_stats.h5"});
+    return r;
+  }
   std::string AnnotateCmd(const std::string& run, const std::string& input,
                           const std::string& out) {
     return "annotate --run " + run + " --input " + input + " --out " + out +
@@ -245,10 +270,7 @@ TEST_F(CliReliability, MalformedUrdfIsRefusedByRobotAndSynth) {
   EXPECT_TRUE(Contains(r.out, urdf)) << r.out;
   EXPECT_TRUE(Contains(r.out, "error: ")) << r.out;
 
-  r = Idm("synth --out " + Tmp("s") + " --episodes 1 --size 32x32 --robot " + urdf);
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, urdf)) << r.out;
-  ExpectNothingComplete(Tmp("s"), {"episodes.csv", "synth_config.json", "proprio_stats.h5"});
+  r = ExpectSynthFails(urdf, Tmp("s"), {urdf});
 
   // Well-formed XML that is not a robot of two 7-DoF arms: synth says what it needs.
   WriteAll(urdf,
@@ -257,10 +279,7 @@ TEST_F(CliReliability, MalformedUrdfIsRefusedByRobotAndSynth) {
            "<limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/></joint></robot>\n");
   r = Idm("robot info --robot " + urdf);
   EXPECT_EQ(r.code, 0) << r.out;  // a valid (if small) robot
-  r = Idm("synth --out " + Tmp("s2") + " --episodes 1 --size 32x32 --robot " + urdf);
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, urdf)) << r.out;
-  ExpectNothingComplete(Tmp("s2"), {"episodes.csv", "synth_config.json", "proprio_stats.h5"});
+  r = ExpectSynthFails(urdf, Tmp("s2"), {urdf});
 }
 
 TEST_F(CliReliability, TruncatedUrdfIsRefusedByRobotAndSynth) {
@@ -276,10 +295,7 @@ TEST_F(CliReliability, TruncatedUrdfIsRefusedByRobotAndSynth) {
   r = Idm("robot info --robot " + urdf);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, urdf)) << r.out;
-  r = Idm("synth --out " + Tmp("s") + " --episodes 1 --size 32x32 --robot " + urdf);
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, urdf)) << r.out;
-  ExpectNothingComplete(Tmp("s"), {"episodes.csv", "synth_config.json", "proprio_stats.h5"});
+  r = ExpectSynthFails(urdf, Tmp("s"), {urdf});
 }
 
 TEST_F(CliReliability, MissingMeshIsNamedUnlessAllowed) {
@@ -300,10 +316,7 @@ TEST_F(CliReliability, MissingMeshIsNamedUnlessAllowed) {
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, mesh_name)) << r.out;
   EXPECT_TRUE(Contains(r.out, "--allow-missing-meshes")) << r.out;
-  r = Idm("synth --out " + Tmp("s") + " --episodes 1 --size 32x32 --robot " + urdf);
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, mesh_name)) << r.out;
-  ExpectNothingComplete(Tmp("s"), {"episodes.csv", "synth_config.json", "proprio_stats.h5"});
+  r = ExpectSynthFails(urdf, Tmp("s"), {mesh_name});
   // Allowed: a warning naming the mesh, and the robot loads.
   r = Idm("robot info --allow-missing-meshes --robot " + urdf);
   EXPECT_EQ(r.code, 0) << r.out;
@@ -322,11 +335,7 @@ TEST_F(CliReliability, TruncatedVideoIsFoundByCheckEvalAndAnnotate) {
   EXPECT_TRUE(Contains(r.out, video)) << r.out;
   EXPECT_TRUE(Contains(r.out, "1 with problems")) << r.out;
 
-  r = Idm(EvalCmd(Run(), data, Tmp("eval")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, video)) << r.out;
-  EXPECT_TRUE(Contains(r.out, "expected ")) << r.out;
-  ExpectNothingComplete(Tmp("eval"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(Run(), data, Tmp("eval"), {video, "expected "});
 
   r = Idm(AnnotateCmd(Run(), data, Tmp("out")));
   ExpectAnnotateFails(r, Tmp("out"), 1, {video});
@@ -340,11 +349,7 @@ TEST_F(CliReliability, UnreadableVideoIsFoundByCheckEvalAndAnnotate) {
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, video)) << r.out;
   EXPECT_TRUE(Contains(r.out, "a readable video")) << r.out;
-  r = Idm(EvalCmd(Run(), data, Tmp("eval")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, video)) << r.out;
-  EXPECT_TRUE(Contains(r.out, "a readable video")) << r.out;
-  ExpectNothingComplete(Tmp("eval"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(Run(), data, Tmp("eval"), {video, "a readable video"});
   r = Idm(AnnotateCmd(Run(), data, Tmp("out")));
   ExpectAnnotateFails(r, Tmp("out"), 0, {video, "a readable video"});
 }
@@ -363,10 +368,7 @@ TEST_F(CliReliability, ProprioWithAMissingKey) {
   EXPECT_TRUE(Contains(r.out, h5 + ": state/joint/position: expected a dataset of shape")) << r.out;
   EXPECT_TRUE(Contains(r.out, "found missing")) << r.out;
 
-  r = Idm(EvalCmd(Run(), data, Tmp("eval")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, h5 + ": state/joint/position")) << r.out;
-  ExpectNothingComplete(Tmp("eval"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(Run(), data, Tmp("eval"), {h5 + ": state/joint/position"});
 
   r = Idm("train --data " + data + " --preset tiny --out " + Tmp("run") +
           " --steps 1 --batch-size 1 --split '' --threads 1 --device cpu");
@@ -397,10 +399,7 @@ TEST_F(CliReliability, ProprioWithWrongShapes) {
   CmdResult r = Idm("dataset check " + data);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, want)) << r.out;
-  r = Idm(EvalCmd(Run(), data, Tmp("eval")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, want)) << r.out;
-  ExpectNothingComplete(Tmp("eval"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(Run(), data, Tmp("eval"), {want});
   r = Idm(AnnotateCmd(Run(), data, Tmp("out")));
   ExpectAnnotateFails(r, Tmp("out"), 0, {want});
 
@@ -432,10 +431,7 @@ TEST_F(CliReliability, NonFiniteStates) {
   CmdResult r = Idm("dataset check " + data);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, want)) << r.out;
-  r = Idm(EvalCmd(Run(), data, Tmp("eval")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, want)) << r.out;
-  ExpectNothingComplete(Tmp("eval"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(Run(), data, Tmp("eval"), {want});
   r = Idm("train --data " + data + " --preset tiny --out " + Tmp("run") +
           " --steps 1 --batch-size 1 --split '' --threads 1 --device cpu");
   EXPECT_EQ(r.code, 1) << r.out;
@@ -469,12 +465,7 @@ TEST_F(CliReliability, MaskFrameSizeMismatch) {
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, "mask")) << r.out;
   EXPECT_TRUE(Contains(r.out, "48x40")) << r.out;
-  r = Idm(EvalCmd(Run(), data, Tmp("eval")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, "32x32")) << r.out;
-  EXPECT_TRUE(Contains(r.out, "48x40")) << r.out;
-  EXPECT_TRUE(Contains(r.out, "masks")) << r.out;
-  ExpectNothingComplete(Tmp("eval"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(Run(), data, Tmp("eval"), {"32x32", "48x40", "masks"});
   r = Idm(AnnotateCmd(Run(), data, Tmp("out")));
   ExpectAnnotateFails(r, Tmp("out"), 2, {"mask size", "32x32", "48x40"});
 
@@ -483,11 +474,7 @@ TEST_F(CliReliability, MaskFrameSizeMismatch) {
   const std::string masks2 = MaskFile(data2, 0);
   const int64_t T = MaskFrames(masks2);
   WriteMasks(masks2, T - 10, 32, 32, 1);
-  r = Idm(EvalCmd(Run(), data2, Tmp("eval2")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, masks2)) << r.out;
-  EXPECT_TRUE(Contains(r.out, std::to_string(T - 10))) << r.out;
-  ExpectNothingComplete(Tmp("eval2"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(Run(), data2, Tmp("eval2"), {masks2, std::to_string(T - 10)});
   r = Idm(AnnotateCmd(Run(), data2, Tmp("out2")));
   ExpectAnnotateFails(r, Tmp("out2"), 0, {"masks", std::to_string(T - 10)});
 }
@@ -632,21 +619,13 @@ TEST_F(CliReliability, CheckpointOfAnotherModel) {
   ASSERT_EQ(r.code, 0) << r.out;
   fs::copy_file(Tmp("resnet") + "/model.json", run + "/model.json",
                 fs::copy_options::overwrite_existing);
-  r = Idm(EvalCmd(run, Data(), Tmp("eval")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, "weights.pt")) << r.out;
-  EXPECT_TRUE(Contains(r.out, "expected ")) << r.out;
-  ExpectNothingComplete(Tmp("eval"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(run, Data(), Tmp("eval"), {"weights.pt", "expected "});
   // The same model with other layer sizes: named parameter and both shapes.
   const std::string run2 = CopyRun("run2");
   nlohmann::json m = nlohmann::json::parse(std::ifstream(run2 + "/model.json"));
   m["head_hidden"] = 24;
   WriteAll(run2 + "/model.json", m.dump(2));
-  r = Idm(EvalCmd(run2, Data(), Tmp("eval2")));
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_TRUE(Contains(r.out, "weights.pt")) << r.out;
-  EXPECT_TRUE(Contains(r.out, "24")) << r.out;
-  ExpectNothingComplete(Tmp("eval2"), {"metrics.json", "predictions.h5"});
+  r = ExpectEvalFails(run2, Data(), Tmp("eval2"), {"weights.pt", "24"});
 }
 
 TEST_F(CliReliability, TrainConfigsWithUnknownOrMistypedFields) {
