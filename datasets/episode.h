@@ -82,6 +82,10 @@ struct Episode {
   /// Toolkit extras (empty when absent): per-frame arm pixel occupancy and mask-corruption flags.
   std::vector<float> occupancy;
   std::vector<uint8_t> mask_corrupted;
+  /// Per-arm visibility (empty when unknown): T x 2 (left, right) share of the image's pixels
+  /// that belong to each arm's links in the clean mask, row-major (idm/arm_occupancy [T,2]).
+  /// 0 for an arm means the arm is entirely outside the image (the "absent" bucket).
+  std::vector<float> arm_occupancy;
 
   int NumFrames() const { return static_cast<int>(timestamp_ns.size()); }
   /// T x 16 action vectors (left 7, left gripper, right 7, right gripper). From the state with

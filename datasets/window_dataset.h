@@ -56,6 +56,7 @@ struct CachedEpisode {
   std::vector<float> actions;  ///< frames x 16
   std::vector<float> occupancy;
   std::vector<uint8_t> mask_corrupted;
+  std::vector<float> arm_occupancy;  ///< frames x 2 (left, right), empty when unknown
 };
 
 /// A batch of B windows of K frames.
