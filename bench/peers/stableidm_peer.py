@@ -141,16 +141,36 @@ def masked_average_pool(x, mask):
     return (x * mask).sum((2, 3)) / mask.sum((2, 3)).clamp_min(1.0)
 
 
+def region_masked_pool(x, mask, s):
+    """dfa.pool_grid = s > 1: masked mean per region of an s x s partition, then the coverages."""
+    n, h, w = x.shape[0], x.shape[2], x.shape[3]
+    num = F.adaptive_avg_pool2d(x * mask, (s, s))
+    coverage = F.adaptive_avg_pool2d(mask, (s, s))
+    cells = max(1.0, h * w / (s * s))
+    pooled = num / coverage.clamp_min(1.0 / cells)
+    return torch.cat([pooled.reshape(n, -1), coverage.reshape(n, -1)], 1)
+
+
+def pool(x, mask, s):
+    return region_masked_pool(x, mask, s) if s > 1 else masked_average_pool(x, mask)
+
+
+def pool_width(channels, s):
+    return (channels + 1) * s * s if s > 1 else channels
+
+
 class Dfa(nn.Module):
     def __init__(self, channels, global_channels, dfa):
         super().__init__()
         if dfa["extractor"] != "line":
             raise ValueError(f"dfa.extractor: the peer implements 'line', got {dfa['extractor']!r}")
         self.angles, self.tau = dfa["angles"], dfa["tau"]
+        self.pool_grid = dfa.get("pool_grid", 1)
         for k in range(self.angles):
             self.add_module(f"extractor{k}",
                             LineExtractor(channels, dfa["kernel_size"], 180.0 * k / self.angles))
-            self.add_module(f"projection{k}", nn.Linear(channels, dfa["channels_per_direction"]))
+            self.add_module(f"projection{k}", nn.Linear(pool_width(channels, self.pool_grid),
+                                                        dfa["channels_per_direction"]))
         self.context = nn.Linear(global_channels, self.angles)
 
     def forward(self, grid, global_, mask):
@@ -159,7 +179,7 @@ class Dfa(nn.Module):
         parts = []
         for k in range(self.angles):
             d = getattr(self, f"extractor{k}")(masked, mask)
-            p = getattr(self, f"projection{k}")(masked_average_pool(d, mask))
+            p = getattr(self, f"projection{k}")(pool(d, mask, self.pool_grid))
             parts.append(weights[:, k:k + 1] * p)
         return torch.cat(parts, 1), weights
 
@@ -281,7 +301,7 @@ class StableIdm(nn.Module):
             self.dfa = Dfa(c, cg, dfa)
         else:
             self.dfa = None
-            self.isotropic = nn.Linear(c, descriptor)
+            self.isotropic = nn.Linear(pool_width(c, dfa.get("pool_grid", 1)), descriptor)
         self.regressor = nn.Sequential(nn.Linear(descriptor, cfg["head_hidden"]), nn.GELU(),
                                        nn.Linear(cfg["head_hidden"], cfg["action_dim"]))
         if cfg["use_tcn"]:
@@ -313,7 +333,7 @@ class StableIdm(nn.Module):
         """z_t [N,A*P] and DFA weights [N,A] (or None) of N (fused) grids."""
         if self.dfa is not None:
             return self.dfa(grid, global_, mask)
-        return self.isotropic(masked_average_pool(grid, mask)), None
+        return self.isotropic(pool(grid, mask, self.cfg["dfa"].get("pool_grid", 1))), None
 
     def regress(self, z, weights):
         """h + beta_TCN f_TCN over a window of descriptors [B,K,A*P] -> (actions, weights)."""

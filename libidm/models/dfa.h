@@ -20,6 +20,17 @@ namespace idm {
 /// least one cell). x [N,C,h,w], m [N,1,h,w] in [0,1] -> [N,C]. An empty mask gives 0 (no NaN).
 torch::Tensor MaskedAveragePool(const torch::Tensor& x, const torch::Tensor& mask);
 
+/// Masked average pooling per region of an S x S partition of the grid (adaptive pooling regions,
+/// S = `regions`), followed by each region's mask coverage: x [N,C,h,w], m [N,1,h,w] ->
+/// [N, C*S*S + S*S] (channel-major: C blocks of S*S region means, then the S*S coverages in
+/// [0,1]). Per region the rule of MaskedAveragePool: sum(x m) / max(sum(m), 1 cell). S = 1 is
+/// [MaskedAveragePool(x, m), mean(m)].
+torch::Tensor RegionMaskedPool(const torch::Tensor& x, const torch::Tensor& mask, int64_t regions);
+/// Width of RegionMaskedPool's output for C channels.
+inline int64_t RegionPoolWidth(int64_t channels, int64_t regions) {
+  return (channels + 1) * regions * regions;
+}
+
 /// Resamples x [N,C,h,w] rotated by `angle_rad` (counter-clockwise in the image, pixel-aspect
 /// correct, bilinear, zeros outside): output(p) = x(R(-angle) p) about the grid centre.
 torch::Tensor RotateGrid(const torch::Tensor& x, double angle_rad);
@@ -104,8 +115,9 @@ struct DfaOutput {
 
 class DfaImpl : public torch::nn::Module {
  public:
+  /// pool_grid = 1: the paper's global masked pooling; > 1: RegionMaskedPool (coarse layout).
   DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t per_direction,
-          const std::string& extractor, int64_t kernel_size, double tau);
+          const std::string& extractor, int64_t kernel_size, double tau, int64_t pool_grid = 1);
   /// grid [N,C,h,w], global [N,Cg], mask [N,1,h,w].
   DfaOutput forward(const torch::Tensor& grid, const torch::Tensor& global,
                     const torch::Tensor& mask);
@@ -114,6 +126,7 @@ class DfaImpl : public torch::nn::Module {
  private:
   int angles_ = 4;
   double tau_ = 1.0;
+  int64_t pool_grid_ = 1;
   std::vector<std::shared_ptr<DirectionalExtractorImpl>> extractors_;
   std::vector<torch::nn::Linear> projections_;
   torch::nn::Linear context_{nullptr};  ///< U

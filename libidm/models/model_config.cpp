@@ -40,7 +40,8 @@ bool EncoderConfig::operator==(const EncoderConfig& o) const {
 }
 bool DfaConfig::operator==(const DfaConfig& o) const {
   return angles == o.angles && channels_per_direction == o.channels_per_direction &&
-         extractor == o.extractor && kernel_size == o.kernel_size && tau == o.tau;
+         extractor == o.extractor && kernel_size == o.kernel_size && tau == o.tau &&
+         pool_grid == o.pool_grid;
 }
 bool FusionConfig::operator==(const FusionConfig& o) const {
   return hidden == o.hidden && beta_init == o.beta_init && beta_learnable == o.beta_learnable &&
@@ -112,6 +113,7 @@ ModelConfig MakePresetConfig(const std::string& model, const std::string& preset
       c.encoder.channels = 128;
       c.encoder.global_channels = 128;
       c.dfa.channels_per_direction = 64;
+      c.dfa.pool_grid = 4;  // coarse layout (docs/MODELS.md, "Deviations"); paper: 1
       c.fusion.hidden = 32;
       c.tcn.hidden = 128;
       c.head_hidden = 128;
@@ -158,6 +160,7 @@ ModelConfig MakePresetConfig(const std::string& model, const std::string& preset
       c.encoder.channels = c.encoder.global_channels = 16;
       c.dfa.channels_per_direction = 8;
       c.dfa.kernel_size = 3;
+      c.dfa.pool_grid = 2;
       c.fusion.hidden = 8;
       c.tcn.hidden = 16;
     } else {
@@ -210,6 +213,8 @@ void ModelConfig::Check(const std::string& source) const {
   Require(dfa.kernel_size >= 1 && dfa.kernel_size % 2 == 1, source, "dfa.kernel_size",
           "an odd size >= 1", ToString(dfa.kernel_size));
   Require(dfa.tau > 0, source, "dfa.tau", "> 0", ToString(dfa.tau));
+  Require(dfa.pool_grid >= 1 && dfa.pool_grid <= 16, source, "dfa.pool_grid", "1..16",
+          ToString(dfa.pool_grid));
   Require(!dfa.extractor.empty(), source, "dfa.extractor", "a registered extractor name", "''");
   Require(fusion.hidden >= 1, source, "fusion.hidden", ">= 1", ToString(fusion.hidden));
   Require(fusion.beta_init >= 0, source, "fusion.beta_init", ">= 0", ToString(fusion.beta_init));
@@ -284,6 +289,7 @@ ModelConfig ModelConfigFromJson(const nlohmann::json& j, const std::string& sour
     d.Get("extractor", &c.dfa.extractor);
     d.Get("kernel_size", &c.dfa.kernel_size);
     d.Get("tau", &c.dfa.tau);
+    d.Get("pool_grid", &c.dfa.pool_grid);
     d.Finish();
   }
   {
@@ -344,7 +350,8 @@ nlohmann::json ModelConfigToJson(const ModelConfig& c) {
               {"channels_per_direction", c.dfa.channels_per_direction},
               {"extractor", c.dfa.extractor},
               {"kernel_size", c.dfa.kernel_size},
-              {"tau", c.dfa.tau}};
+              {"tau", c.dfa.tau},
+              {"pool_grid", c.dfa.pool_grid}};
   j["fusion"] = {{"hidden", c.fusion.hidden},
                  {"beta_init", c.fusion.beta_init},
                  {"beta_learnable", c.fusion.beta_learnable},

@@ -46,6 +46,11 @@ struct DfaConfig {
   std::string extractor = "line";    ///< registry name: "line", "rotate_pool", or a registered one
   int kernel_size = 7;               ///< line extractor: taps along the line (odd)
   double tau = 1.0;                  ///< softmax temperature of w_t = softmax(U g_t / tau)
+  /// Masked average pooling over an S x S partition of the grid (S = pool_grid) instead of one
+  /// global pool, plus the mask coverage of each region: the descriptor keeps a coarse spatial
+  /// layout (where each arm part is). 1 = the paper's global <.>_M. Also used by the isotropic
+  /// pooling of the no-DFA / no-refinement ablations, so they differ from StableIDM only in DFA.
+  int pool_grid = 1;
   bool operator==(const DfaConfig& o) const;
 };
 

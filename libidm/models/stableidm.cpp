@@ -218,6 +218,20 @@ torch::Tensor MaskedAveragePool(const torch::Tensor& x, const torch::Tensor& mas
   return num / den;
 }
 
+torch::Tensor RegionMaskedPool(const torch::Tensor& x, const torch::Tensor& mask,
+                               int64_t regions) {
+  IDM_ASSERT(regions >= 1, "regions must be >= 1");
+  const int64_t n = x.size(0), h = x.size(2), w = x.size(3);
+  const auto opt = F::AdaptiveAvgPool2dFuncOptions({regions, regions});
+  // Region means of x*m and m; their ratio is sum(x m) / sum(m) over the region. The floor of one
+  // cell of support is 1 / (cells of a region), as in MaskedAveragePool.
+  const torch::Tensor num = F::adaptive_avg_pool2d(x * mask, opt);     // [N,C,S,S]
+  const torch::Tensor coverage = F::adaptive_avg_pool2d(mask, opt);     // [N,1,S,S]
+  const double cells = std::max(1.0, static_cast<double>(h * w) / (regions * regions));
+  const torch::Tensor pooled = num / coverage.clamp_min(1.0 / cells);
+  return torch::cat({pooled.reshape({n, -1}), coverage.reshape({n, -1})}, 1);
+}
+
 torch::Tensor RotateGrid(const torch::Tensor& x, double angle_rad) {
   const int64_t n = x.size(0), h = x.size(2), w = x.size(3);
   // Output pixel p samples input R(-angle) p; in pixel units with y down, a counter-clockwise
@@ -356,8 +370,9 @@ torch::Tensor RotatePoolExtractorImpl::forward(const torch::Tensor& grid,
 }
 
 DfaImpl::DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t per_direction,
-                 const std::string& extractor, int64_t kernel_size, double tau)
-    : angles_(angles), tau_(tau) {
+                 const std::string& extractor, int64_t kernel_size, double tau, int64_t pool_grid)
+    : angles_(angles), tau_(tau), pool_grid_(pool_grid) {
+  const int64_t pooled = pool_grid > 1 ? RegionPoolWidth(channels, pool_grid) : channels;
   for (int k = 0; k < angles; ++k) {
     DirectionalExtractorOptions o;
     o.angle_deg = 180.0 * k / angles;
@@ -366,7 +381,7 @@ DfaImpl::DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t 
     extractors_.push_back(
         register_module("extractor" + std::to_string(k), MakeDirectionalExtractor(extractor, o)));
     projections_.push_back(
-        register_module("projection" + std::to_string(k), nn::Linear(channels, per_direction)));
+        register_module("projection" + std::to_string(k), nn::Linear(pooled, per_direction)));
   }
   context_ = register_module("context", nn::Linear(global_channels, angles));
 }
@@ -379,7 +394,8 @@ DfaOutput DfaImpl::forward(const torch::Tensor& grid, const torch::Tensor& globa
   std::vector<torch::Tensor> parts;
   for (int k = 0; k < angles_; ++k) {
     const torch::Tensor d = extractors_[k]->forward(masked, mask);  // D_theta_k
-    const torch::Tensor pooled = MaskedAveragePool(d, mask);        // < . >_M
+    const torch::Tensor pooled =                                    // < . >_M
+        pool_grid_ > 1 ? RegionMaskedPool(d, mask, pool_grid_) : MaskedAveragePool(d, mask);
     const torch::Tensor p = projections_[k]->forward(pooled);       // -> P channels
     parts.push_back(out.weights.slice(1, k, k + 1) * p);            // w_{t,k} * ...
   }
@@ -524,9 +540,11 @@ StableIdmImpl::StableIdmImpl(const ModelConfig& config, const std::string& sourc
   if (config.use_dfa) {
     dfa_ =
         register_module("dfa", Dfa(c, cg, config.dfa.angles, config.dfa.channels_per_direction,
-                                   config.dfa.extractor, config.dfa.kernel_size, config.dfa.tau));
+                                   config.dfa.extractor, config.dfa.kernel_size, config.dfa.tau,
+                                   config.dfa.pool_grid));
   } else {
-    isotropic_ = register_module("isotropic", nn::Linear(c, descriptor_));
+    const int64_t pooled = config.dfa.pool_grid > 1 ? RegionPoolWidth(c, config.dfa.pool_grid) : c;
+    isotropic_ = register_module("isotropic", nn::Linear(pooled, descriptor_));
   }
   regressor_ = register_module(
       "regressor", nn::Sequential(nn::Linear(descriptor_, config.head_hidden), nn::GELU(),
@@ -559,7 +577,9 @@ StableIdmImpl::Descriptor StableIdmImpl::Describe(const torch::Tensor& grid,
     d.z = o.z;
     d.weights = o.weights;
   } else {
-    d.z = isotropic_->forward(MaskedAveragePool(grid, mask));
+    const int64_t s = config().dfa.pool_grid;
+    d.z = isotropic_->forward(s > 1 ? RegionMaskedPool(grid, mask, s)
+                                    : MaskedAveragePool(grid, mask));
   }
   return d;
 }

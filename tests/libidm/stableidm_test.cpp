@@ -41,6 +41,71 @@ TEST(MaskedPool, IgnoresMaskedOutCellsAndEmptyMask) {
   EXPECT_TRUE(torch::isfinite(xe.grad()).all().item<bool>());
 }
 
+TEST(RegionPool, OneRegionIsTheMaskedMeanPlusCoverage) {
+  torch::manual_seed(2);
+  const torch::Tensor x = torch::randn({3, 4, 6, 6});
+  const torch::Tensor m = (torch::rand({3, 1, 6, 6}) > 0.4).to(torch::kFloat32);
+  const torch::Tensor r = RegionMaskedPool(x, m, 1);
+  ASSERT_EQ(r.size(1), RegionPoolWidth(4, 1));
+  EXPECT_TRUE(torch::allclose(r.slice(1, 0, 4), MaskedAveragePool(x, m), 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(r.slice(1, 4, 5), m.mean({2, 3}), 1e-6, 1e-7));
+}
+
+TEST(RegionPool, HandComputedTwoByTwoRegionsAndEmptyRegion) {
+  // 4x4 grid, 2x2 regions of 4 cells. Channel value = 10 * row + col.
+  torch::Tensor x = torch::zeros({1, 1, 4, 4});
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) x[0][0][r][c] = 10.0 * r + c;
+  torch::Tensor m = torch::zeros({1, 1, 4, 4});
+  m[0][0][0][0] = 1;  // top-left region: one cell (0,0) fully -> mean 0
+  m[0][0][0][1] = 1;  //                 and (0,1) -> mean (0 + 1) / 2
+  m[0][0][3][3] = 0.5;  // bottom-right region: half a cell: below one cell of support
+  const torch::Tensor r = RegionMaskedPool(x, m, 2);  // [1, 4 + 4]
+  ASSERT_EQ(r.size(1), 8);
+  EXPECT_NEAR(r[0][0].item<float>(), 0.5f, 1e-5);          // (0 + 1) / 2
+  EXPECT_NEAR(r[0][1].item<float>(), 0.0f, 1e-6);          // top-right: no mask
+  EXPECT_NEAR(r[0][2].item<float>(), 0.0f, 1e-6);          // bottom-left: no mask
+  EXPECT_NEAR(r[0][3].item<float>(), 33 * 0.5f, 1e-4);     // 33 * 0.5 / max(0.5, 1 cell)
+  EXPECT_NEAR(r[0][4].item<float>(), 2.0f / 4, 1e-6);      // coverages
+  EXPECT_NEAR(r[0][7].item<float>(), 0.5f / 4, 1e-6);
+  // Gradients stay finite on an empty mask.
+  torch::Tensor xe = torch::randn({1, 3, 4, 4}, torch::requires_grad());
+  RegionMaskedPool(xe, torch::zeros({1, 1, 4, 4}), 2).sum().backward();
+  EXPECT_TRUE(torch::isfinite(xe.grad()).all().item<bool>());
+}
+
+TEST(RegionPool, DescriptorSeesWhereTheArmIsOnlyWithRegions) {
+  // The same blob in two places of an otherwise empty grid: the global masked pool of a
+  // translation-equivariant map cannot tell them apart; the region pool can.
+  torch::Tensor a = torch::zeros({1, 2, 8, 8}), b = torch::zeros({1, 2, 8, 8});
+  torch::Tensor ma = torch::zeros({1, 1, 8, 8}), mb = torch::zeros({1, 1, 8, 8});
+  a.slice(2, 1, 3).slice(3, 1, 3).fill_(1.5);
+  ma.slice(2, 1, 3).slice(3, 1, 3).fill_(1);
+  b.slice(2, 5, 7).slice(3, 5, 7).fill_(1.5);
+  mb.slice(2, 5, 7).slice(3, 5, 7).fill_(1);
+  EXPECT_TRUE(torch::allclose(MaskedAveragePool(a, ma), MaskedAveragePool(b, mb)));
+  EXPECT_GT((RegionMaskedPool(a, ma, 4) - RegionMaskedPool(b, mb, 4)).abs().max().item<float>(),
+            1.0f);
+}
+
+TEST(RegionPool, ModelsWithPoolGridOneAndFourBuildAndRun) {
+  for (const char* name : {"stableidm", "stableidm-no-dfa", "stableidm-no-refinement"}) {
+    for (int s : {1, 2}) {
+      ModelConfig c = TinyConfig(name);
+      c.dfa.pool_grid = s;
+      auto model = Build(c);
+      torch::Tensor images, masks;
+      RandomClip(2, c.window, c.image_height, c.image_width, &images, &masks);
+      const ModelOutput out = model->Forward(images, masks);
+      EXPECT_EQ(out.actions.size(2), c.action_dim) << name << " pool_grid " << s;
+      EXPECT_TRUE(torch::isfinite(out.actions).all().item<bool>());
+    }
+  }
+  ModelConfig bad = TinyConfig("stableidm");
+  bad.dfa.pool_grid = 0;
+  EXPECT_THROW(bad.Check(), InputError);
+}
+
 TEST(Dfa, WeightsSumToOneAndMaskedCellsDoNotMatter) {
   torch::manual_seed(2);
   for (const std::string ext : {"line", "rotate_pool"}) {
