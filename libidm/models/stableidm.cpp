@@ -218,15 +218,14 @@ torch::Tensor MaskedAveragePool(const torch::Tensor& x, const torch::Tensor& mas
   return num / den;
 }
 
-torch::Tensor RegionMaskedPool(const torch::Tensor& x, const torch::Tensor& mask,
-                               int64_t regions) {
+torch::Tensor RegionMaskedPool(const torch::Tensor& x, const torch::Tensor& mask, int64_t regions) {
   IDM_ASSERT(regions >= 1, "regions must be >= 1");
   const int64_t n = x.size(0), h = x.size(2), w = x.size(3);
   const auto opt = F::AdaptiveAvgPool2dFuncOptions({regions, regions});
   // Region means of x*m and m; their ratio is sum(x m) / sum(m) over the region. The floor of one
   // cell of support is 1 / (cells of a region), as in MaskedAveragePool.
-  const torch::Tensor num = F::adaptive_avg_pool2d(x * mask, opt);     // [N,C,S,S]
-  const torch::Tensor coverage = F::adaptive_avg_pool2d(mask, opt);     // [N,1,S,S]
+  const torch::Tensor num = F::adaptive_avg_pool2d(x * mask, opt);   // [N,C,S,S]
+  const torch::Tensor coverage = F::adaptive_avg_pool2d(mask, opt);  // [N,1,S,S]
   const double cells = std::max(1.0, static_cast<double>(h * w) / (regions * regions));
   const torch::Tensor pooled = num / coverage.clamp_min(1.0 / cells);
   return torch::cat({pooled.reshape({n, -1}), coverage.reshape({n, -1})}, 1);
@@ -396,8 +395,8 @@ DfaOutput DfaImpl::forward(const torch::Tensor& grid, const torch::Tensor& globa
     const torch::Tensor d = extractors_[k]->forward(masked, mask);  // D_theta_k
     const torch::Tensor pooled =                                    // < . >_M
         pool_grid_ > 1 ? RegionMaskedPool(d, mask, pool_grid_) : MaskedAveragePool(d, mask);
-    const torch::Tensor p = projections_[k]->forward(pooled);       // -> P channels
-    parts.push_back(out.weights.slice(1, k, k + 1) * p);            // w_{t,k} * ...
+    const torch::Tensor p = projections_[k]->forward(pooled);  // -> P channels
+    parts.push_back(out.weights.slice(1, k, k + 1) * p);       // w_{t,k} * ...
   }
   out.z = torch::cat(parts, 1);  // concatenation over k
   return out;
@@ -538,10 +537,9 @@ StableIdmImpl::StableIdmImpl(const ModelConfig& config, const std::string& sourc
   descriptor_ = static_cast<int64_t>(config.dfa.angles) * config.dfa.channels_per_direction;
   if (config.use_fusion) fusion_ = register_module("fusion", TemporalFusion(c, config.fusion));
   if (config.use_dfa) {
-    dfa_ =
-        register_module("dfa", Dfa(c, cg, config.dfa.angles, config.dfa.channels_per_direction,
-                                   config.dfa.extractor, config.dfa.kernel_size, config.dfa.tau,
-                                   config.dfa.pool_grid));
+    dfa_ = register_module("dfa", Dfa(c, cg, config.dfa.angles, config.dfa.channels_per_direction,
+                                      config.dfa.extractor, config.dfa.kernel_size, config.dfa.tau,
+                                      config.dfa.pool_grid));
   } else {
     const int64_t pooled = config.dfa.pool_grid > 1 ? RegionPoolWidth(c, config.dfa.pool_grid) : c;
     isotropic_ = register_module("isotropic", nn::Linear(pooled, descriptor_));

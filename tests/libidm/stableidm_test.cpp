@@ -57,16 +57,16 @@ TEST(RegionPool, HandComputedTwoByTwoRegionsAndEmptyRegion) {
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) x[0][0][r][c] = 10.0 * r + c;
   torch::Tensor m = torch::zeros({1, 1, 4, 4});
-  m[0][0][0][0] = 1;  // top-left region: one cell (0,0) fully -> mean 0
-  m[0][0][0][1] = 1;  //                 and (0,1) -> mean (0 + 1) / 2
+  m[0][0][0][0] = 1;    // top-left region: one cell (0,0) fully -> mean 0
+  m[0][0][0][1] = 1;    //                 and (0,1) -> mean (0 + 1) / 2
   m[0][0][3][3] = 0.5;  // bottom-right region: half a cell: below one cell of support
   const torch::Tensor r = RegionMaskedPool(x, m, 2);  // [1, 4 + 4]
   ASSERT_EQ(r.size(1), 8);
-  EXPECT_NEAR(r[0][0].item<float>(), 0.5f, 1e-5);          // (0 + 1) / 2
-  EXPECT_NEAR(r[0][1].item<float>(), 0.0f, 1e-6);          // top-right: no mask
-  EXPECT_NEAR(r[0][2].item<float>(), 0.0f, 1e-6);          // bottom-left: no mask
-  EXPECT_NEAR(r[0][3].item<float>(), 33 * 0.5f, 1e-4);     // 33 * 0.5 / max(0.5, 1 cell)
-  EXPECT_NEAR(r[0][4].item<float>(), 2.0f / 4, 1e-6);      // coverages
+  EXPECT_NEAR(r[0][0].item<float>(), 0.5f, 1e-5);       // (0 + 1) / 2
+  EXPECT_NEAR(r[0][1].item<float>(), 0.0f, 1e-6);       // top-right: no mask
+  EXPECT_NEAR(r[0][2].item<float>(), 0.0f, 1e-6);       // bottom-left: no mask
+  EXPECT_NEAR(r[0][3].item<float>(), 33 * 0.5f, 1e-4);  // 33 * 0.5 / max(0.5, 1 cell)
+  EXPECT_NEAR(r[0][4].item<float>(), 2.0f / 4, 1e-6);   // coverages
   EXPECT_NEAR(r[0][7].item<float>(), 0.5f / 4, 1e-6);
   // Gradients stay finite on an empty mask.
   torch::Tensor xe = torch::randn({1, 3, 4, 4}, torch::requires_grad());
