@@ -250,6 +250,13 @@ Episode ReadProprioImpl(const std::string& path, Problems& pr) {
   if (auto m = ReadMatrix(*f, "idm/occupancy", T, 1, Need::kOptional, pr)) {
     for (int64_t i = 0; i < m->rows(); ++i) ep.occupancy.push_back(static_cast<float>((*m)(i, 0)));
   }
+  if (auto m =
+          ReadMatrix(*f, "idm/arm_occupancy", T, 2, Need::kOptional, pr, " (left and right arm)")) {
+    for (int64_t i = 0; i < m->rows(); ++i) {
+      ep.arm_occupancy.push_back(static_cast<float>((*m)(i, 0)));
+      ep.arm_occupancy.push_back(static_cast<float>((*m)(i, 1)));
+    }
+  }
   if (auto m = ReadMatrix(*f, "idm/mask_corrupted", T, 1, Need::kOptional, pr)) {
     for (int64_t i = 0; i < m->rows(); ++i)
       ep.mask_corrupted.push_back(static_cast<uint8_t>((*m)(i, 0) != 0));

@@ -127,6 +127,18 @@ void CheckProprio(const Episode& ep, const std::string& h5_path) {
                       ToString(ep.occupancy[t]));
     }
   }
+  if (!ep.arm_occupancy.empty() && ep.arm_occupancy.size() != static_cast<size_t>(T) * 2) {
+    ThrowInputError(
+        h5_path, "arm_occupancy",
+        std::to_string(2 * static_cast<int64_t>(T)) + " values (frames x 2: left, right) or none",
+        std::to_string(ep.arm_occupancy.size()));
+  }
+  for (size_t i = 0; i < ep.arm_occupancy.size(); ++i) {
+    if (!std::isfinite(ep.arm_occupancy[i])) {
+      ThrowInputError(h5_path, "arm_occupancy frame " + std::to_string(i / 2), "a finite value",
+                      ToString(ep.arm_occupancy[i]) + (i % 2 == 0 ? " (left)" : " (right)"));
+    }
+  }
   if (!ep.mask_corrupted.empty() && static_cast<int>(ep.mask_corrupted.size()) != T) {
     ThrowInputError(h5_path, "mask_corrupted", std::to_string(T) + " values or none",
                     std::to_string(ep.mask_corrupted.size()));
@@ -172,6 +184,9 @@ void WriteProprio(const Episode& ep, const std::string& h5_path) {
     f.Write("idm/fps", {}, h5::Type::kFloat64, &ep.fps);
     if (!ep.occupancy.empty()) {
       f.Write("idm/occupancy", {t64}, h5::Type::kFloat32, ep.occupancy.data());
+    }
+    if (!ep.arm_occupancy.empty()) {
+      f.Write("idm/arm_occupancy", {t64, 2}, h5::Type::kFloat32, ep.arm_occupancy.data());
     }
     if (!ep.mask_corrupted.empty()) {
       f.Write("idm/mask_corrupted", {t64}, h5::Type::kUint8, ep.mask_corrupted.data());

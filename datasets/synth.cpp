@@ -12,6 +12,7 @@
 
 #include "datasets/agibot_layout.h"
 #include "datasets/mask_corruption.h"
+#include "datasets/mask_occupancy.h"
 #include "datasets/synth_random.h"
 #include "datasets/synth_scene.h"
 #include "datasets/synth_tasks.h"
@@ -31,7 +32,9 @@ using synth::StreamSeed;
 constexpr const char* kConfigFile = "synth_config.json";
 constexpr const char* kMetaFile = "synth.json";
 constexpr const char* kCorruptedMasks = "masks_corrupted";
-constexpr int kFormatVersion = 1;
+// 2: IK from the rest posture with a null-space pull (labels a function of the hand pose),
+// idm/arm_occupancy, scene seed and jitter options, the version in idm_dataset.json.
+constexpr int kFormatVersion = 2;
 constexpr double kBinWidth = 0.02;
 constexpr int kBins = 25;
 
@@ -70,6 +73,15 @@ std::vector<char> SpreadSubset(int n, int tasks, double fraction, uint64_t seed,
   return chosen;
 }
 
+// idm_dataset.json of a synth root: EpisodeWriter's marker plus the generator and its version.
+nlohmann::json MarkerJson() {
+  return {{"format", "agibot_world"},
+          {"layout_version", 1},
+          {"writer", "StableIDM Toolkit"},
+          {"generator", "idm synth"},
+          {"format_version", kFormatVersion}};
+}
+
 double Percentile(std::vector<float> v, double p) {
   if (v.empty()) return 0;
   const size_t k =
@@ -101,6 +113,12 @@ void SynthOptions::Check() const {
   if (!(heavy_threshold > 0 && heavy_threshold < 1)) {
     ThrowInputError(src, "--heavy-threshold", "a share in (0, 1)", ToString(heavy_threshold));
   }
+  if (!(light_jitter >= 0 && light_jitter <= 3)) {
+    ThrowInputError(src, "--light-jitter", "a multiplier in [0, 3]", ToString(light_jitter));
+  }
+  if (!(camera_jitter >= 0 && camera_jitter <= 10)) {
+    ThrowInputError(src, "--camera-jitter", "a multiplier in [0, 10]", ToString(camera_jitter));
+  }
   if (robot.empty()) ThrowInputError(src, "--robot", "builtin or a URDF path", "an empty text");
   if (video_fourcc.size() != 4) {
     ThrowInputError(src, "video_fourcc", "4 characters", "'" + video_fourcc + "'");
@@ -112,6 +130,9 @@ nlohmann::json SynthOptions::ToJson() const {
           {"episodes", episodes},
           {"tasks", tasks},
           {"seed", seed},
+          {"scene_seed", SceneSeed()},
+          {"light_jitter", light_jitter},
+          {"camera_jitter", camera_jitter},
           {"robot", robot},
           {"width", width},
           {"height", height},
@@ -201,6 +222,34 @@ std::string OccupancyHistogram::ToText() const {
   return os.str();
 }
 
+int SynthFormatVersion() { return kFormatVersion; }
+
+std::optional<DatasetProblem> CheckSynthFormat(const std::string& root) {
+  std::error_code ec;
+  const fs::path marker = fs::path(root) / agibot::kDatasetMarker;
+  const fs::path config = fs::path(root) / kConfigFile;
+  if (!fs::exists(marker, ec)) return std::nullopt;  // not written by the toolkit
+  const nlohmann::json m = ReadJsonFile(marker.string());
+  std::string found;
+  if (m.is_object() && m.contains("format_version")) {
+    found = m["format_version"].dump();
+  } else if (fs::exists(config, ec)) {
+    // Version 1 wrote no version into the marker, only into synth_config.json.
+    const nlohmann::json c = ReadJsonFile(config.string());
+    found = c.is_object() && c.contains("format_version") ? c["format_version"].dump() : "none";
+  } else {
+    return std::nullopt;  // a toolkit root that synth did not write (idm annotate, a writer)
+  }
+  if (found == std::to_string(kFormatVersion)) return std::nullopt;
+  DatasetProblem p;
+  p.file = marker.string();
+  p.field = "format_version";
+  p.expected = std::to_string(kFormatVersion) +
+               " (the synth format of this toolkit: regenerate the dataset with `idm synth`)";
+  p.found = found;
+  return p;
+}
+
 std::string SynthTaskId(int task) {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "synth_%03d", task);
@@ -266,9 +315,9 @@ SynthEpisode SynthGenerator::Generate(int index) {
   const RobotModel& model = impl_->model;
   const int task = index % o.tasks;
   const int template_id = task % static_cast<int>(synth::TaskTemplates().size());
-  Rng scene_rng(StreamSeed(o.seed, index, synth::kStreamScene));
+  Rng scene_rng(StreamSeed(o.SceneSeed(), index, synth::kStreamScene));
   Rng task_rng(StreamSeed(o.seed, index, synth::kStreamTask));
-  Rng camera_rng(StreamSeed(o.seed, index, synth::kStreamCamera));
+  Rng camera_rng(StreamSeed(o.SceneSeed(), index, synth::kStreamCamera));
   Rng corrupt_rng(StreamSeed(o.seed, index, synth::kStreamCorruption));
 
   // Plan + motion (another draw when IK misses or a segment is too fast).
@@ -287,8 +336,10 @@ SynthEpisode SynthGenerator::Generate(int index) {
                         " (template " + plan.name + "): " + failures.back());
   }
   std::vector<synth::KeepOut> keep_out = plan.keep_out;
-  const synth::SceneSetup scene = synth::RandomScene(table, keep_out, &scene_rng);
-  const synth::CameraNoise noise = synth::RandomCameraNoise(o.width, o.height, &camera_rng);
+  const synth::SceneSetup scene =
+      synth::RandomScene(table, keep_out, &scene_rng, -1, o.light_jitter);
+  const synth::CameraNoise noise =
+      synth::RandomCameraNoise(o.width, o.height, &camera_rng, o.camera_jitter);
   const Camera& nominal = setup.camera;
   const Camera true_camera = synth::ApplyCameraNoise(nominal, noise);
 
@@ -305,6 +356,10 @@ SynthEpisode SynthGenerator::Generate(int index) {
   ep.fps = o.fps;
   ep.timestamp_ns.resize(T);
   ep.occupancy.resize(T);
+  ep.arm_occupancy.resize(static_cast<size_t>(T) * 2);
+  MaskOccupancyOptions occupancy_options;
+  occupancy_options.kind = MaskKind::kLinkIds;
+  occupancy_options.sides = setup.arm_side;
   KinematicsData data(model);
   std::vector<synth::SceneObject> objects = plan.objects;
   for (const synth::SceneObject& f : plan.fixtures) objects.push_back(f);
@@ -321,7 +376,10 @@ SynthEpisode SynthGenerator::Generate(int index) {
     viz::RenderResult r = impl_->renderer.Render(rs, true_camera);
     out.frames.push_back(r.rgb);
     out.masks.push_back(synth::LinkMask(r.id));
-    ep.occupancy[t] = static_cast<float>(synth::ArmOccupancy(out.masks.back(), setup.is_arm_link));
+    const MaskOccupancy occ = AnalyzeMask(out.masks.back(), occupancy_options);
+    ep.occupancy[t] = static_cast<float>(occ.occupancy);
+    ep.arm_occupancy[2 * t] = static_cast<float>(occ.left);
+    ep.arm_occupancy[2 * t + 1] = static_cast<float>(occ.right);
     ep.timestamp_ns[t] = std::llround(t * 1e9 / o.fps);
   }
 
@@ -368,6 +426,9 @@ SynthEpisode SynthGenerator::Generate(int index) {
   meta["episode"] = ep.episode;
   meta["split"] = out.split;
   meta["seed"] = o.seed;
+  meta["scene_seed"] = o.SceneSeed();
+  meta["light_jitter"] = o.light_jitter;
+  meta["camera_jitter"] = o.camera_jitter;
   meta["frames"] = T;
   meta["fps"] = o.fps;
   meta["camera"] = {
@@ -386,6 +447,7 @@ SynthEpisode SynthGenerator::Generate(int index) {
   meta["scene"] = scene.description;
   meta["plan"] = synth::PlanToJson(plan);
   meta["plan_attempts"] = static_cast<int>(failures.size()) + 1;
+  meta["plan_failures"] = failures;  // why each earlier draw was refused (IK miss, speed)
   nlohmann::json wps = nlohmann::json::array();
   for (const auto& w : motion->waypoints) {
     const Eigen::Vector3d p = w.target.translation();
@@ -400,6 +462,10 @@ SynthEpisode SynthGenerator::Generate(int index) {
   meta["ik_position_only_fallbacks"] = motion->position_only_fallbacks;
   meta["peak_joint_speed_ratio"] = motion->peak_speed_ratio;
   meta["occupancy"] = ep.occupancy;
+  nlohmann::json arm_occupancy = nlohmann::json::array();
+  for (int t = 0; t < T; ++t)
+    arm_occupancy.push_back({ep.arm_occupancy[2 * t], ep.arm_occupancy[2 * t + 1]});
+  meta["arm_occupancy"] = arm_occupancy;  // per frame [left, right]
   meta["mask_corrupted"] = ep.mask_corrupted;
   if (!corruption.iou.empty() && CorruptedEpisode(index))
     meta["corrupted_mask_iou"] = corruption.iou;
@@ -410,6 +476,13 @@ SynthEpisode SynthGenerator::Generate(int index) {
 
 void SynthGenerator::Write(const SynthEpisode& e, EpisodeWriter* writer) const {
   const std::string root = writer->root();
+  // The root's marker names the format version (before EpisodeWriter writes a plain one).
+  const fs::path marker = fs::path(root) / agibot::kDatasetMarker;
+  std::error_code ec;
+  if (!fs::exists(marker, ec) || ReadJsonFile(marker.string()) != MarkerJson()) {
+    fs::create_directories(root, ec);
+    WriteJsonFile(marker.string(), MarkerJson());
+  }
   WriteJsonFile(MetaPath(root, e.episode.task, e.episode.episode), e.meta);
   std::vector<std::pair<std::string, std::vector<cv::Mat>>> extra;
   if (!e.corrupted.empty()) extra.push_back({kCorruptedMasks, e.corrupted});

@@ -8,7 +8,9 @@
 //
 // Output (the AgiBot World layout of datasets/episode.h, written by EpisodeWriter):
 //   DIR/observations/<task>/<episode>/{videos/head_color.mp4, masks/, masks_corrupted/, COMPLETE}
-//   DIR/proprio_stats/<task>/<episode>/proprio_stats.h5      (+ idm/occupancy, idm/mask_corrupted)
+//   DIR/proprio_stats/<task>/<episode>/proprio_stats.h5      (+ idm/occupancy, idm/arm_occupancy,
+//                                                              idm/mask_corrupted)
+//   DIR/idm_dataset.json                                     marker with the format version
 //   DIR/parameters/<task>/<episode>/camera.json              nominal calibration
 //   DIR/parameters/<task>/<episode>/synth.json               true camera, scene, plan, occupancy
 //   DIR/episodes.csv, DIR/task_info/task_<task>.json         80/20 train/eval split by episode
@@ -24,6 +26,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,7 +41,16 @@ struct SynthOptions {
   std::string out;     ///< output folder
   int episodes = 100;  ///< >= 1
   int tasks = 10;      ///< >= 1; task k uses template k % 10 (10 templates)
-  uint64_t seed = 0;
+  uint64_t seed = 0;   ///< plans, splits, mask corruption (and the scene unless scene_seed)
+  /// Seed of the scene streams (table, room, distractors, lighting, calibration noise); unset =
+  /// `seed`. Another scene seed with the same `seed` gives another benchmark variant.
+  std::optional<uint64_t> scene_seed;
+  /// Multiplier on the ranges of the light direction, ambient share and robot colour scale about
+  /// their centres (docs/SYNTH.md "Lighting"), [0, 3]; 1 = the defaults.
+  double light_jitter = 1;
+  /// Multiplier on the calibration-noise sigmas (mount rotation / translation, focal lengths,
+  /// principal point), [0, 10]; 1 = the defaults, 0 renders with the nominal camera.
+  double camera_jitter = 1;
   std::string robot = "builtin";      ///< "builtin" or a URDF path (two 7-DoF arms, a head)
   bool allow_missing_meshes = false;  ///< URDF robots: load with missing mesh files
   int width = 128, height = 128;      ///< image size [px], 16..4096
@@ -53,9 +65,22 @@ struct SynthOptions {
 
   /// Throws InputError(field, expected, found) for out-of-range values or an empty `out`.
   void Check() const;
-  /// Every option but `out` (what must match on resume).
+  /// Every option but `out` (what must match on resume); scene_seed resolved, so an explicit
+  /// --scene-seed equal to --seed gives the same file.
   nlohmann::json ToJson() const;
+  uint64_t SceneSeed() const { return scene_seed.value_or(seed); }
 };
+
+/// Format version of the datasets `idm synth` writes (idm_dataset.json, synth_config.json and
+/// synth.json "format_version"). 2: IK labels solved from the rest posture, per-arm occupancy
+/// (idm/arm_occupancy), scene seed and jitter options.
+int SynthFormatVersion();
+
+/// The format problem of a dataset root written by `idm synth`: its idm_dataset.json (or, for
+/// datasets older than version 2, whose marker has no version, its synth_config.json) names a
+/// format version other than SynthFormatVersion(). nullopt for current synth datasets and for
+/// roots `idm synth` did not write (real AgiBot World downloads have no idm_dataset.json).
+std::optional<DatasetProblem> CheckSynthFormat(const std::string& root);
 
 /// Occupancy histogram over all frames: fixed bins of 2 % over [0, 0.5] (the last bin also
 /// holds larger values).

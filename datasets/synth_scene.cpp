@@ -140,7 +140,7 @@ TableSpec RandomTable(Rng* rng) {
 }
 
 SceneSetup RandomScene(const TableSpec& table, const std::vector<KeepOut>& keep_out, Rng* rng,
-                       int num_distractors) {
+                       int num_distractors, double light_jitter) {
   SceneSetup s;
   s.table = table;
   nlohmann::json desc;
@@ -272,11 +272,19 @@ SceneSetup RandomScene(const TableSpec& table, const std::vector<KeepOut>& keep_
   desc["distractors"] = distractors;
 
   // ---- Lighting.
-  s.light_dir_in_camera = Eigen::Vector3f(static_cast<float>(rng->Uniform(-0.8, 0.8)),
-                                          static_cast<float>(rng->Uniform(0.2, 1.0)),
-                                          static_cast<float>(rng->Uniform(0.5, 1.2)));
-  s.ambient = static_cast<float>(rng->Uniform(0.25, 0.55));
-  s.robot_color_scale = static_cast<float>(rng->Uniform(0.85, 1.05));
+  // A uniform draw in [lo, hi) with its distance from the centre scaled by light_jitter (exactly
+  // the plain draw at 1, so the default scenes keep their bytes).
+  auto light = [&](double lo, double hi) {
+    const double v = rng->Uniform(lo, hi);
+    if (light_jitter == 1.0) return v;
+    const double c = 0.5 * (lo + hi);
+    return c + light_jitter * (v - c);
+  };
+  s.light_dir_in_camera =
+      Eigen::Vector3f(static_cast<float>(light(-0.8, 0.8)), static_cast<float>(light(0.2, 1.0)),
+                      static_cast<float>(light(0.5, 1.2)));
+  s.ambient = static_cast<float>(std::clamp(light(0.25, 0.55), 0.0, 1.0));
+  s.robot_color_scale = static_cast<float>(std::max(0.0, light(0.85, 1.05)));
   desc["light"] = {{"light_dir_in_camera", Vec(s.light_dir_in_camera)},
                    {"ambient", s.ambient},
                    {"robot_color_scale", s.robot_color_scale}};
@@ -284,9 +292,9 @@ SceneSetup RandomScene(const TableSpec& table, const std::vector<KeepOut>& keep_
   return s;
 }
 
-CameraNoise RandomCameraNoise(int width, int height, Rng* rng) {
+CameraNoise RandomCameraNoise(int width, int height, Rng* rng, double jitter) {
   CameraNoise n;
-  const double rot_sigma = 0.3 * kPi / 180.0, trans_sigma = 0.003;
+  const double rot_sigma = jitter * (0.3 * kPi / 180.0), trans_sigma = jitter * 0.003;
   const Eigen::Vector3d r(ClampedNormal(rng, rot_sigma), ClampedNormal(rng, rot_sigma),
                           ClampedNormal(rng, rot_sigma));
   const Eigen::Vector3d t(ClampedNormal(rng, trans_sigma), ClampedNormal(rng, trans_sigma),
@@ -295,10 +303,10 @@ CameraNoise RandomCameraNoise(int width, int height, Rng* rng) {
       r.norm() > 0 ? Eigen::AngleAxisd(r.norm(), r.normalized()).toRotationMatrix()
                    : Eigen::Matrix3d::Identity();
   n.nominal_from_true.translation() = t;
-  n.fx_scale = 1 + ClampedNormal(rng, 0.01);
-  n.fy_scale = 1 + ClampedNormal(rng, 0.01);
-  n.dcx = ClampedNormal(rng, 0.005 * width);
-  n.dcy = ClampedNormal(rng, 0.005 * height);
+  n.fx_scale = 1 + ClampedNormal(rng, jitter * 0.01);
+  n.fy_scale = 1 + ClampedNormal(rng, jitter * 0.01);
+  n.dcx = ClampedNormal(rng, jitter * (0.005 * width));
+  n.dcy = ClampedNormal(rng, jitter * (0.005 * height));
   return n;
 }
 
@@ -345,19 +353,6 @@ cv::Mat LinkMask(const cv::Mat& id_image) {
     }
   }
   return mask;
-}
-
-double ArmOccupancy(const cv::Mat& mask, const std::vector<char>& is_arm_link) {
-  IDM_ASSERT(mask.type() == CV_8UC1);
-  int64_t n = 0;
-  for (int y = 0; y < mask.rows; ++y) {
-    const uint8_t* row = mask.ptr<uint8_t>(y);
-    for (int x = 0; x < mask.cols; ++x) {
-      const int v = row[x];
-      if (v > 0 && v <= static_cast<int>(is_arm_link.size()) && is_arm_link[v - 1]) ++n;
-    }
-  }
-  return mask.total() > 0 ? static_cast<double>(n) / static_cast<double>(mask.total()) : 0.0;
 }
 
 }  // namespace idm::synth

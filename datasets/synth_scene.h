@@ -87,9 +87,11 @@ struct KeepOut {
 };
 
 /// Table tiles, floor, wall, `num_distractors` (< 0: random 1-5) distractors avoiding `keep_out`,
-/// background and lighting.
+/// background and lighting. `light_jitter` widens (> 1) or narrows (< 1) the ranges of the light
+/// direction, ambient share and robot colour scale about their centres (ambient clamped to
+/// [0, 1], colour scale to >= 0); 1 draws exactly the default values.
 SceneSetup RandomScene(const TableSpec& table, const std::vector<KeepOut>& keep_out, Rng* rng,
-                       int num_distractors = -1);
+                       int num_distractors = -1, double light_jitter = 1.0);
 
 /// Calibration noise (see the file comment).
 struct CameraNoise {
@@ -97,7 +99,8 @@ struct CameraNoise {
   double fx_scale = 1, fy_scale = 1;
   double dcx = 0, dcy = 0;  ///< [px]
 };
-CameraNoise RandomCameraNoise(int width, int height, Rng* rng);
+/// `jitter` multiplies every sigma (and so the 3 sigma clamps); 1 = the defaults, 0 = no noise.
+CameraNoise RandomCameraNoise(int width, int height, Rng* rng, double jitter = 1.0);
 /// The true camera: nominal intrinsics perturbed, camera_from_world and link_from_camera composed
 /// with nominal_from_true.
 Camera ApplyCameraNoise(const Camera& nominal, const CameraNoise& noise);
@@ -108,8 +111,6 @@ void AddSceneInstances(const SceneSetup& setup, const std::vector<SceneObject>& 
 
 /// CV_16UC1 id image (link index + 1) -> CV_8UC1 mask. Throws InputError when an id exceeds 255.
 cv::Mat LinkMask(const cv::Mat& id_image);
-/// Share of pixels whose mask value v > 0 has is_arm[v - 1] set.
-double ArmOccupancy(const cv::Mat& mask, const std::vector<char>& is_arm_link);
 
 /// HSV (h in [0,1), s, v in [0,1]) to RGB.
 Eigen::Vector3f HsvToRgb(double h, double s, double v);

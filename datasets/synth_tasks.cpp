@@ -708,7 +708,6 @@ RobotSetup MakeRobotSetup(const RobotModel& model, int width, int height) {
   const std::string source = model.source().empty() ? model.name() : model.source();
   const ArmMapping* arms[2] = {&r.layout.left, &r.layout.right};
   const char* const center[2] = {"gripper_l_center_link", "gripper_r_center_link"};
-  r.is_arm_link.assign(model.links().size(), 0);
   for (int s = 0; s < 2; ++s) {
     if (arms[s]->joints.size() != 7) {
       ThrowInputError(source, s == 0 ? "left arm" : "right arm",
@@ -722,8 +721,6 @@ RobotSetup MakeRobotSetup(const RobotModel& model, int width, int height) {
     if (r.end_link[s] < 0) {
       r.end_link[s] = model.joints()[model.JointIndex(arms[s]->joints.back())].child_link;
     }
-    const int first_child = model.joints()[model.JointIndex(arms[s]->joints.front())].child_link;
-    for (int l : model.Subtree(first_child)) r.is_arm_link[l] = 1;
     const GripperMapping& g = arms[s]->gripper;
     if (!g.joint.empty()) {
       r.gripper_joint[s] = model.JointIndex(g.joint);
@@ -733,6 +730,7 @@ RobotSetup MakeRobotSetup(const RobotModel& model, int width, int height) {
         r.finger_travel[s] = std::abs(g.open_value - g.closed_value);
     }
   }
+  r.arm_side = MakeArmSideTable(model, r.layout);
   r.home = NamedPose(model, "home");
   KinematicsData data(model);
   ForwardKinematics(model, r.home, &data);
@@ -842,6 +840,10 @@ TaskPlan PlanTask(int template_id, const RobotSetup& robot, const TableSpec& tab
 
 namespace {
 
+// IK per waypoint: iterations (the null-space pull runs after the task is solved) and gain.
+constexpr int kIkIterations = 400;
+constexpr double kIkNullSpaceGain = 0.5;
+
 // Frames of strictly increasing times (rounded, bumped by one frame where they collide).
 std::vector<int> Frames(const std::vector<double>& times, double fps) {
   std::vector<int> f(times.size());
@@ -874,9 +876,13 @@ std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan
     std::vector<double> times;
     for (const ArmKey& k : keys) times.push_back(k.time);
     const std::vector<int> frames = Frames(times, fps);
+    // Every waypoint is solved from the rest posture ("home") with a null-space pull towards
+    // it, so an arm's q at a waypoint is a function of the waypoint's pose, not of the path.
     IkOptions full;
     full.active_q = robot.arm_q[s];
-    full.max_iterations = 200;
+    full.max_iterations = kIkIterations;
+    full.q_rest = robot.home;
+    full.null_space_gain = kIkNullSpaceGain;
     IkOptions position_only = full;
     position_only.orientation_weight = 0;
     position_only.position_tolerance = 2e-5;
@@ -898,8 +904,12 @@ std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan
         wp.position_error = m.waypoints.back().position_error;
         wp.orientation_error = m.waypoints.back().orientation_error;
       } else {
-        IkResult r = SolveIk(model, robot.end_link[s], target, q, full);
+        IkResult r = SolveIk(model, robot.end_link[s], target, robot.home, full);
         if (!r.converged) {
+          // Position only from the full solution, pulled towards it in the null space of the
+          // position task (home would turn the gripper away from the target orientation): r.q
+          // is a function of the target, so this result is one too.
+          position_only.q_rest = r.q;
           IkResult p = SolveIk(model, robot.end_link[s], target, r.q, position_only);
           if (p.position_error < r.position_error) {
             // Orientation error of the position-only result against the full target.

@@ -5,10 +5,11 @@
 // tilt and yaw), gripper open/close keys and object attach/release events, in seconds. SolveMotion
 // turns a plan into per-frame joint trajectories:
 //  1. every waypoint is solved by IK (SolveIk on the gripper centre link, active_q = that arm's 7
-//     joints), seeded with the previous waypoint's solution of the same arm (the first from the
-//     "home" pose); a waypoint whose orientation cannot be met is solved again for position only,
-//     seeded with the full solution, so positions are always reached (< 1 mm) and orientations
-//     as closely as the arm allows;
+//     joints) from the "home" pose with home as the rest posture (IkOptions::q_rest: null-space
+//     pull), so an arm's joints at a waypoint are a function of the waypoint's pose, not of the
+//     path; a waypoint whose orientation cannot be met is solved again for position only, also
+//     from home with the pull, so positions are always reached (< 1 mm) and orientations as
+//     closely as the arm allows;
 //  2. consecutive solutions are joined by rest-to-rest minimum-jerk segments in joint space
 //     (trajectory.h), so the joint trajectory is C2 and passes every waypoint exactly at its
 //     frame; the segment's peak joint speed (1.875 |dq| / T) is checked against the joint's
@@ -39,6 +40,7 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json_fwd.hpp>
 
+#include "datasets/mask_occupancy.h"
 #include "datasets/synth_random.h"
 #include "datasets/synth_scene.h"
 #include "geometry/action_layout.h"
@@ -119,8 +121,10 @@ struct RobotSetup {
   std::array<double, 2> finger_travel{0, 0};
   Eigen::VectorXd home;
   std::array<Eigen::Matrix3d, 2> home_rotation;  ///< gripper centre link at home
-  std::vector<char> is_arm_link;                 ///< per link: in either arm's subtree
-  Camera camera;                                 ///< nominal head camera, attached at home
+  /// Side of each link-ID mask value (0 not an arm, 1 left, 2 right): the rule of
+  /// mask_occupancy.h (MakeArmSideTable), so synth's occupancy equals `idm occupancy`'s.
+  ArmSideTable arm_side{};
+  Camera camera;  ///< nominal head camera, attached at home
 };
 
 /// Builds the setup for a two-arm robot with an action layout, gripper_{l,r}_center_link (or

@@ -147,6 +147,8 @@ CachedEpisode DecodeEpisode(const EpisodeRef& ref, const WindowOptions& options)
   c.occupancy.resize(T, NAN);
   c.mask_corrupted = e.mask_corrupted;
   c.mask_corrupted.resize(T, 0);
+  // Per-arm shares of the file's clean masks: resizing the frames does not change them.
+  c.arm_occupancy = e.arm_occupancy;
   return c;
 }
 

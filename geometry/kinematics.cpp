@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 
 #include <Eigen/Cholesky>
 
@@ -103,6 +105,18 @@ IkResult SolveIk(const RobotModel& model, int end_link, const Eigen::Isometry3d&
   std::vector<int> active = options.active_q.empty() ? model.ChainQ(end_link) : options.active_q;
   const Eigen::VectorXd lo = model.QLower(), hi = model.QUpper();
   const double w = options.orientation_weight;
+  const bool rest = options.q_rest.size() > 0;
+  if (rest && options.q_rest.size() != model.num_q()) {
+    ThrowInputError(model.source(), "IK rest posture q_rest",
+                    std::to_string(model.num_q()) + " values (or none)",
+                    std::to_string(options.q_rest.size()));
+  }
+  const double k = options.null_space_gain;
+  if (rest && !(k > 0 && k <= 1)) {
+    ThrowInputError(model.source(), "IK null_space_gain", "a gain in (0, 1]", ToString(k));
+  }
+  const Eigen::VectorXd q_rest =
+      rest && options.respect_limits ? model.ClampQ(options.q_rest) : options.q_rest;
 
   KinematicsData data(model);
   IkResult result;
@@ -117,10 +131,16 @@ IkResult SolveIk(const RobotModel& model, int end_link, const Eigen::Isometry3d&
     return e.head<3>().norm() < options.position_tolerance &&
            (w == 0 || e.tail<3>().norm() / w < options.orientation_tolerance);
   };
+  // |(I - J^+ J)(q_rest - q)| of the last iteration; with a rest posture the solver also runs
+  // until it is small (at least one iteration).
+  double null_residual = rest ? std::numeric_limits<double>::infinity() : 0.0;
+  auto done = [&](const Eigen::Matrix<double, 6, 1>& e) {
+    return converged(e) && null_residual < options.null_space_tolerance;
+  };
 
   Eigen::Matrix<double, 6, 1> e = evaluate(result.q);
   const double lambda2 = options.damping * options.damping;
-  for (result.iterations = 0; result.iterations < options.max_iterations && !converged(e);
+  for (result.iterations = 0; result.iterations < options.max_iterations && !done(e);
        ++result.iterations) {
     Eigen::Matrix<double, 6, Eigen::Dynamic> J = LinkJacobian(model, data, end_link, point_in_link);
     J.bottomRows<3>() *= w;
@@ -129,20 +149,33 @@ IkResult SolveIk(const RobotModel& model, int end_link, const Eigen::Isometry3d&
     // Active-set: drop joints sitting on a limit that the step would push further out; re-solve.
     for (int pass = 0; pass < 3; ++pass) {
       Eigen::MatrixXd Ja = Eigen::MatrixXd::Zero(6, static_cast<int>(active.size()));
-      for (size_t k = 0; k < active.size(); ++k) {
-        if (use[k]) Ja.col(static_cast<int>(k)) = J.col(active[k]);
+      for (size_t i = 0; i < active.size(); ++i) {
+        if (use[i]) Ja.col(static_cast<int>(i)) = J.col(active[i]);
       }
       const Eigen::Matrix<double, 6, 6> A =
           Ja * Ja.transpose() + lambda2 * Eigen::Matrix<double, 6, 6>::Identity();
-      step = Ja.transpose() * A.ldlt().solve(e);
+      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt = A.ldlt();
+      step = Ja.transpose() * ldlt.solve(e);
+      if (rest) {
+        // Secondary objective in the null space of the (damped) task Jacobian:
+        // (I - J^+ J) k (q_rest - q), J^+ = J^T (J J^T + lambda^2 I)^-1, joints held on a limit
+        // excluded.
+        Eigen::VectorXd pull = Eigen::VectorXd::Zero(static_cast<int>(active.size()));
+        for (size_t i = 0; i < active.size(); ++i) {
+          if (use[i]) pull[static_cast<int>(i)] = q_rest[active[i]] - result.q[active[i]];
+        }
+        const Eigen::VectorXd null = pull - Ja.transpose() * ldlt.solve(Ja * pull);
+        null_residual = null.norm();
+        step += k * null;
+      }
       if (!options.respect_limits) break;
       bool changed = false;
-      for (size_t k = 0; k < active.size(); ++k) {
-        const int qi = active[k];
-        const double s = step[static_cast<int>(k)];
-        if (use[k] && ((result.q[qi] <= lo[qi] + 1e-12 && s < 0) ||
+      for (size_t i = 0; i < active.size(); ++i) {
+        const int qi = active[i];
+        const double s = step[static_cast<int>(i)];
+        if (use[i] && ((result.q[qi] <= lo[qi] + 1e-12 && s < 0) ||
                        (result.q[qi] >= hi[qi] - 1e-12 && s > 0))) {
-          use[k] = 0;
+          use[i] = 0;
           changed = true;
         }
       }
@@ -152,17 +185,18 @@ IkResult SolveIk(const RobotModel& model, int end_link, const Eigen::Isometry3d&
     if (largest > options.max_step) step *= options.max_step / largest;
     if (!(largest > 1e-14)) break;  // stuck (singular or all joints on limits)
 
-    // Backtracking: accept the first scaled step that does not increase the error.
+    // Backtracking: accept the first scaled step that does not increase the error (or, moving
+    // in the null space of a solved task, keeps it solved).
     double scale = 1.0;
     Eigen::VectorXd q_new;
     Eigen::Matrix<double, 6, 1> e_new;
     for (int tries = 0; tries < 6; ++tries, scale *= 0.5) {
       q_new = result.q;
-      for (size_t k = 0; k < active.size(); ++k)
-        q_new[active[k]] += scale * step[static_cast<int>(k)];
+      for (size_t i = 0; i < active.size(); ++i)
+        q_new[active[i]] += scale * step[static_cast<int>(i)];
       if (options.respect_limits) q_new = q_new.cwiseMax(lo).cwiseMin(hi);
       e_new = evaluate(q_new);
-      if (e_new.norm() <= e.norm()) break;
+      if (e_new.norm() <= e.norm() || (rest && converged(e_new))) break;
     }
     result.q = q_new;
     e = e_new;

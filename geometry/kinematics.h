@@ -50,6 +50,14 @@ struct IkOptions {
   /// q indices the solver may move; empty = every q on the chain root -> end link.
   std::vector<int> active_q;
   bool respect_limits = true;
+  /// Rest posture (size num_q; empty = none). With it, every iteration adds the secondary step
+  /// (I - J^+ J) k (q_rest - q) in the null space of the task Jacobian (active joints not held
+  /// on a limit), and the solver runs until that step is small too, so the solution is the
+  /// locally closest one to q_rest among those reaching the target: for a redundant arm it is a
+  /// function of the target rather than of q_init (within one IK branch).
+  Eigen::VectorXd q_rest;
+  double null_space_gain = 0.5;        ///< k, in (0, 1]
+  double null_space_tolerance = 1e-6;  ///< rad: stop once |(I - J^+ J)(q_rest - q)| is below
 };
 
 struct IkResult {
@@ -62,6 +70,8 @@ struct IkResult {
 
 /// Damped least squares IK for `end_link` (at point `point_in_link`) towards `world_from_target`,
 /// starting from q_init; the solution stays inside the joint limits when respect_limits is set.
+/// Throws InputError when q_init or a non-empty q_rest has the wrong size, or the null-space gain
+/// is outside (0, 1].
 IkResult SolveIk(const RobotModel& model, int end_link, const Eigen::Isometry3d& world_from_target,
                  const Eigen::VectorXd& q_init, const IkOptions& options = {},
                  const Eigen::Vector3d& point_in_link = Eigen::Vector3d::Zero(),

@@ -13,6 +13,7 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "datasets/episode.h"
+#include "datasets/synth.h"
 #include "geometry/error.h"
 
 namespace idm::cli {
@@ -141,8 +142,14 @@ int RunDatasetCheck(int argc, char** argv) {
     const std::vector<EpisodeRef> refs = ListEpisodes(flags.root, flags.options);
     int bad_episodes = 0;
     size_t problems = 0;
-    Progress progress("dataset check", static_cast<int64_t>(refs.size()), "episodes");
     std::vector<std::string> lines;
+    // The whole root: a synth dataset of another format version (its labels differ).
+    const std::optional<DatasetProblem> format = CheckSynthFormat(flags.root);
+    if (format) {
+      ++problems;
+      lines.push_back("dataset: " + format->Message());
+    }
+    Progress progress("dataset check", static_cast<int64_t>(refs.size()), "episodes");
     for (const EpisodeRef& ref : refs) {
       progress.Advance();
       std::vector<DatasetProblem> found;
@@ -161,8 +168,8 @@ int RunDatasetCheck(int argc, char** argv) {
     progress.Finish();
     for (const auto& l : lines) std::cout << l << "\n";
     std::cout << refs.size() << " episodes checked, " << bad_episodes << " with problems ("
-              << problems << " problems)\n";
-    return bad_episodes == 0 ? kExitOk : kExitFailure;
+              << problems << " problems" << (format ? ", 1 for the whole dataset" : "") << ")\n";
+    return bad_episodes == 0 && !format ? kExitOk : kExitFailure;
   });
 }
 

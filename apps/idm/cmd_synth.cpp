@@ -25,6 +25,17 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--seed", options.seed, "random seed (same seed, same bytes)")
       ->capture_default_str();
+  uint64_t scene_seed = 0;
+  app.add_option("--scene-seed", scene_seed,
+                 "seed of the scene (table, room, distractors, light, calibration noise) "
+                 "independent of the plans; default: --seed");
+  app.add_option("--light-jitter", options.light_jitter,
+                 "multiplier on the lighting ranges (light direction, ambient, robot colour "
+                 "scale) about their centres, 0..3")
+      ->capture_default_str();
+  app.add_option("--camera-jitter", options.camera_jitter,
+                 "multiplier on the calibration-noise sigmas, 0..10 (0: nominal camera)")
+      ->capture_default_str();
   app.add_option("--robot", options.robot, "builtin or a URDF (two 7-DoF arms and a head)")
       ->capture_default_str();
   app.add_flag("--allow-missing-meshes", options.allow_missing_meshes,
@@ -45,6 +56,7 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   return RunApp(app, argc, argv, [&] {
     ParseSize(size, "--size", &options.width, &options.height);
+    if (app.count("--scene-seed") > 0) options.scene_seed = scene_seed;
     options.Check();
     Progress bar("synth", options.episodes, "episodes");
     int64_t shown = 0;

@@ -173,4 +173,37 @@ TEST(Cli, DatasetInfoAndCheck) {
   EXPECT_EQ(Idm("dataset check /nonexistent/dataset").code, 1);
 }
 
+// A dataset written by an older `idm synth` (format version 1: no version in idm_dataset.json,
+// format_version 1 in synth_config.json) is a problem for the whole root; AgiBot World downloads
+// (no idm_dataset.json) and current synth datasets are not.
+TEST(Cli, DatasetCheckReportsAnOlderSynthFormatVersion) {
+  idm::testing::TempDir dir;
+  idm::EpisodeWriter writer(dir.path());
+  writer.Write(idm::testing::MakeEpisode("327", "e0"), idm::testing::MakeFrames(),
+               idm::testing::MakeMasks());
+  const fs::path root(dir.path());
+  { std::ofstream(root / "synth_config.json") << R"({"format_version": 1, "seed": 0})"; }
+  CmdResult r = Idm("dataset check " + dir.path());
+  EXPECT_EQ(r.code, 1) << r.out;
+  for (const char* needle : {"idm_dataset.json", "format_version", "expected 2", "found 1",
+                             "regenerate the dataset with `idm synth`"}) {
+    EXPECT_TRUE(Contains(r.out, needle)) << needle << "\n" << r.out;
+  }
+  EXPECT_TRUE(Contains(r.out, "1 episodes checked, 0 with problems")) << r.out;
+
+  // The current version passes.
+  {
+    std::ofstream(root / "idm_dataset.json")
+        << R"({"format": "agibot_world", "format_version": 2, "generator": "idm synth"})";
+  }
+  r = Idm("dataset check " + dir.path());
+  EXPECT_EQ(r.code, 0) << r.out;
+  // Without the marker (a real download) there is no format to check.
+  fs::remove(root / "idm_dataset.json");
+  { std::ofstream(root / "synth_config.json") << R"({"format_version": 1})"; }
+  r = Idm("dataset check " + dir.path());
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(Contains(r.out, "format_version")) << r.out;
+}
+
 }  // namespace

@@ -31,10 +31,11 @@ struct Craft {
   int joint_cols = 14;
   bool split_effector = false;  ///< left_effector/right_effector [T,1] instead of effector [T,2]
   int effector_cols = 2;
-  int nan_frame = -1;         ///< NaN in state/joint/position column 3 at this frame
-  bool empty_extras = false;  ///< zero-length float32 datasets as in real AgiBot files
-  bool empty_action = false;  ///< action/joint/position stored with zero length
-  int decreasing_at = -1;     ///< timestamp[i] < timestamp[i-1] at this frame
+  int nan_frame = -1;          ///< NaN in state/joint/position column 3 at this frame
+  bool empty_extras = false;   ///< zero-length float32 datasets as in real AgiBot files
+  bool empty_action = false;   ///< action/joint/position stored with zero length
+  int decreasing_at = -1;      ///< timestamp[i] < timestamp[i-1] at this frame
+  int arm_occupancy_cols = 0;  ///< > 0: idm/arm_occupancy [T, cols] float32
 };
 
 void WriteCrafted(const std::string& path, const Craft& c) {
@@ -62,6 +63,10 @@ void WriteCrafted(const std::string& path, const Craft& c) {
   } else {
     std::vector<double> e(T * c.effector_cols, 60.0);
     f.Write("state/effector/position", {T, c.effector_cols}, h5::Type::kFloat64, e.data());
+  }
+  if (c.arm_occupancy_cols > 0) {
+    std::vector<float> occ(T * c.arm_occupancy_cols, 0.05f);
+    f.Write("idm/arm_occupancy", {T, c.arm_occupancy_cols}, h5::Type::kFloat32, occ.data());
   }
   if (c.empty_action) {
     f.Write("action/joint/position", {0}, h5::Type::kFloat32, nullptr);
@@ -117,6 +122,24 @@ TEST(EpisodeErrors, MissingKeyNamesTheKey) {
   EXPECT_TRUE(Contains(msg, path)) << msg;
   EXPECT_TRUE(Contains(msg, "timestamp")) << msg;
   EXPECT_TRUE(Contains(msg, "missing")) << msg;
+}
+
+TEST(EpisodeErrors, ArmOccupancyOfTheWrongShapeNamesFileAndField) {
+  TempDir dir;
+  const std::string path = dir / "p.h5";
+  Craft c;
+  c.arm_occupancy_cols = 3;
+  WriteCrafted(path, c);
+  const std::string msg = ErrorOf([&] { ReadProprio(path); });
+  EXPECT_TRUE(Contains(msg, path)) << msg;
+  EXPECT_TRUE(Contains(msg, "idm/arm_occupancy")) << msg;
+  EXPECT_TRUE(Contains(msg, "expected shape [20, 2]")) << msg;
+  EXPECT_TRUE(Contains(msg, "found [20, 3]")) << msg;
+  c.arm_occupancy_cols = 2;
+  WriteCrafted(path, c);
+  const Episode ep = ReadProprio(path);
+  ASSERT_EQ(ep.arm_occupancy.size(), 40u);
+  EXPECT_FLOAT_EQ(ep.arm_occupancy[39], 0.05f);
 }
 
 TEST(EpisodeErrors, MissingEffectorNamesBothVariants) {

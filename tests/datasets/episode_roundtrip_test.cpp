@@ -1,4 +1,5 @@
 // Writer -> reader round trips, determinism, COMPLETE markers and the index files.
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <tuple>
@@ -97,6 +98,42 @@ TEST(EpisodeRoundTrip, WriterThenReaderGivesTheSameEpisode) {
 
   const auto problems = CheckEpisode(ref);
   for (const auto& p : problems) ADD_FAILURE() << p.Message();
+}
+
+TEST(EpisodeRoundTrip, ArmOccupancyRoundTripsAndIsEmptyWhenAbsent) {
+  TempDir dir;
+  Episode ep = MakeEpisode();
+  for (int t = 0; t < ep.NumFrames(); ++t) {
+    ep.arm_occupancy.push_back(0.01f * t);                       // left
+    ep.arm_occupancy.push_back(t % 4 == 0 ? 0.0f : 0.003f * t);  // right, absent every 4th
+  }
+  EpisodeWriter writer(dir.path());
+  writer.Write(ep, MakeFrames(), MakeMasks());
+  const EpisodeRef ref = ListEpisodes(dir.path()).at(0);
+  const Episode back = ReadEpisode(ref);
+  EXPECT_EQ(back.arm_occupancy, ep.arm_occupancy);
+  EXPECT_EQ(ReadProprio(ref.proprio_path).arm_occupancy, ep.arm_occupancy);
+
+  // Without it nothing is written and the reader leaves it empty.
+  Episode plain = MakeEpisode("327", "2");
+  writer.Write(plain, MakeFrames(), MakeMasks());
+  const Episode plain_back = ReadEpisode(EpisodeRefFor(dir.path(), "327", "2"));
+  EXPECT_TRUE(plain_back.arm_occupancy.empty());
+
+  // Wrong size or non-finite values are refused before writing, naming the field.
+  Episode bad = MakeEpisode("327", "3");
+  bad.arm_occupancy.assign(3, 0.1f);
+  try {
+    writer.Write(bad, MakeFrames(), MakeMasks());
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("arm_occupancy"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("proprio_stats.h5"), std::string::npos) << e.what();
+  }
+  bad.arm_occupancy.assign(2 * bad.NumFrames(), 0.1f);
+  bad.arm_occupancy[7] = NAN;
+  EXPECT_THROW(writer.Write(bad, MakeFrames(), MakeMasks()), InputError);
+  EXPECT_FALSE(writer.IsComplete("327", "3"));
 }
 
 TEST(EpisodeRoundTrip, Av1VideosDecodeLikeAgiBotWorlds) {

@@ -13,6 +13,8 @@
 #include <opencv2/core.hpp>
 
 #include "datasets/episode_index.h"
+#include "datasets/synth_random.h"
+#include "datasets/synth_scene.h"
 #include "datasets/synth_tasks.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
@@ -122,6 +124,8 @@ TEST(SynthOptions, BadOptionsGiveInputError) {
   expect_bad([](SynthOptions& o) { o.corrupt_fraction = -0.1; }, "--corrupt-fraction");
   expect_bad([](SynthOptions& o) { o.heavy_threshold = 0; }, "--heavy-threshold");
   expect_bad([](SynthOptions& o) { o.out = ""; }, "--out");
+  expect_bad([](SynthOptions& o) { o.light_jitter = 3.5; }, "--light-jitter");
+  expect_bad([](SynthOptions& o) { o.camera_jitter = -1; }, "--camera-jitter");
   EXPECT_FALSE(fs::exists(bad_dir));  // nothing written for bad options
 }
 
@@ -297,6 +301,18 @@ TEST_F(SynthRun, WritesIndexHistogramAndCalibration) {
     EXPECT_EQ(ep.occupancy.size(), static_cast<size_t>(ep.NumFrames()));
     const nlohmann::json meta =
         ReadJsonFile((*dir_ / "parameters" / ref.task / ref.episode / "synth.json").string());
+    // Per-arm occupancy: [T, 2] in the file and per frame in synth.json; the two arms add up to
+    // the arm occupancy (every arm link is the left or the right arm's).
+    ASSERT_EQ(ep.arm_occupancy.size(), 2u * ep.NumFrames());
+    ASSERT_EQ(meta.at("arm_occupancy").size(), static_cast<size_t>(ep.NumFrames()));
+    for (int t = 0; t < ep.NumFrames(); ++t) {
+      const float l = ep.arm_occupancy[2 * t], r = ep.arm_occupancy[2 * t + 1];
+      EXPECT_GE(l, 0.0f);
+      EXPECT_GE(r, 0.0f);
+      EXPECT_NEAR(l + r, ep.occupancy[t], 1e-6) << ref.episode << " frame " << t;
+      EXPECT_EQ(meta["arm_occupancy"][t][0].get<float>(), l);
+      EXPECT_EQ(meta["arm_occupancy"][t][1].get<float>(), r);
+    }
     EXPECT_NE(meta["camera"]["true"]["intrinsics"]["fx"].get<double>(), nominal.intrinsics.fx);
     EXPECT_EQ(meta["frames"].get<int>(), ep.NumFrames());
   }
@@ -349,6 +365,191 @@ TEST(Synth, OccupancyCoversTheTruncationBand) {
   EXPECT_FALSE(fs::exists(fs::path(o.out) / "observations" / SynthTaskId(0) / SynthEpisodeId(0) /
                           "masks_corrupted"));
   fs::remove_all(o.out);
+}
+
+TEST_F(SynthRun, ExplicitDefaultVariantOptionsGiveTheSameBytes) {
+  // --scene-seed equal to --seed, jitters 1: the same dataset as without them.
+  const fs::path again = TempDir("explicit_defaults");
+  SynthOptions o = Small(again);
+  o.scene_seed = o.seed;
+  o.light_jitter = 1.0;
+  o.camera_jitter = 1.0;
+  RunSynth(o);
+  const std::vector<std::string> diff = DiffTrees(*dir_, again);
+  EXPECT_TRUE(diff.empty()) << "explicit default options changed files:\n" << Join(diff);
+  fs::remove_all(again);
+}
+
+TEST_F(SynthRun, MarksItsFormatVersionAndOlderDatasetsAreAProblem) {
+  const nlohmann::json marker = ReadJsonFile((*dir_ / "idm_dataset.json").string());
+  EXPECT_EQ(marker.at("format_version").get<int>(), SynthFormatVersion());
+  EXPECT_EQ(SynthFormatVersion(), 2);
+  EXPECT_EQ(ReadJsonFile((*dir_ / "synth_config.json").string()).at("format_version"), 2);
+  EXPECT_FALSE(CheckSynthFormat(dir_->string()).has_value());
+
+  // A version 1 dataset: a marker without a version, format_version 1 in synth_config.json.
+  const fs::path old = TempDir("old_format");
+  fs::create_directories(old);
+  WriteJsonFile(
+      (old / "idm_dataset.json").string(),
+      {{"format", "agibot_world"}, {"writer", "StableIDM Toolkit"}, {"layout_version", 1}});
+  nlohmann::json config = ReadJsonFile((*dir_ / "synth_config.json").string());
+  config["format_version"] = 1;
+  WriteJsonFile((old / "synth_config.json").string(), config);
+  const std::optional<DatasetProblem> p = CheckSynthFormat(old.string());
+  ASSERT_TRUE(p.has_value());
+  EXPECT_EQ(fs::path(p->file).filename(), "idm_dataset.json");
+  EXPECT_EQ(p->field, "format_version");
+  EXPECT_EQ(p->found, "1");
+  EXPECT_EQ(p->expected.rfind("2 ", 0), 0u) << p->expected;
+  EXPECT_NE(p->Message().find("idm synth"), std::string::npos) << p->Message();
+  // A marker naming another version.
+  WriteJsonFile((old / "idm_dataset.json").string(), {{"format_version", 3}});
+  ASSERT_TRUE(CheckSynthFormat(old.string()).has_value());
+  EXPECT_EQ(CheckSynthFormat(old.string())->found, "3");
+  // Toolkit roots synth did not write, and foreign roots (no marker), are not synth datasets.
+  fs::remove(old / "synth_config.json");
+  WriteJsonFile(
+      (old / "idm_dataset.json").string(),
+      {{"format", "agibot_world"}, {"writer", "StableIDM Toolkit"}, {"layout_version", 1}});
+  EXPECT_FALSE(CheckSynthFormat(old.string()).has_value());
+  fs::remove(old / "idm_dataset.json");
+  EXPECT_FALSE(CheckSynthFormat(old.string()).has_value());
+  fs::remove_all(old);
+}
+
+TEST(SynthVariant, SceneSeedAndJitterChangeTheSceneNotTheLabelsDeterminism) {
+  SynthOptions base = Small(TempDir("variant"));
+  base.episodes = 2;
+  SynthGenerator gen(base);
+  const SynthEpisode e = gen.Generate(1);
+
+  // Light and camera jitter change only the rendering: same labels, other frames.
+  SynthOptions jittered = base;
+  jittered.light_jitter = 2.5;
+  jittered.camera_jitter = 4;
+  SynthGenerator gen_j(jittered);
+  const SynthEpisode j = gen_j.Generate(1);
+  EXPECT_EQ(j.episode.state_joint, e.episode.state_joint);
+  EXPECT_EQ(j.episode.state_effector, e.episode.state_effector);
+  EXPECT_NE(j.meta["scene"]["light"], e.meta["scene"]["light"]);
+  EXPECT_NE(j.meta["camera"]["true"], e.meta["camera"]["true"]);
+  EXPECT_EQ(j.meta["scene"]["table"], e.meta["scene"]["table"]);
+  int differing = 0;
+  for (size_t t = 0; t < e.frames.size(); ++t) differing += !Same(e.frames[t], j.frames[t]);
+  EXPECT_EQ(differing, static_cast<int>(e.frames.size()));
+  // Zero camera jitter renders with the nominal camera.
+  SynthOptions nominal = base;
+  nominal.camera_jitter = 0;
+  SynthGenerator gen_n(nominal);
+  const SynthEpisode n = gen_n.Generate(1);
+  EXPECT_EQ(n.meta["camera"]["true"], n.meta["camera"]["nominal"]);
+
+  // Another scene seed: another scene (table, room, light, camera noise), the same plan stream;
+  // still a pure function of the options.
+  SynthOptions other = base;
+  other.scene_seed = 1234;
+  SynthGenerator gen_a(other), gen_b(other);
+  const SynthEpisode a = gen_a.Generate(1), b = gen_b.Generate(1);
+  EXPECT_NE(a.meta["scene"], e.meta["scene"]);
+  EXPECT_NE(a.meta["camera"]["true"], e.meta["camera"]["true"]);
+  EXPECT_EQ(a.meta["scene_seed"].get<uint64_t>(), 1234u);
+  EXPECT_EQ(a.meta["seed"].get<uint64_t>(), base.seed);
+  EXPECT_EQ(a.episode.state_joint, b.episode.state_joint);
+  EXPECT_EQ(a.episode.state_effector, b.episode.state_effector);
+  EXPECT_EQ(a.meta, b.meta);
+  ASSERT_EQ(a.frames.size(), b.frames.size());
+  for (size_t t = 0; t < a.frames.size(); ++t) EXPECT_TRUE(Same(a.frames[t], b.frames[t])) << t;
+  EXPECT_EQ(gen_a.SplitOf(1), gen.SplitOf(1));  // splits and corruption follow --seed
+  EXPECT_EQ(gen_a.CorruptedEpisode(1), gen.CorruptedEpisode(1));
+}
+
+// Joint values of arm `side` at frame `t` of a motion.
+Eigen::VectorXd ArmQ(const synth::RobotSetup& setup, const synth::EpisodeMotion& m, int side,
+                     int t) {
+  Eigen::VectorXd q(7);
+  for (int j = 0; j < 7; ++j) q[j] = m.q(t, setup.arm_q[side][j]);
+  return q;
+}
+
+TEST(SynthMotion, TheSameHandPoseGetsTheSameJointsWhateverThePath) {
+  // A plan that visits pose A, goes elsewhere (B, then C far from A), and comes back to A and to
+  // within 0.5 mm of A: the labels at the visits agree although the paths there differ.
+  const RobotModel model = LoadRobot("builtin");
+  const synth::RobotSetup setup = synth::MakeRobotSetup(model, 64, 64);
+  KinematicsData data(model);
+  ForwardKinematics(model, setup.home, &data);
+  for (int side : {0, 1}) {
+    const double y = side == 0 ? 1 : -1;  // inwards is -y for the left arm
+    const Eigen::Vector3d p0 = data.world_from_link[setup.end_link[side]].translation();
+    synth::TaskPlan plan;
+    plan.name = "revisit";
+    const Eigen::Vector3d A = p0 + Eigen::Vector3d(0.12, -0.05 * y, -0.1);
+    auto key = [&](double time, const Eigen::Vector3d& p, double tilt) {
+      synth::ArmKey k;
+      k.time = time;
+      k.position = p;
+      k.tilt = tilt;
+      return k;
+    };
+    plan.arm[side] = {key(0.5, A, 0.3),
+                      key(2.0, A + Eigen::Vector3d(0.1, -0.12 * y, 0.05), 0.1),
+                      key(3.5, A + Eigen::Vector3d(-0.05, 0.08 * y, -0.06), 0.5),
+                      key(5.0, A, 0.3),
+                      key(6.5, A + Eigen::Vector3d(0.1, -0.12 * y, 0.05), 0.1),
+                      key(8.0, A + Eigen::Vector3d(0.0003, 0.0003, -0.0003), 0.3)};
+    plan.duration = 8.5;
+    std::string why;
+    const std::optional<synth::EpisodeMotion> m = synth::SolveMotion(setup, plan, 15.0, 1e-3, &why);
+    ASSERT_TRUE(m) << why;
+    std::vector<int> frames;
+    for (const auto& w : m->waypoints)
+      if (w.side == side) frames.push_back(w.frame);
+    ASSERT_EQ(frames.size(), 6u);
+    const Eigen::VectorXd qa = ArmQ(setup, *m, side, frames[0]);
+    EXPECT_LT((ArmQ(setup, *m, side, frames[3]) - qa).cwiseAbs().maxCoeff(), 1e-9) << side;
+    EXPECT_LT((ArmQ(setup, *m, side, frames[5]) - qa).cwiseAbs().maxCoeff(), 2e-2) << side;
+    EXPECT_LT(
+        (ArmQ(setup, *m, side, frames[4]) - ArmQ(setup, *m, side, frames[1])).cwiseAbs().maxCoeff(),
+        1e-9)
+        << side;
+  }
+}
+
+TEST(SynthMotion, WaypointsWithNearlyTheSamePoseInEpisodesGetNearlyTheSameJoints) {
+  // Over the plans of every template: waypoints of one arm whose targets lie within 2 mm and
+  // 0.02 rad of each other (returns to a pose, idle rests) have joints within 0.05 rad.
+  const RobotModel model = LoadRobot("builtin");
+  const synth::RobotSetup setup = synth::MakeRobotSetup(model, 64, 64);
+  int pairs = 0;
+  for (int tmpl = 0; tmpl < 10; ++tmpl) {
+    synth::Rng scene_rng(synth::StreamSeed(7, tmpl, synth::kStreamScene));
+    synth::Rng task_rng(synth::StreamSeed(7, tmpl, synth::kStreamTask));
+    const synth::TableSpec table = synth::RandomTable(&scene_rng);
+    std::optional<synth::EpisodeMotion> m;
+    for (int attempt = 0; attempt < 20 && !m; ++attempt) {
+      m = synth::SolveMotion(setup, synth::PlanTask(tmpl, setup, table, &task_rng), 15.0);
+    }
+    ASSERT_TRUE(m) << tmpl;
+    const auto& w = m->waypoints;
+    for (size_t i = 0; i < w.size(); ++i) {
+      for (size_t k = i + 1; k < w.size(); ++k) {
+        if (w[i].side != w[k].side || w[i].frame == w[k].frame) continue;
+        const double dp = (w[i].target.translation() - w[k].target.translation()).norm();
+        const double dr =
+            Eigen::AngleAxisd(w[i].target.linear().transpose() * w[k].target.linear()).angle();
+        if (dp > 2e-3 || std::abs(dr) > 0.02) continue;
+        ++pairs;
+        const double dq =
+            (ArmQ(setup, *m, w[i].side, w[i].frame) - ArmQ(setup, *m, w[k].side, w[k].frame))
+                .cwiseAbs()
+                .maxCoeff();
+        EXPECT_LT(dq, 0.05) << "template " << tmpl << " frames " << w[i].frame << " and "
+                            << w[k].frame;
+      }
+    }
+  }
+  EXPECT_GT(pairs, 5);  // the templates revisit poses (rests, lifts back to the approach)
 }
 
 }  // namespace

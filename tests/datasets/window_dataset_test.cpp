@@ -190,9 +190,28 @@ TEST(WindowDataset, LoadsWrittenEpisodesBySplitWithWorkers) {
   EXPECT_GT(std::count(m.begin(), m.end(), 1), 0);
   EXPECT_EQ(std::count_if(m.begin(), m.end(), [](uint8_t v) { return v > 1; }), 0);
   EXPECT_FLOAT_EQ(train.episodes()[0].occupancy[4], ep.occupancy[4]);
+  EXPECT_TRUE(train.episodes()[0].arm_occupancy.empty());  // not in these files
   const WindowDataset eval = WindowDataset::Load(dir.path(), "eval", o);
   EXPECT_EQ(eval.episodes().size(), 1u);
   EXPECT_THROW(WindowDataset::Load(dir.path(), "test", o), InputError);
+}
+
+TEST(WindowDataset, PerArmOccupancyReachesTheCacheUnchangedByResizing) {
+  testing::TempDir dir;
+  EpisodeWriter writer(dir.path());
+  Episode ep = testing::MakeEpisode("327", "e0");
+  for (int t = 0; t < ep.NumFrames(); ++t) {
+    ep.arm_occupancy.push_back(0.02f * t);
+    ep.arm_occupancy.push_back(t < 5 ? 0.0f : 0.1f);
+  }
+  writer.Write(ep, testing::MakeFrames(), testing::MakeMasks());
+  WindowOptions o = Options(2);
+  o.width = 16;  // resized frames and masks
+  o.height = 12;
+  const WindowDataset d = WindowDataset::Load(dir.path(), "", o);
+  ASSERT_EQ(d.episodes().size(), 1u);
+  EXPECT_EQ(d.episodes()[0].arm_occupancy, ep.arm_occupancy);
+  EXPECT_EQ(d.episodes()[0].width, 16);
 }
 
 }  // namespace

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "geometry/action_layout.h"
+#include "geometry/builtin_robot.h"
 #include "geometry/error.h"
 #include "geometry/robot_model.h"
 
@@ -211,6 +213,77 @@ TEST(InverseKinematics, ActiveQRestrictsTheJointsThatMove) {
   const IkResult r = SolveIk(model, model.LinkIndex("a7"), target, q, options);
   EXPECT_TRUE(r.converged);
   EXPECT_EQ(r.q[0], q[0]);
+}
+
+// The built-in robot's left arm (7 joints, redundant for a 6-D pose): with a rest posture the
+// null-space pull resolves the redundancy, so very different starts give the same solution.
+TEST(InverseKinematics, RestPostureMakesTheSolutionAFunctionOfTheTarget) {
+  const RobotModel model = LoadRobot("builtin");
+  const ActionLayout layout = DetectActionLayout(model);
+  std::vector<int> arm;
+  for (const std::string& name : layout.left.joints)
+    arm.push_back(model.joints()[model.JointIndex(name)].q_index);
+  ASSERT_EQ(arm.size(), 7u);
+  const int end = model.LinkIndex("gripper_l_center_link");
+  const Eigen::VectorXd home = NamedPose(model, "home");
+  KinematicsData data(model);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> near(-0.3, 0.3);
+  double spread_without_rest = 0;
+  for (const double orientation_weight : {0.3, 0.0}) {  // full pose, then position only
+    for (int trial = 0; trial < 6; ++trial) {
+      Eigen::VectorXd q_goal = home;
+      for (int qi : arm) q_goal[qi] += near(rng);
+      q_goal = model.ClampQ(q_goal);
+      ForwardKinematics(model, q_goal, &data);
+      const Eigen::Isometry3d target = data.world_from_link[end];
+      // Two starts 1.2 rad apart on every joint.
+      Eigen::VectorXd q_a = home, q_b = home;
+      for (size_t j = 0; j < arm.size(); ++j) {
+        const double d = (j + trial) % 2 == 0 ? 0.6 : -0.6;
+        q_a[arm[j]] += d;
+        q_b[arm[j]] -= d;
+      }
+      IkOptions options;
+      options.active_q = arm;
+      options.orientation_weight = orientation_weight;
+      options.max_iterations = 400;
+      options.q_rest = home;
+      const IkResult a = SolveIk(model, end, target, q_a, options);
+      const IkResult b = SolveIk(model, end, target, q_b, options);
+      ASSERT_TRUE(a.converged) << "trial " << trial << " w " << orientation_weight;
+      ASSERT_TRUE(b.converged) << "trial " << trial << " w " << orientation_weight;
+      EXPECT_LT((a.q - b.q).cwiseAbs().maxCoeff(), 1e-3)
+          << "trial " << trial << " w " << orientation_weight;
+      for (int i = 0; i < a.q.size(); ++i) {
+        EXPECT_GE(a.q[i], model.QLower()[i]);
+        EXPECT_LE(a.q[i], model.QUpper()[i]);
+      }
+      // Without the rest posture the start decides where on the self-motion the solver stops.
+      options.q_rest.resize(0);
+      const IkResult a0 = SolveIk(model, end, target, q_a, options);
+      const IkResult b0 = SolveIk(model, end, target, q_b, options);
+      if (a0.converged && b0.converged) {
+        spread_without_rest = std::max(spread_without_rest, (a0.q - b0.q).cwiseAbs().maxCoeff());
+      }
+    }
+  }
+  EXPECT_GT(spread_without_rest, 0.05);
+}
+
+TEST(InverseKinematics, RestPostureOfTheWrongSizeOrABadGainIsAnInputError) {
+  const RobotModel model = Parse(kTwoLink);
+  Eigen::Isometry3d target = Eigen::Isometry3d::Identity();
+  target.translation() = Eigen::Vector3d(0.6, 0.9, 0);
+  IkOptions options;
+  options.orientation_weight = 0;
+  options.q_rest = Eigen::VectorXd::Zero(3);
+  EXPECT_THROW(SolveIk(model, model.LinkIndex("tool"), target, Eigen::Vector2d(0.1, 0.5), options),
+               InputError);
+  options.q_rest = Eigen::VectorXd::Zero(2);
+  options.null_space_gain = 0;
+  EXPECT_THROW(SolveIk(model, model.LinkIndex("tool"), target, Eigen::Vector2d(0.1, 0.5), options),
+               InputError);
 }
 
 }  // namespace
