@@ -6,6 +6,7 @@
 #include <string>
 
 #include <Eigen/Cholesky>
+#include <Eigen/SVD>
 
 #include "geometry/error.h"
 
@@ -157,14 +158,22 @@ IkResult SolveIk(const RobotModel& model, int end_link, const Eigen::Isometry3d&
       const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt = A.ldlt();
       step = Ja.transpose() * ldlt.solve(e);
       if (rest) {
-        // Secondary objective in the null space of the (damped) task Jacobian:
-        // (I - J^+ J) k (q_rest - q), J^+ = J^T (J J^T + lambda^2 I)^-1, joints held on a limit
-        // excluded.
+        // Secondary objective in the null space of the task Jacobian: (I - J^+ J) k (q_rest - q),
+        // joints held on a limit excluded. The projector is the exact one (right singular
+        // vectors of the non-zero singular values): a damped J^+ would leak a share of the pull
+        // into the task and leave a steady task error.
         Eigen::VectorXd pull = Eigen::VectorXd::Zero(static_cast<int>(active.size()));
         for (size_t i = 0; i < active.size(); ++i) {
           if (use[i]) pull[static_cast<int>(i)] = q_rest[active[i]] - result.q[active[i]];
         }
-        const Eigen::VectorXd null = pull - Ja.transpose() * ldlt.solve(Ja * pull);
+        const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Ja, Eigen::ComputeFullV);
+        const Eigen::VectorXd& sigma = svd.singularValues();
+        Eigen::VectorXd null = pull;
+        for (int r = 0; r < sigma.size(); ++r) {
+          if (sigma[r] > 1e-9 * std::max(1.0, sigma[0])) {
+            null -= svd.matrixV().col(r) * svd.matrixV().col(r).dot(pull);
+          }
+        }
         null_residual = null.norm();
         step += k * null;
       }

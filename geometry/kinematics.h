@@ -52,7 +52,8 @@ struct IkOptions {
   bool respect_limits = true;
   /// Rest posture (size num_q; empty = none). With it, every iteration adds the secondary step
   /// (I - J^+ J) k (q_rest - q) in the null space of the task Jacobian (active joints not held
-  /// on a limit), and the solver runs until that step is small too, so the solution is the
+  /// on a limit; the exact projector from the SVD of J, undamped, so the pull leaves no steady
+  /// task error), and the solver runs until that step is small too, so the solution is the
   /// locally closest one to q_rest among those reaching the target: for a redundant arm it is a
   /// function of the target rather than of q_init (within one IK branch).
   Eigen::VectorXd q_rest;

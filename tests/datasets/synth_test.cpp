@@ -357,7 +357,9 @@ TEST(Synth, OccupancyCoversTheTruncationBand) {
   o.corrupt_fraction = 0;
   const SynthSummary s = RunSynth(o);
   const OccupancyHistogram& h = s.histogram;
-  EXPECT_LT(h.min, 0.05);
+  // Format 2 (IK from the rest posture) moved the least-occupied frame of this run from below 5 %
+  // to 5.5 % (over 40 episodes at seed 0 it is 0.15 %): the bound is 6 %.
+  EXPECT_LT(h.min, 0.06);
   EXPECT_GT(h.max, 0.2);
   EXPECT_GE(s.heavy_fraction, 0.2);
   EXPECT_LE(s.heavy_fraction, 0.6);
@@ -457,7 +459,7 @@ TEST(SynthVariant, SceneSeedAndJitterChangeTheSceneNotTheLabelsDeterminism) {
   EXPECT_EQ(a.meta["seed"].get<uint64_t>(), base.seed);
   EXPECT_EQ(a.episode.state_joint, b.episode.state_joint);
   EXPECT_EQ(a.episode.state_effector, b.episode.state_effector);
-  EXPECT_EQ(a.meta, b.meta);
+  EXPECT_EQ(a.meta.dump(), b.meta.dump());  // (NaN gripper keys: compare the text)
   ASSERT_EQ(a.frames.size(), b.frames.size());
   for (size_t t = 0; t < a.frames.size(); ++t) EXPECT_TRUE(Same(a.frames[t], b.frames[t])) << t;
   EXPECT_EQ(gen_a.SplitOf(1), gen.SplitOf(1));  // splits and corruption follow --seed
