@@ -4,8 +4,11 @@
 //                     [--figures DIR] [--notes FILE] [--wall-s S] [--command TEXT]
 //
 // OUT/runs/seed-S/MODEL/ holds train/ (idm train), eval-masks/ and eval-masks_corrupted/ (idm eval
-// with the clean and the corrupted masks), geomerr/ and smooth/ (summary.json each); OUT/figures/
-// holds idm figures' index.json; OUT/timings.tsv the wall time of every step. Every number in the
+// with the clean and the corrupted masks), geomerr/ and smooth/ (summary.json each);
+// OUT/reference/constant/eval-masks/ the constant reference predictor's eval (idm eval
+// --reference constant: the mean training pose), the floor every distance is also given
+// relative to; OUT/figures/ holds idm figures' index.json; OUT/timings.tsv the wall time of
+// every step. Every number in the
 // file is read from those outputs; the only constants are the paper's own numbers (Tables 1 and
 // 2 of ../shared/paper/stableidm.tex), printed beside ours for reference. The "claims" section
 // evaluates the paper's claims on our numbers and says for each whether it holds here.
@@ -17,6 +20,7 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -35,6 +39,10 @@ using nlohmann::json;
 using namespace idm;
 
 namespace {
+
+// The constant reference predictor's eval folder under OUT (bench/reproduce_tables.sh).
+const char* const kConstantDir = "reference/constant/eval-masks";
+const char* const kConstantLabel = "*Constant (mean training pose)*";
 
 const std::vector<std::string> kMethods = {"resnet", "anypos", "vidar", "stableidm"};
 const std::vector<std::string> kAblations = {"stableidm-no-refinement", "stableidm-no-dfa",
@@ -258,6 +266,13 @@ int main(int argc, char** argv) {
     for (const std::string& m : kAblations)
       if (!runs.count(m)) ThrowInputError(runs_dir.string(), m, "a run of every model", "missing");
 
+    // The constant reference (optional): OUT/reference/constant/eval-masks/metrics.json.
+    std::optional<EvalMetrics> constant;
+    {
+      const fs::path cm = fs::path(root) / kConstantDir / "metrics.json";
+      if (fs::exists(cm)) constant = MetricsFromJson(ReadJsonFile(cm.string()), cm.string());
+    }
+
     // Wall time per step from timings.tsv.
     std::map<std::string, double> train_s;
     double total_train = 0, total_eval = 0, total_other = 0;
@@ -303,7 +318,12 @@ int main(int argc, char** argv) {
     md << "- Data: `idm synth` (" << (mode == "full" ? "the default benchmark" : "tiny") << "), "
        << "eval split " << ref.clean.all.frames << " frames: " << ref.clean.light.frames
        << " light (arm occupancy > " << Num(100 * ref.clean.options.heavy_threshold, 0) << " %), "
-       << ref.clean.heavy.frames << " heavy; " << ref.corrupted.severe.frames
+       << ref.clean.heavy.frames << " heavy ("
+       << (ref.clean.arm_occupancy_frames > 0
+               ? std::to_string(ref.clean.heavy_visible.frames) + " with both arms visible, " +
+                     std::to_string(ref.clean.absent.frames) + " with an arm absent"
+               : std::string("heavy-visible / absent unknown: no per-arm occupancy"))
+       << "); " << ref.corrupted.severe.frames
        << " frames with a corrupted mask in `masks_corrupted/`.\n";
     md << "- Training: every model " << steps
        << " steps with the same data, schedule and seed (idm train defaults otherwise); seeds: ";
@@ -324,25 +344,76 @@ int main(int argc, char** argv) {
           "values.\n\n";
 
     // --- Table 1 -----------------------------------------------------------------------------
-    auto table1 = [&](bool paper) {
+    // Ours: light / heavy / heavy-visible / absent (acc, acc-per-dim, distance); each distance
+    // also as a ratio to the constant reference's in the same subset.
+    struct Bucket {
+      const char* name;
+      const SubsetMetrics& (*get)(const EvalMetrics&);
+    };
+    const Bucket buckets[4] = {
+        {"light", [](const EvalMetrics& m) -> const SubsetMetrics& { return m.light; }},
+        {"heavy", [](const EvalMetrics& m) -> const SubsetMetrics& { return m.heavy; }},
+        {"heavy-visible",
+         [](const EvalMetrics& m) -> const SubsetMetrics& { return m.heavy_visible; }},
+        {"absent", [](const EvalMetrics& m) -> const SubsetMetrics& { return m.absent; }}};
+    // n/a for an empty (or unknown) subset, else the statistic over seeds.
+    auto subset_stat = [&](const std::string& m, const Bucket& b, auto value) {
+      Stat st;
+      for (const Run& r : runs.at(m)) {
+        const SubsetMetrics& x = b.get(r.clean);
+        if (x.frames > 0) st.Add(value(x));
+      }
+      return st;
+    };
+    auto na_cell = [](const Stat& st) { return st.n() == 0 ? std::string("n/a") : Cell(st); };
+    auto ours_table1 = [&]() {
+      md << "| Method";
+      for (const Bucket& b : buckets) {
+        md << " | " << b.name << " acc ↑ | " << b.name << " acc-per-dim ↑ | " << b.name
+           << " distance ↓";
+      }
+      md << " |\n|---";
+      for (int k = 0; k < 12; ++k) md << "|---:";
+      md << "|\n";
+      if (constant) {
+        md << "| " << kConstantLabel;
+        for (const Bucket& b : buckets) {
+          const SubsetMetrics& x = b.get(*constant);
+          if (x.frames == 0) {
+            md << " | n/a | n/a | n/a";
+          } else {
+            md << " | " << Num(x.acc) << " | " << Num(x.acc_per_dim) << " | " << Num(x.l1);
+          }
+        }
+        md << " |\n";
+      }
+      auto row = [&](const std::string& m) {
+        md << "| " << Label(m);
+        for (const Bucket& b : buckets) {
+          const Stat l1 = subset_stat(m, b, [](const SubsetMetrics& x) { return x.l1; });
+          md << " | " << na_cell(subset_stat(m, b, [](const SubsetMetrics& x) { return x.acc; }))
+             << " | "
+             << na_cell(subset_stat(m, b, [](const SubsetMetrics& x) { return x.acc_per_dim; }))
+             << " | " << na_cell(l1);
+          if (constant && l1.n() > 0 && b.get(*constant).frames > 0 && b.get(*constant).l1 > 0) {
+            md << " (" << Num(l1.mean() / b.get(*constant).l1, 2) << "× constant)";
+          }
+        }
+        md << " |\n";
+      };
+      for (const std::string& m : kMethods) row(m);
+      md << "| *Ablations* |";
+      for (int k = 0; k < 12; ++k) md << " |";
+      md << "\n";
+      for (const std::string& m : kAblations) row(m);
+      md << "\n";
+    };
+    auto paper_table1 = [&]() {
       md << "| Method | light acc ↑ | light acc-per-dim ↑ | light distance ↓ | heavy acc ↑ | heavy "
             "acc-per-dim ↑ | heavy distance ↓ |\n|---|---:|---:|---:|---:|---:|---:|\n";
       auto row = [&](const std::string& m) {
         md << "| " << Label(m);
-        if (paper) {
-          for (double v : PaperTable1().at(m)) md << " | " << Num(v);
-        } else {
-          Stat c[6];
-          for (const Run& r : runs.at(m)) {
-            c[0].Add(r.clean.light.acc);
-            c[1].Add(r.clean.light.acc_per_dim);
-            c[2].Add(r.clean.light.l1);
-            c[3].Add(r.clean.heavy.acc);
-            c[4].Add(r.clean.heavy.acc_per_dim);
-            c[5].Add(r.clean.heavy.l1);
-          }
-          for (const Stat& s : c) md << " | " << Cell(s);
-        }
+        for (double v : PaperTable1().at(m)) md << " | " << Num(v);
         md << " |\n";
       };
       for (const std::string& m : kMethods) row(m);
@@ -351,10 +422,72 @@ int main(int argc, char** argv) {
       md << "\n";
     };
     md << "## Table 1: methods and ablations under light and heavy truncation\n\n"
-       << "Ours (eval split, clean masks, `idm eval`):\n\n";
-    table1(false);
-    md << "The paper's Table 1 (AgiBot World), for reference:\n\n";
-    table1(true);
+       << "Ours (eval split, clean masks, `idm eval`). Light and heavy are the paper's buckets "
+          "(arm occupancy > / ≤ "
+       << Num(100 * ref.clean.options.heavy_threshold, 0)
+       << " %); heavy is split into *heavy-visible* (both arms partly in the image) and *absent* "
+          "(at least one arm entirely outside it, per-arm occupancy 0: nothing in the image "
+          "determines that arm's joints; docs/DIAGNOSTICS.md). n/a: no such frames, or no "
+          "per-arm occupancy in the predictions. ";
+    if (constant) {
+      md << "The first row is the constant reference predictor (`idm eval --reference "
+            "constant`: the mean training pose for every frame), the floor of every column; "
+            "\"× constant\" is a model's distance over the constant's in the same bucket "
+            "(below 1: better than predicting the mean pose).\n\n";
+    } else {
+      md << "No constant reference eval under `" << (fs::path(root) / kConstantDir).generic_string()
+         << "`, so no floor row.\n\n";
+    }
+    ours_table1();
+    md << "The paper's Table 1 (AgiBot World, light and heavy only), for reference:\n\n";
+    paper_table1();
+
+    // Per visible arm: the distance of each arm's 8 dimensions over the frames where it is in
+    // the image, in heavy-visible and absent frames (the arm that is in the image).
+    if (ref.clean.arm_occupancy_frames > 0) {
+      md << "### Table 1b: distance of the visible arm (left dims 0-7, right dims 8-15)\n\n"
+         << "Mean L1 over an arm's 8 dimensions, over the bucket's frames where that arm is "
+            "visible (per-arm occupancy > 0); in *absent* frames this scores the arm that is in "
+            "the image.\n\n"
+         << "| Method | heavy-visible left ↓ | heavy-visible right ↓ | absent: left visible ↓ | "
+            "absent: right visible ↓ |\n|---|---:|---:|---:|---:|\n";
+      auto arm_cells = [&](auto get_value) {
+        for (int k = 0; k < 4; ++k) {
+          md << " | " << get_value(k);
+        }
+        md << " |\n";
+      };
+      const auto arm_of = [](const EvalMetrics& m, int k) -> const MetricValues& {
+        const SubsetMetrics& x = k < 2 ? m.heavy_visible : m.absent;
+        return k % 2 == 0 ? x.left : x.right;
+      };
+      if (constant) {
+        md << "| " << kConstantLabel;
+        arm_cells([&](int k) {
+          const MetricValues& v = arm_of(*constant, k);
+          return v.frames > 0 ? Num(v.l1) : std::string("n/a");
+        });
+      }
+      std::vector<std::string> all_models = kMethods;
+      all_models.insert(all_models.end(), kAblations.begin(), kAblations.end() - 1);
+      for (const std::string& m : all_models) {
+        md << "| " << Label(m);
+        arm_cells([&](int k) {
+          Stat st;
+          for (const Run& r : runs.at(m)) {
+            const MetricValues& v = arm_of(r.clean, k);
+            if (v.frames > 0) st.Add(v.l1);
+          }
+          std::string c = na_cell(st);
+          if (constant && st.n() > 0 && arm_of(*constant, k).frames > 0 &&
+              arm_of(*constant, k).l1 > 0) {
+            c += " (" + Num(st.mean() / arm_of(*constant, k).l1, 2) + "×)";
+          }
+          return c;
+        });
+      }
+      md << "\n";
+    }
 
     // --- Table 2 -----------------------------------------------------------------------------
     md << "## Table 2: severe mask failures vs all frames\n\n"
@@ -443,13 +576,27 @@ int main(int argc, char** argv) {
       for (const Run& r : runs.at(m)) s.Add(get(r));
       return s.mean();
     };
-    auto heavy_acc = [](const Run& r) { return r.clean.heavy.acc_per_dim; };
+    // Claims comparing models under heavy truncation use heavy-visible when every run has it
+    // (frames where an arm is absent say nothing about what a model reads from the image).
+    bool visible = true;
+    for (const auto& [m, rs] : runs)
+      for (const Run& r : rs) visible = visible && r.clean.heavy_visible.frames > 0;
+    const std::string hv = visible ? "heavy-visible" : "heavy";
+    const auto heavy_of = [visible](const EvalMetrics& m) -> const SubsetMetrics& {
+      return visible ? m.heavy_visible : m.heavy;
+    };
+    auto heavy_acc = [&](const Run& r) { return heavy_of(r.clean).acc_per_dim; };
     auto light_acc = [](const Run& r) { return r.clean.light.acc_per_dim; };
-    auto heavy_l1 = [](const Run& r) { return r.clean.heavy.l1; };
+    auto heavy_l1 = [&](const Run& r) { return heavy_of(r.clean).l1; };
     md << "\n## The paper's claims on this benchmark\n\n"
        << "Each line is computed from the tables above (acc-per-dim, since acc is often 0 after "
           "short training; means over seeds). \"Holds\" means the inequality holds on these "
-          "numbers; with one seed and differences below the seed spread it is not evidence.\n\n";
+          "numbers; with one seed and differences below the seed spread it is not evidence. "
+          "Heavy truncation here means the "
+       << hv << " frames"
+       << (visible ? " (heavy frames with both arms in the image)"
+                   : " (no per-arm occupancy: heavy-visible unknown)")
+       << ".\n\n";
     auto claim = [&](const std::string& text, bool holds, const std::string& numbers) {
       md << "- " << (holds ? "**Holds**" : "**Does not hold**") << ": " << text << " (" << numbers
          << ").\n";
@@ -462,7 +609,7 @@ int main(int argc, char** argv) {
         const double v = mean_of(m, heavy_acc);
         if (v > best) best = v, best_m = m;
       }
-      claim("StableIDM has the best heavy-truncation acc-per-dim of the methods", s > best,
+      claim("StableIDM has the best " + hv + " acc-per-dim of the methods", s > best,
             "StableIDM " + Num(s) + ", best baseline " + Label(best_m) + " " + Num(best));
       const double sl = mean_of("stableidm", light_acc);
       double bestl = -1;
@@ -472,15 +619,14 @@ int main(int argc, char** argv) {
             "StableIDM " + Num(sl) + ", best baseline " + Num(bestl));
       const double dh = s - mean_of("stableidm-no-dfa", heavy_acc);
       const double dl = sl - mean_of("stableidm-no-dfa", light_acc);
-      claim(
-          "DFA helps more under heavy than under light truncation (acc-per-dim gain of "
-          "StableIDM over w/o DFA)",
-          dh > dl && dh > 0, "heavy gain " + Num(dh) + ", light gain " + Num(dl));
+      claim("DFA helps more under " + hv +
+                " than under light truncation (acc-per-dim gain of StableIDM over w/o DFA)",
+            dh > dl && dh > 0, "heavy gain " + Num(dh) + ", light gain " + Num(dl));
       for (const std::string& m : {"stableidm-no-refinement", "stableidm-no-dfa",
                                    "stableidm-no-tdr", "stableidm-no-mask"}) {
         const double v = mean_of(m, heavy_acc);
-        claim("removing a part loses heavy acc-per-dim: " + Label(m) + " below StableIDM", v < s,
-              Label(m) + " " + Num(v) + ", StableIDM " + Num(s));
+        claim("removing a part loses " + hv + " acc-per-dim: " + Label(m) + " below StableIDM",
+              v < s, Label(m) + " " + Num(v) + ", StableIDM " + Num(s));
       }
       const double drop_s = mean_of("stableidm", heavy_l1) /
                             mean_of("stableidm", [](const Run& r) { return r.clean.light.l1; });
@@ -489,11 +635,27 @@ int main(int argc, char** argv) {
         drop_b = std::min(drop_b, mean_of(m, heavy_l1) /
                                       mean_of(m, [](const Run& r) { return r.clean.light.l1; }));
       }
-      claim(
-          "StableIDM's distance grows least from light to heavy truncation (ratio heavy / "
-          "light)",
-          drop_s < drop_b,
-          "StableIDM " + Num(drop_s, 2) + "x, best baseline " + Num(drop_b, 2) + "x");
+      claim("StableIDM's distance grows least from light to " + hv + " truncation (ratio " + hv +
+                " / light)",
+            drop_s < drop_b,
+            "StableIDM " + Num(drop_s, 2) + "x, best baseline " + Num(drop_b, 2) + "x");
+      // The floor: a model that does not beat the mean training pose has learnt nothing the
+      // image determines in that bucket.
+      if (constant) {
+        for (const char* bucket : {"light", "heavy-visible"}) {
+          const bool light = std::string(bucket) == "light";
+          if (!light && !visible) continue;
+          const double c = light ? constant->light.l1 : constant->heavy_visible.l1;
+          const double v = mean_of("stableidm", [&](const Run& r) {
+            return light ? r.clean.light.l1 : r.clean.heavy_visible.l1;
+          });
+          claim(std::string("StableIDM's ") + bucket +
+                    " distance is below the constant reference's (the mean training pose)",
+                std::isfinite(v) && v < c,
+                "StableIDM " + Num(v) + ", constant " + Num(c) +
+                    (c > 0 ? " (" + Num(v / c, 2) + "×)" : ""));
+        }
+      }
       const double sev = mean_of("stableidm", [](const Run& r) { return r.severe_heavy.l1; });
       const double ctl = mean_of("stableidm", [](const Run& r) { return r.clean_severe_heavy.l1; });
       const double all = mean_of("stableidm", [](const Run& r) { return r.corrupted.heavy.l1; });

@@ -6,7 +6,8 @@
 #   idm synth    the default benchmark (100 episodes, ten tasks, 80/20 split, 20 % with corrupted masks)
 #   idm train    all eight models of Table 1, identical data, schedule and seed (per seed)
 #   idm eval     each run on the eval split, with the clean masks (Table 1) and with masks_corrupted
-#                (Table 2: the severe-mask-failure frames vs all frames)
+#                (Table 2: the severe-mask-failure frames vs all frames); --reference constant:
+#                the mean training pose for every eval frame, Table 1's floor row
 #   idm geomerr  3D end-effector errors and swept-volume IoU of every model
 #   idm smooth   smoothness (SPARC, LDLJ, jitter) of predicted vs ground-truth trajectories
 #   idm figures  the paper's figures over all models
@@ -54,7 +55,7 @@ while [[ $# -gt 0 ]]; do
     --writer) WRITER=$2; shift ;;
     --results) RESULTS=$2; shift ;;
     --build) BUILD=$2; shift ;;
-    -h|--help) sed -n 2,29p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,28p "$0"; exit 0 ;;
     *) echo "reproduce_tables.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -126,6 +127,14 @@ T_START=$(date +%s)
 
 log "mode $MODE: out $OUT, $STEPS steps, seeds 0..$((SEEDS - 1)) for $SEED_MODELS, seed 0 for the others"
 timed synth data "$IDM" synth --out "$DATA" --seed 0 "${SYNTH[@]}"
+
+# The constant reference predictor (no training): Table 1's floor row and the "x constant" ratios.
+REF=$OUT/reference/constant/eval-masks
+if [[ ! -f $REF/metrics.json ]]; then
+  log "eval reference constant (mean training pose)"
+  timed eval reference/constant "$IDM" eval --reference constant --data "$DATA" --out "$REF" \
+    "${EVAL[@]}"
+fi
 
 has_seeds() { [[ ",$SEED_MODELS," == *",$1,"* ]]; }
 RUNS=()

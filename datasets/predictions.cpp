@@ -1,6 +1,7 @@
 #include "datasets/predictions.h"
 
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "datasets/agibot_layout.h"
@@ -19,7 +20,16 @@ std::string Num(int64_t v) { return std::to_string(v); }
 }  // namespace
 
 void Predictions::AddRow(int episode_index, int frame_index, float occupancy_value, bool corrupted,
-                         const float* gt_action, const float* pred_action, const float* weights) {
+                         const float* gt_action, const float* pred_action, const float* weights,
+                         const float* arm) {
+  if (arm != nullptr && arm_occupancy.empty()) {
+    arm_occupancy.assign(2 * frame.size(), std::numeric_limits<float>::quiet_NaN());
+  }
+  if (!arm_occupancy.empty()) {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    arm_occupancy.push_back(arm ? arm[0] : nan);
+    arm_occupancy.push_back(arm ? arm[1] : nan);
+  }
   episode.push_back(episode_index);
   frame.push_back(frame_index);
   occupancy.push_back(occupancy_value);
@@ -33,6 +43,11 @@ void Predictions::AddRow(int episode_index, int frame_index, float occupancy_val
     IDM_ASSERT(weights != nullptr);
     dfa_weights.insert(dfa_weights.end(), weights, weights + NumAngles());
   }
+}
+
+bool Predictions::HasArmOccupancy(int64_t r) const {
+  return static_cast<size_t>(2 * r + 1) < arm_occupancy.size() &&
+         std::isfinite(arm_occupancy[2 * r]) && std::isfinite(arm_occupancy[2 * r + 1]);
 }
 
 int Predictions::FindEpisode(const std::string& task, const std::string& id) const {
@@ -74,6 +89,7 @@ void Predictions::Check(const std::string& source) const {
   check_size("gt", gt.size(), n * action_dim);
   check_size("pred", pred.size(), n * action_dim);
   check_size("dfa_weights", dfa_weights.size(), n * dfa_angles_deg.size());
+  if (!arm_occupancy.empty()) check_size("arm_occupancy", arm_occupancy.size(), 2 * n);
   std::vector<bool> seen(episode_id.size(), false);
   for (size_t r = 0; r < n; ++r) {
     const int e = episode[r];
@@ -97,6 +113,16 @@ void Predictions::Check(const std::string& source) const {
     if (!std::isfinite(occupancy[r]) || occupancy[r] < 0.f || occupancy[r] > 1.f) {
       ThrowInputError(source, "occupancy", "finite values in [0,1]",
                       std::to_string(occupancy[r]) + " at row " + Num(r));
+    }
+    if (!arm_occupancy.empty()) {
+      const float l = arm_occupancy[2 * r], rr = arm_occupancy[2 * r + 1];
+      const bool unknown = std::isnan(l) && std::isnan(rr);
+      const auto ok = [](float v) { return std::isfinite(v) && v >= 0.f && v <= 1.f; };
+      if (!unknown && !(ok(l) && ok(rr))) {
+        ThrowInputError(source, "arm_occupancy",
+                        "values in [0,1] per arm (or NaN for both arms: unknown)",
+                        std::to_string(l) + ", " + std::to_string(rr) + " at row " + Num(r));
+      }
     }
     for (int d = 0; d < action_dim; ++d) {
       if (!std::isfinite(gt[r * action_dim + d]) || !std::isfinite(pred[r * action_dim + d])) {
@@ -152,6 +178,9 @@ void WritePredictions(const std::string& path, const Predictions& p) {
     f.Write("frames/gt", {n, d}, h5::Type::kFloat32, p.gt.data());
     f.Write("frames/pred", {n, d}, h5::Type::kFloat32, p.pred.data());
     f.Write("frames/dfa_weights", {n, a}, h5::Type::kFloat32, p.dfa_weights.data());
+    // [N, 2], or [0, 2] when no frame has per-arm occupancy.
+    f.Write("frames/arm_occupancy", {p.arm_occupancy.empty() ? 0 : n, 2}, h5::Type::kFloat32,
+            p.arm_occupancy.data());
     f.Close();
   });
 }
@@ -164,8 +193,8 @@ Predictions ReadPredictions(const std::string& path) {
                     f.HasDataset("format") ? "\"" + f.ReadString("format") + "\"" : "missing");
   }
   const auto version = f.ReadInt64("version");
-  if (version.size() != 1 || version[0] != kPredictionsFormatVersion) {
-    ThrowInputError(path, "version", "format version " + Num(kPredictionsFormatVersion),
+  if (version.size() != 1 || version[0] < 1 || version[0] > kPredictionsFormatVersion) {
+    ThrowInputError(path, "version", "format version 1 to " + Num(kPredictionsFormatVersion),
                     version.empty() ? "missing" : Num(version[0]));
   }
   Predictions p;
@@ -222,6 +251,16 @@ Predictions ReadPredictions(const std::string& path) {
   p.gt = f.ReadFloat("frames/gt");
   p.pred = f.ReadFloat("frames/pred");
   p.dfa_weights = f.ReadFloat("frames/dfa_weights");
+  if (version[0] >= 2) {
+    // [N, 2], or [0, 2]: unknown for every frame.
+    const auto info = f.Info("frames/arm_occupancy");
+    if (info.shape.size() != 2 || info.shape[1] != 2 ||
+        (info.shape[0] != n && info.shape[0] != 0)) {
+      ThrowInputError(path, "frames/arm_occupancy", "shape [" + Num(n) + ", 2] or [0, 2]",
+                      h5::ShapeString(info.shape));
+    }
+    p.arm_occupancy = f.ReadFloat("frames/arm_occupancy");
+  }
   p.Check(path);
   return p;
 }

@@ -12,7 +12,8 @@
 
 namespace idm {
 
-inline constexpr int kPredictionsFormatVersion = 1;
+/// Version 2 added frames/arm_occupancy; version 1 files still read (arm_occupancy empty).
+inline constexpr int kPredictionsFormatVersion = 2;
 
 struct Predictions {
   // Metadata.
@@ -38,13 +39,22 @@ struct Predictions {
   std::vector<float> gt;                ///< N x action_dim, ground-truth action (0 if unknown)
   std::vector<float> pred;              ///< N x action_dim, predicted action
   std::vector<float> dfa_weights;       ///< N x A, w_t (empty when A = 0)
+  /// N x 2 (left, right) per-arm pixel occupancy of the clean mask in [0,1], 0 = that arm is
+  /// entirely outside the image; a row of two NaN = unknown for that frame. Empty = unknown for
+  /// every frame (version 1 files, datasets without per-arm occupancy, real data).
+  std::vector<float> arm_occupancy;
 
   int64_t NumFrames() const { return static_cast<int64_t>(frame.size()); }
   int NumEpisodes() const { return static_cast<int>(episode_id.size()); }
   int NumAngles() const { return static_cast<int>(dfa_angles_deg.size()); }
-  /// Appends a row; gt may be nullptr (has_gt = 0, zeros); weights nullptr when A = 0.
+  /// Appends a row; gt may be nullptr (has_gt = 0, zeros); weights nullptr when A = 0;
+  /// arm (left, right occupancy) nullptr when unknown for this frame (arm_occupancy stays empty
+  /// while no row has one; rows before the first known one get NaN NaN).
   void AddRow(int episode_index, int frame_index, float occupancy_value, bool corrupted,
-              const float* gt_action, const float* pred_action, const float* weights);
+              const float* gt_action, const float* pred_action, const float* weights,
+              const float* arm = nullptr);
+  /// True when arm_occupancy holds a known (finite) pair for row r.
+  bool HasArmOccupancy(int64_t r) const;
   /// Index of (task, episode id) in the episode table, -1 when absent.
   int FindEpisode(const std::string& task, const std::string& id) const;
   /// Row range [begin, end) of episode e (rows are grouped by episode).
@@ -52,14 +62,14 @@ struct Predictions {
 
   /// Throws InputError(source, field, expected, found) when sizes disagree, an episode index is
   /// out of range, rows are not grouped by episode with ascending frames, a weight row does not
-  /// sum to 1 (+-1e-3) or a value is not finite.
+  /// sum to 1 (+-1e-3), a value is not finite (arm_occupancy: in [0,1], or NaN for both arms).
   void Check(const std::string& source) const;
 };
 
 /// Writes atomically (temp file + rename). Layout: see docs/FORMATS.md.
 void WritePredictions(const std::string& path, const Predictions& predictions);
-/// Reads and Check()s. Throws InputError(path, key, ...) for a missing key, wrong shape or another
-/// format version.
+/// Reads and Check()s version 1 and 2 files (version 1: arm_occupancy empty). Throws
+/// InputError(path, key, ...) for a missing key, wrong shape or another format version.
 Predictions ReadPredictions(const std::string& path);
 
 /// Checks that every episode of `predictions` exists in the dataset at `dataset_root` and that

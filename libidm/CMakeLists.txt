@@ -1,3 +1,11 @@
+# Torch-free evaluation parts: the files every evaluation writes (eval/eval_output.h) and the
+# reference predictors (eval/reference.h, `idm eval --reference`). libidm's Evaluate uses them.
+idm_add_library(NAME eval_reference
+  SRCS eval/eval_output.cpp
+       eval/reference.cpp
+  PUBLIC_DEPS idm::datasets
+  PRIVATE_DEPS spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads)
+
 # libidm: models, training and inference (libtorch). The only library that includes torch headers.
 idm_add_library(NAME libidm
   SRCS torch_runtime.cpp
@@ -13,7 +21,7 @@ idm_add_library(NAME libidm
        infer/predictor.cpp
        eval/evaluate.cpp
        annotate/annotate.cpp
-  PUBLIC_DEPS idm::datasets
+  PUBLIC_DEPS idm::datasets idm::eval_reference
   PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}
   PCH <torch/torch.h> <torch/script.h>)
 target_compile_options(idm_libidm PRIVATE ${TORCH_CXX_FLAGS})

@@ -372,6 +372,21 @@ std::string CaseId(size_t i) {
   return buf;
 }
 
+}  // namespace
+
+const std::vector<std::pair<std::string, std::string>>& ReportSubsetColumns() {
+  static const std::vector<std::pair<std::string, std::string>> columns = {
+      {"all", "all"},
+      {"light", "light"},
+      {"heavy", "heavy"},
+      {"heavy_visible", "heavy visible"},
+      {"absent", "absent (an arm outside)"},
+      {"severe", "severe"}};
+  return columns;
+}
+
+namespace {
+
 std::string IndexHtml(const ReportInput& in) {
   std::ostringstream h;
   h << PageHead(in.title + " - summary");
@@ -384,13 +399,16 @@ std::string IndexHtml(const ReportInput& in) {
   h << "<p class=\"note\">acc: share of frames with every dimension within tolerance; acc/dim: "
        "mean per-dimension within-tolerance rate; L1: mean summed |pred - gt| (rad for joints, "
        "[0,1] for grippers). Click a column to sort.</p>\n";
-  std::vector<std::string> subsets = {"all", "light", "heavy", "severe"};
+  const auto& columns = ReportSubsetColumns();
+  h << "<p class=\"note\">heavy visible: heavy frames with both arms partly in the image; "
+       "absent: heavy frames with at least one arm entirely outside it (per-arm occupancy 0); "
+       "n/a: no such frames, or no per-arm occupancy in the predictions.</p>\n";
   h << "<table class=\"sortable-table\" id=\"metrics-table\">\n<thead><tr><th rowspan=\"2\" "
        "data-col=\"0\">method</th>";
-  for (const std::string& s : subsets) h << "<th colspan=\"4\">" << HtmlEscape(s) << "</th>";
+  for (const auto& c : columns) h << "<th colspan=\"4\">" << HtmlEscape(c.second) << "</th>";
   h << "</tr>\n<tr>";
   int col = 1;
-  for (size_t s = 0; s < subsets.size(); ++s) {
+  for (size_t s = 0; s < columns.size(); ++s) {
     for (const char* name : {"frames", "acc", "acc/dim", "L1"}) {
       h << "<th data-col=\"" << col++ << "\">" << name << "</th>";
     }
@@ -399,11 +417,12 @@ std::string IndexHtml(const ReportInput& in) {
   for (const ReportMethod& m : in.methods) {
     h << "<tr class=\"method-row\"><td title=\"" << HtmlEscape(m.source) << "\">"
       << HtmlEscape(m.name) << "</td>";
-    for (const std::string& s : subsets) {
+    for (const auto& column : columns) {
       const ReportSubset* found = nullptr;
       for (const ReportSubset& x : m.subsets) {
-        if (x.name == s) found = &x;
+        if (x.name == column.first) found = &x;
       }
+      if (found != nullptr && !found->known) found = nullptr;
       if (found == nullptr || found->frames == 0) {
         h << "<td class=\"num\" data-v=\"" << (found ? 0 : -1) << "\">" << (found ? "0" : "n/a")
           << "</td>";

@@ -16,6 +16,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json_fwd.hpp>
@@ -25,10 +26,16 @@ namespace idm::viz {
 
 /// Metrics of one subset of frames (datasets/metrics.h SubsetMetrics without the per-dim arrays).
 struct ReportSubset {
-  std::string name;  ///< "all", "light", "heavy", "severe"
+  std::string name;  ///< "all", "light", "heavy", "heavy_visible", "absent", "severe"
   int64_t frames = 0;
   double acc = 0, acc_per_dim = 0, l1 = 0;
+  /// false when the subset cannot be formed (heavy_visible / absent without per-arm occupancy):
+  /// every cell n/a, frames included.
+  bool known = true;
 };
+
+/// The metrics table's subsets in column order: (name, heading).
+const std::vector<std::pair<std::string, std::string>>& ReportSubsetColumns();
 
 /// One evaluated method (one --eval folder).
 struct ReportMethod {

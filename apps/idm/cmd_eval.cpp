@@ -1,5 +1,6 @@
 // idm eval: a trained run over a dataset split -> predictions.h5 + metrics.json
-// (libidm/eval/evaluate.h), and the metrics table on stdout.
+// (libidm/eval/evaluate.h), or a reference predictor (--reference constant: the mean training
+// pose, libidm/eval/reference.h) writing the same files; the metrics table on stdout.
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -7,16 +8,37 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "libidm/eval/evaluate.h"
+#include "libidm/eval/reference.h"
 
 namespace idm::cli {
 
 int RunEval(int argc, char** argv) {
-  CLI::App app("Evaluate a trained run: predictions file and the paper's metrics", argv[0]);
+  CLI::App app(
+      "Evaluate a trained run (--run) or a reference predictor (--reference constant): "
+      "predictions file and the paper's metrics",
+      argv[0]);
   EvalOptions o;
-  app.add_option("--run", o.run, "run folder of idm train")->required();
+  std::string reference;
+  auto* run_opt = app.add_option("--run", o.run, "run folder of idm train");
+  auto* ref_opt =
+      app.add_option("--reference", reference,
+                     "a reference predictor instead of a run: constant (the mean training pose, "
+                     "per-dimension mean of the train split's actions)")
+          ->check([](const std::string& v) -> std::string {
+            if (v == kConstantReference) return "";
+            if (v == "nearest") {
+              return "the nearest-neighbour reference is not available yet (available: constant)";
+            }
+            return "unknown reference '" + v + "' (available: constant)";
+          });
+  run_opt->excludes(ref_opt);
   app.add_option("--data", o.data, "dataset root")->required();
   app.add_option("--out", o.out, "output folder (predictions.h5, metrics.json)")->required();
   app.add_option("--split", o.split, "split to evaluate (\"\" = all)")->capture_default_str();
+  std::string train_split = "train";
+  app.add_option("--train-split", train_split,
+                 "--reference constant: split whose mean action is predicted")
+      ->capture_default_str();
   app.add_option("--masks", o.masks,
                  "mask folder the model sees (masks_corrupted: the severe-mask-failure test)")
       ->capture_default_str();
@@ -31,9 +53,28 @@ int RunEval(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--gripper-tol", o.metrics.gripper_tol, "gripper tolerance of acc")
       ->capture_default_str();
+  app.parse_complete_callback([&] {
+    if (run_opt->count() == 0 && ref_opt->count() == 0) {
+      throw CLI::RequiredError("--run or --reference");
+    }
+  });
   return RunApp(app, argc, argv, [&] {
     LazyProgress bar("eval", "episodes");
-    const EvalResult r = Evaluate(o, [&](int64_t done, int64_t total) { bar.Update(done, total); });
+    const auto update = [&](int64_t done, int64_t total) { bar.Update(done, total); };
+    EvalResult r;
+    if (!reference.empty()) {
+      ReferenceOptions ro;
+      ro.data = o.data;
+      ro.split = o.split;
+      ro.train_split = train_split;
+      ro.masks = o.masks;
+      ro.out = o.out;
+      ro.workers = o.workers;
+      ro.metrics = o.metrics;
+      r = EvaluateConstantReference(ro, update);
+    } else {
+      r = Evaluate(o, update);
+    }
     std::cout << MetricsTable(r.metrics);
     std::cout << r.episodes << " episodes, " << r.frames << " frames, " << r.frames_per_s
               << " frames/s\nwrote " << r.predictions_path << " and " << r.metrics_path << "\n";

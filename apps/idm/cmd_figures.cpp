@@ -208,7 +208,8 @@ std::string StackedBars(FigureSpec* f, const std::vector<EvalInput>& evals,
                         const std::string& top_ylabel, const std::string& top_yrange,
                         double top_step, const std::vector<BarSeries>& top,
                         const std::string& bottom_ylabel, const std::string& bottom_yrange,
-                        double bottom_step, const std::vector<BarSeries>& bottom) {
+                        double bottom_step, const std::vector<BarSeries>& bottom,
+                        double bar_width = 0.38) {
   const double labels_in = MethodLabelsHeightIn(evals);
   f->height_in = 2.66 + (labels_in - 0.3);
   // Rotated labels end at their tic and reach down-left, about 0.062 in per character; label i's
@@ -227,7 +228,7 @@ std::string StackedBars(FigureSpec* f, const std::vector<EvalInput>& evals,
   f->width_in = left_in + plot_in + right_in;
   std::ostringstream s;
   s << "n_methods = " << evals.size() << "\n"
-    << "bw = 0.38  # bar width\n"
+    << "bw = " << bar_width << "  # bar width\n"
     << "set xrange [-0.6:n_methods - 0.4]\n"
     << "set grid ytics lw 0.5 lc rgb '#dddddd'\n"
     << "# Margins in inches: left (tics and y label), right, below the panels (method labels),\n"
@@ -317,37 +318,56 @@ struct Context {
   FigureFiles Write(const FigureSpec& spec) { return viz::WriteFigure(spec, out, plot); }
 };
 
-// (1) The teaser: L1 and acc, light vs heavy, grouped per method.
+// (1) The teaser: L1 and acc per truncation bucket (light, heavy and heavy's two parts: both
+// arms visible / an arm absent), grouped per method. A bucket a method's predictions cannot form
+// (no per-arm occupancy) or that has no frames is NaN in the data: no bar, "n/a" in the caption.
 void TeaserFigure(Context& ctx, const std::vector<EvalInput>& evals) {
   const double thr = evals[0].metrics.options.heavy_threshold;
-  DataBlock b{"per method: light and heavy truncation (from metrics.json)",
-              {"method", "light_l1", "heavy_l1", "light_acc_pct", "heavy_acc_pct", "light_frames",
-               "heavy_frames"},
+  DataBlock b{"per method and bucket (from metrics.json); NaN = n/a (no frames or unknown)",
+              {"method", "light_l1", "heavy_l1", "heavy_visible_l1", "absent_l1", "light_acc_pct",
+               "heavy_acc_pct", "heavy_visible_acc_pct", "absent_acc_pct", "light_frames",
+               "heavy_frames", "heavy_visible_frames", "absent_frames"},
               {},
               MethodNotes(evals)};
+  std::vector<std::string> unknown;
   for (size_t i = 0; i < evals.size(); ++i) {
     const EvalMetrics& m = evals[i].metrics;
-    auto v = [](const SubsetMetrics& s, double x) { return s.frames > 0 ? x : Nan(); };
-    b.rows.push_back({static_cast<double>(i), v(m.light, m.light.l1), v(m.heavy, m.heavy.l1),
-                      v(m.light, 100 * m.light.acc), v(m.heavy, 100 * m.heavy.acc),
-                      static_cast<double>(m.light.frames), static_cast<double>(m.heavy.frames)});
+    if (m.arm_occupancy_frames == 0) unknown.push_back(evals[i].label);
+    const SubsetMetrics* s[4] = {&m.light, &m.heavy, &m.heavy_visible, &m.absent};
+    std::vector<double> row = {static_cast<double>(i)};
+    for (const SubsetMetrics* x : s) row.push_back(x->frames > 0 ? x->l1 : Nan());
+    for (const SubsetMetrics* x : s) row.push_back(x->frames > 0 ? 100 * x->acc : Nan());
+    for (const SubsetMetrics* x : s) row.push_back(static_cast<double>(x->frames));
+    b.rows.push_back(row);
   }
   FigureSpec f;
   f.name = "teaser";
-  f.title = "L1 and acc under light vs heavy truncation, per method";
+  f.title = "L1 and acc per truncation bucket, per method";
   f.about = {"Top: mean L1 per frame (sum over the action dimensions of |pred - GT|, rad for",
              "joints, [0,1] for grippers). Bottom: acc (every joint within the tolerance).",
-             "Bars: light (occupancy > threshold) and heavy (occupancy <= threshold)."};
+             "Bars: light (occupancy > threshold), heavy (occupancy <= threshold) and its two",
+             "parts: heavy with both arms visible, heavy with an arm absent (arm occupancy 0).",
+             "NaN (no bar) = n/a: no such frames or no per-arm occupancy."};
   f.blocks = {b};
   std::ostringstream s;
   s << "light_title = " << GnuplotQuote("light (occ > " + Pct(thr) + ")") << "\n"
     << "heavy_title = " << GnuplotQuote("heavy (occ ≤ " + Pct(thr) + ")") << "\n"
-    << "light_colour = " << Colour(0) << "; heavy_colour = " << Colour(1) << "\n"
-    << StackedBars(&f, evals, "L1 [rad]", "[0:*]", NiceStep(MaxAbs(b, {{1, -1}, {2, -1}})),
-                   {{2, 0, "- bw/2", "light_colour", "light_title"},
-                    {3, 0, "+ bw/2", "heavy_colour", "heavy_title"}},
+    << "visible_title = " << GnuplotQuote("heavy, arms visible") << "\n"
+    << "absent_title = " << GnuplotQuote("heavy, an arm absent") << "\n"
+    << "light_colour = " << Colour(0) << "; heavy_colour = " << Colour(1)
+    << "; visible_colour = " << Colour(2) << "; absent_colour = " << Colour(3) << "\n"
+    << StackedBars(&f, evals, "L1 [rad]", "[0:*]",
+                   NiceStep(MaxAbs(b, {{1, -1}, {2, -1}, {3, -1}, {4, -1}})),
+                   {{2, 0, "- 1.5*bw", "light_colour", "light_title"},
+                    {3, 0, "- 0.5*bw", "heavy_colour", "heavy_title"},
+                    {4, 0, "+ 0.5*bw", "visible_colour", "visible_title"},
+                    {5, 0, "+ 1.5*bw", "absent_colour", "absent_title"}},
                    "acc [%]", "[0:100]", 25,
-                   {{4, 0, "- bw/2", "light_colour", ""}, {5, 0, "+ bw/2", "heavy_colour", ""}});
+                   {{6, 0, "- 1.5*bw", "light_colour", ""},
+                    {7, 0, "- 0.5*bw", "heavy_colour", ""},
+                    {8, 0, "+ 0.5*bw", "visible_colour", ""},
+                    {9, 0, "+ 1.5*bw", "absent_colour", ""}},
+                   0.2);
   f.body = s.str();
   std::string caption =
       "Mean L1 per frame (sum of |pred − GT| over the 16 action dimensions: rad for the 14 "
@@ -356,7 +376,14 @@ void TeaserFigure(Context& ctx, const std::vector<EvalInput>& evals) {
       Fmt("%g", evals[0].metrics.options.joint_tol_rad) + " rad and every gripper within " +
       Fmt("%g", evals[0].metrics.options.gripper_tol) + ") under light (occupancy > " + Pct(thr) +
       ") and heavy (≤ " + Pct(thr) +
-      ") truncation, one group per method, from each EVAL's metrics.json.";
+      ") truncation, and heavy split into frames with both arms partly in the image and frames "
+      "with at least one arm entirely outside it (its joints are not determined by the image), "
+      "one group per method, from each EVAL's metrics.json.";
+  if (!unknown.empty()) {
+    caption += " Heavy visible / absent n/a (no per-arm occupancy in the predictions) for:";
+    for (size_t i = 0; i < unknown.size(); ++i) caption += (i ? ", " : " ") + unknown[i];
+    caption += ".";
+  }
   ctx.Add(f.name, f.title, caption, ctx.Write(f));
 }
 

@@ -134,8 +134,8 @@ std::vector<std::string> DefaultActionNames(int dim) {
   return names;
 }
 
-viz::ReportSubset Subset(const std::string& name, const SubsetMetrics& m) {
-  return {name, m.frames, m.acc, m.acc_per_dim, m.l1};
+viz::ReportSubset Subset(const std::string& name, const SubsetMetrics& m, bool known = true) {
+  return {name, m.frames, m.acc, m.acc_per_dim, m.l1, known};
 }
 
 /// Copies FIGDIR's figures (index.json) into <out>/figures/ atomically.
@@ -288,8 +288,14 @@ int RunReport(int argc, char** argv) {
       viz::ReportMethod rm;
       rm.name = m.name;
       rm.source = m.dir;
-      rm.subsets = {Subset("all", m.metrics.all), Subset("light", m.metrics.light),
-                    Subset("heavy", m.metrics.heavy), Subset("severe", m.metrics.severe)};
+      // heavy_visible / absent need per-arm occupancy: n/a without it.
+      const bool arms = m.metrics.arm_occupancy_frames > 0;
+      rm.subsets = {Subset("all", m.metrics.all),
+                    Subset("light", m.metrics.light),
+                    Subset("heavy", m.metrics.heavy),
+                    Subset("heavy_visible", m.metrics.heavy_visible, arms),
+                    Subset("absent", m.metrics.absent, arms),
+                    Subset("severe", m.metrics.severe)};
       input.methods.push_back(rm);
       if (m.metrics.options.heavy_threshold != input.heavy_threshold) {
         input.notes.push_back(m.name + ": heavy threshold " +

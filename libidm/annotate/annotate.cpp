@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
@@ -122,6 +123,9 @@ Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
   p.episode_id = {ref.episode};
   Eigen::MatrixXf gt;
   if (truth) gt = truth->Actions(dopts.gripper);
+  // Per-arm occupancy when the input's proprio stores it (idm/arm_occupancy), else unknown.
+  const bool arms =
+      truth && truth->arm_occupancy.size() == static_cast<size_t>(truth->NumFrames()) * 2;
   for (int t = 0; t < T; ++t) {
     std::vector<float> g;
     if (truth) {
@@ -131,7 +135,8 @@ Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
     p.AddRow(
         0, t, occupancy[t], false, truth ? g.data() : nullptr,
         pred.actions.data() + static_cast<size_t>(t) * pred.action_dim,
-        pred.angles > 0 ? pred.dfa_weights.data() + static_cast<size_t>(t) * pred.angles : nullptr);
+        pred.angles > 0 ? pred.dfa_weights.data() + static_cast<size_t>(t) * pred.angles : nullptr,
+        arms ? truth->arm_occupancy.data() + static_cast<size_t>(t) * 2 : nullptr);
   }
 
   // The labelled episode.
@@ -205,7 +210,21 @@ void Append(Predictions* all, const Predictions& part) {
     empty.gt.clear();
     empty.pred.clear();
     empty.dfa_weights.clear();
+    empty.arm_occupancy.clear();
     *all = empty;
+  }
+  // Per-arm occupancy: unknown (NaN) rows for the side that has none, once either has some.
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  if (!part.arm_occupancy.empty() && all->arm_occupancy.empty()) {
+    all->arm_occupancy.assign(2 * all->frame.size(), nan);
+  }
+  if (!all->arm_occupancy.empty()) {
+    if (part.arm_occupancy.empty()) {
+      all->arm_occupancy.insert(all->arm_occupancy.end(), 2 * part.frame.size(), nan);
+    } else {
+      all->arm_occupancy.insert(all->arm_occupancy.end(), part.arm_occupancy.begin(),
+                                part.arm_occupancy.end());
+    }
   }
   const int base = all->NumEpisodes();
   all->episode_task.insert(all->episode_task.end(), part.episode_task.begin(),

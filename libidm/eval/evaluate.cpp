@@ -14,6 +14,7 @@
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "libidm/eval/eval_output.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
 
@@ -70,21 +71,9 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
                    ep.task, ep.episode, ep.frames);
     }
     const EpisodePrediction pred = predictor.Predict(ep);
-    const int e = p.NumEpisodes();
-    p.episode_task.push_back(ep.task);
-    p.episode_id.push_back(ep.episode);
-    for (int t = 0; t < ep.frames; ++t) {
-      float occ = ep.occupancy[t];
-      if (!std::isfinite(occ)) {
-        occ = 0.f;
-        ++unknown_occupancy;
-      }
-      p.AddRow(e, t, occ, corrupted_masks && ep.mask_corrupted[t] != 0,
-               ep.actions.data() + static_cast<size_t>(t) * kActionDim,
-               pred.actions.data() + static_cast<size_t>(t) * pred.action_dim,
-               pred.angles > 0 ? pred.dfa_weights.data() + static_cast<size_t>(t) * pred.angles
-                               : nullptr);
-    }
+    AppendEpisodeRows(&p, ep, corrupted_masks, pred.actions.data(), pred.action_dim,
+                      pred.angles > 0 ? pred.dfa_weights.data() : nullptr, pred.angles,
+                      &unknown_occupancy);
     ++done;
     if (progress) progress(done, total);
   }
@@ -99,11 +88,7 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
   r.frames_per_s = r.frames / std::max(r.seconds, 1e-9);
   r.metrics = ComputeMetrics(p, o.metrics);
 
-  fs::create_directories(o.out);
-  r.predictions_path = (fs::path(o.out) / "predictions.h5").string();
-  r.metrics_path = (fs::path(o.out) / "metrics.json").string();
-  WritePredictions(r.predictions_path, p);
-  nlohmann::json j = MetricsToJson(r.metrics, p.action_names);
+  nlohmann::json j;
   j["run"] = o.run;
   j["step"] = run.step;
   j["run_complete"] = run.complete;
@@ -113,26 +98,8 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
   j["episodes"] = r.episodes;
   j["frames_per_s"] = r.frames_per_s;
   j["device"] = run.device;
-  WriteJsonFile(r.metrics_path, j);
+  WriteEvalOutputs(o.out, p, r.metrics, j, &r.predictions_path, &r.metrics_path);
   return r;
-}
-
-std::string MetricsTable(const EvalMetrics& m) {
-  std::string s;
-  char buf[160];
-  std::snprintf(buf, sizeof(buf), "%-22s %8s %8s %12s %9s\n", m.model.c_str(), "acc", "acc/dim",
-                "L1", "frames");
-  s += buf;
-  const auto row = [&](const char* name, const SubsetMetrics& x) {
-    std::snprintf(buf, sizeof(buf), "%-22s %8.3f %8.3f %12.4f %9lld\n", name, x.acc, x.acc_per_dim,
-                  x.l1, static_cast<long long>(x.frames));
-    s += buf;
-  };
-  row("all", m.all);
-  row("light (occ > 15%)", m.light);
-  row("heavy (occ <= 15%)", m.heavy);
-  row("severe mask failure", m.severe);
-  return s;
 }
 
 }  // namespace idm

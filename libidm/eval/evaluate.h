@@ -2,9 +2,11 @@
 //
 // Every frame of every episode of the split is predicted with the fixed-length causal window
 // ending at it (EpisodePredictor: encoder once per frame). The predictions file
-// (datasets/predictions.h, docs/FORMATS.md) records episode, frame, occupancy, the mask-failure
-// flag, ground truth, prediction and DFA weights; metrics.json holds the paper's metrics for all,
-// light, heavy and severe-mask-failure frames (datasets/metrics.h).
+// (datasets/predictions.h, docs/FORMATS.md) records episode, frame, occupancy, per-arm occupancy,
+// the mask-failure flag, ground truth, prediction and DFA weights; metrics.json holds the paper's
+// metrics for all, light, heavy (and its heavy_visible / absent parts) and severe-mask-failure
+// frames, each also per visible arm (datasets/metrics.h). The constant reference predictor
+// (libidm/eval/reference.h, torch-free) writes the same two files.
 //
 // Severe mask failures: the flag of a frame (idm/mask_corrupted of the dataset) counts only when
 // the masks evaluated are not the clean ones (`masks` != "masks", e.g. the synthetic benchmark's
@@ -45,7 +47,6 @@ struct EvalResult {
 EvalResult Evaluate(const EvalOptions& options,
                     const std::function<void(int64_t done, int64_t total)>& progress = {});
 
-/// A text table of the metrics (subsets x acc / acc-per-dim / L1 / frames), for terminals.
-std::string MetricsTable(const EvalMetrics& metrics);
+// MetricsTable (the terminal table of the metrics) is in datasets/metrics.h.
 
 }  // namespace idm

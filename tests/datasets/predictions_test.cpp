@@ -1,5 +1,6 @@
 #include "datasets/predictions.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -122,16 +123,16 @@ TEST(Predictions, RefusesOtherFilesAndVersions) {
     EXPECT_NE(std::string(e.what()).find("format"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find(other), std::string::npos) << e.what();
   }
-  const std::string v2 = dir.path() + "/v2.h5";
+  const std::string v3 = dir.path() + "/v3.h5";
   {
-    h5::File f = h5::File::Create(v2);
+    h5::File f = h5::File::Create(v3);
     f.WriteString("format", "idm-predictions");
-    const int64_t version = 2;
+    const int64_t version = kPredictionsFormatVersion + 1;
     f.Write("version", {}, h5::Type::kInt64, &version);
     f.Close();
   }
   try {
-    ReadPredictions(v2);
+    ReadPredictions(v3);
     FAIL();
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("version"), std::string::npos) << e.what();
@@ -140,6 +141,94 @@ TEST(Predictions, RefusesOtherFilesAndVersions) {
   WritePredictions(truncated, MakePredictions());
   std::filesystem::resize_file(truncated, std::filesystem::file_size(truncated) / 2);
   EXPECT_THROW(ReadPredictions(truncated), InputError);
+}
+
+// Per-arm occupancy: AddRow fills NaN (unknown) for rows before the first known one; it round
+// trips, NaN rows included.
+TEST(Predictions, ArmOccupancyRoundTripAndUnknownRows) {
+  testing::TempDir dir;
+  Predictions p;
+  p.episode_task = {"t"};
+  p.episode_id = {"e"};
+  const std::vector<float> a(16, 0.f);
+  p.AddRow(0, 0, 0.2f, false, a.data(), a.data(), nullptr);  // unknown
+  EXPECT_TRUE(p.arm_occupancy.empty());
+  const float arms1[2] = {0.1f, 0.f};
+  p.AddRow(0, 1, 0.1f, false, a.data(), a.data(), nullptr, arms1);
+  ASSERT_EQ(p.arm_occupancy.size(), 4u);
+  EXPECT_TRUE(std::isnan(p.arm_occupancy[0]) && std::isnan(p.arm_occupancy[1]));
+  p.AddRow(0, 2, 0.1f, false, a.data(), a.data(), nullptr);  // unknown again
+  EXPECT_FALSE(p.HasArmOccupancy(0));
+  EXPECT_TRUE(p.HasArmOccupancy(1));
+  EXPECT_FALSE(p.HasArmOccupancy(2));
+  const std::string path = dir.path() + "/p.h5";
+  WritePredictions(path, p);
+  const Predictions q = ReadPredictions(path);
+  ASSERT_EQ(q.arm_occupancy.size(), 6u);
+  EXPECT_EQ(q.arm_occupancy[2], 0.1f);
+  EXPECT_EQ(q.arm_occupancy[3], 0.f);
+  EXPECT_TRUE(std::isnan(q.arm_occupancy[4]) && std::isnan(q.arm_occupancy[5]));
+  // Without any: [0, 2] on disk, empty after reading.
+  WritePredictions(path, MakePredictions());
+  EXPECT_EQ(h5::File::Open(path).Info("frames/arm_occupancy").shape, (std::vector<int64_t>{0, 2}));
+  EXPECT_TRUE(ReadPredictions(path).arm_occupancy.empty());
+  // Out of range, a single NaN, or the wrong size name the field.
+  for (const std::vector<float>& bad :
+       {std::vector<float>{0.1f, 1.5f}, {std::nanf(""), 0.2f}, {-0.1f, 0.f}}) {
+    Predictions b;
+    b.episode_task = {"t"};
+    b.episode_id = {"e"};
+    b.AddRow(0, 0, 0.2f, false, a.data(), a.data(), nullptr, bad.data());
+    try {
+      b.Check("x.h5");
+      FAIL() << bad[0] << " " << bad[1];
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("arm_occupancy"), std::string::npos) << e.what();
+    }
+  }
+  Predictions b = p;
+  b.arm_occupancy.pop_back();
+  EXPECT_THROW(b.Check("x.h5"), InputError);
+}
+
+// A version 1 file (no frames/arm_occupancy) still reads, with arm_occupancy empty.
+TEST(Predictions, ReadsVersion1Files) {
+  testing::TempDir dir;
+  const Predictions p = MakePredictions();
+  const std::string path = dir.path() + "/v1.h5";
+  {
+    h5::File f = h5::File::Create(path);
+    f.WriteString("format", "idm-predictions");
+    const int64_t version = 1;
+    f.Write("version", {}, h5::Type::kInt64, &version);
+    for (const auto& [key, value] : {std::pair{"model", p.model}, std::pair{"run", p.run},
+                                     std::pair{"dataset", p.dataset}, std::pair{"split", p.split}})
+      f.WriteString(key, value);
+    f.WriteStrings("action_names", p.action_names);
+    f.Write("dfa_angles_deg", {2}, h5::Type::kFloat64, p.dfa_angles_deg.data());
+    f.WriteStrings("episodes/task", p.episode_task);
+    f.WriteStrings("episodes/id", p.episode_id);
+    const int64_t n = p.NumFrames();
+    const std::vector<int64_t> ep(p.episode.begin(), p.episode.end()),
+        fr(p.frame.begin(), p.frame.end());
+    f.Write("frames/episode", {n}, h5::Type::kInt64, ep.data());
+    f.Write("frames/frame", {n}, h5::Type::kInt64, fr.data());
+    f.Write("frames/occupancy", {n}, h5::Type::kFloat32, p.occupancy.data());
+    f.Write("frames/mask_corrupted", {n}, h5::Type::kUint8, p.mask_corrupted.data());
+    f.Write("frames/has_gt", {n}, h5::Type::kUint8, p.has_gt.data());
+    f.Write("frames/gt", {n, 16}, h5::Type::kFloat32, p.gt.data());
+    f.Write("frames/pred", {n, 16}, h5::Type::kFloat32, p.pred.data());
+    f.Write("frames/dfa_weights", {n, 2}, h5::Type::kFloat32, p.dfa_weights.data());
+    f.Close();
+  }
+  const Predictions q = ReadPredictions(path);
+  EXPECT_EQ(q.NumFrames(), p.NumFrames());
+  EXPECT_EQ(q.pred, p.pred);
+  EXPECT_TRUE(q.arm_occupancy.empty());
+  const EvalMetrics m = ComputeMetrics(q);
+  EXPECT_EQ(m.arm_occupancy_frames, 0);
+  EXPECT_EQ(m.heavy_visible.frames, 0);
+  EXPECT_EQ(m.absent.frames, 0);
 }
 
 TEST(Predictions, CheckedAgainstTheDataset) {
@@ -190,6 +279,130 @@ TEST(Metrics, HandComputedValues) {
   const EvalMetrics n = ComputeMetrics(none);
   EXPECT_EQ(n.severe.frames, 0);
   EXPECT_EQ(n.severe.acc, 0.0);
+}
+
+// Five frames with ground truth, 16-dim, one episode. Occupancy / per-arm occupancy:
+//   row 0: 0.50 light, arms (0.3, 0.2)     row 1: 0.10 heavy, both visible (0.05, 0.05)
+//   row 2: 0.05 heavy, left absent (0, .05) row 3: 0.00 heavy, both absent (0, 0)
+//   row 4: 0.08 heavy, per-arm unknown (NaN)
+// Errors: left joint 0 off by e_l, right joint 8 (dim 8) off by e_r, per row.
+Predictions MakeArmPredictions() {
+  Predictions p;
+  p.model = "m";
+  p.episode_task = {"t"};
+  p.episode_id = {"e"};
+  const float occ[5] = {0.5f, 0.1f, 0.05f, 0.f, 0.08f};
+  const float arms[5][2] = {{0.3f, 0.2f}, {0.05f, 0.05f}, {0.f, 0.05f}, {0.f, 0.f}, {0.f, 0.f}};
+  const float e_l[5] = {0.05f, 0.2f, 0.4f, 0.8f, 1.f};
+  const float e_r[5] = {0.f, 0.3f, 0.02f, 0.6f, 1.f};
+  for (int r = 0; r < 5; ++r) {
+    std::vector<float> gt(16, 0.f), pred(16, 0.f);
+    pred[0] = e_l[r];
+    pred[8] = e_r[r];
+    p.AddRow(0, r, occ[r], false, gt.data(), pred.data(), nullptr, r == 4 ? nullptr : arms[r]);
+  }
+  return p;
+}
+
+TEST(Metrics, TruncationBucketsAndVisibleArms) {
+  const EvalMetrics m = ComputeMetrics(MakeArmPredictions());
+  EXPECT_EQ(m.arm_occupancy_frames, 4);
+  EXPECT_EQ(m.light.frames, 1);
+  EXPECT_EQ(m.heavy.frames, 4);  // the paper's heavy is unchanged: rows 1-4
+  EXPECT_EQ(m.heavy_visible.frames, 1);
+  EXPECT_EQ(m.absent.frames, 2);  // rows 2, 3; row 4 (unknown) is in neither
+  // heavy_visible = row 1: L1 0.2 + 0.3; both joints > 0.1 off: acc 0.
+  EXPECT_NEAR(m.heavy_visible.l1, 0.5, 1e-6);
+  EXPECT_EQ(m.heavy_visible.acc, 0.0);
+  EXPECT_NEAR(m.heavy_visible.acc_per_dim, 14.0 / 16, 1e-12);
+  // absent = rows 2, 3: L1 (0.42 + 1.4) / 2.
+  EXPECT_NEAR(m.absent.l1, (0.42 + 1.4) / 2, 1e-6);
+  EXPECT_NEAR(m.absent.dim_l1[8], (0.02 + 0.6) / 2, 1e-6);
+  // Per visible arm. Left visible: rows 0, 1 (rows 2, 3 left occupancy 0, row 4 unknown).
+  EXPECT_EQ(m.all.left.frames, 2);
+  EXPECT_EQ(m.all.left.dim_l1.size(), 8u);
+  EXPECT_NEAR(m.all.left.l1, (0.05 + 0.2) / 2, 1e-6);
+  EXPECT_NEAR(m.all.left.acc, 0.5, 1e-12);  // row 0 within 0.1, row 1 not
+  EXPECT_NEAR(m.all.left.acc_per_dim, (7 + 0.5) / 8, 1e-12);
+  // Right visible: rows 0, 1, 2 (dims 8-15: dim 8 is entry 0).
+  EXPECT_EQ(m.all.right.frames, 3);
+  EXPECT_NEAR(m.all.right.l1, (0.0 + 0.3 + 0.02) / 3, 1e-6);
+  EXPECT_NEAR(m.all.right.dim_l1[0], (0.0 + 0.3 + 0.02) / 3, 1e-6);
+  EXPECT_NEAR(m.all.right.acc, 2.0 / 3, 1e-12);
+  // In the absent bucket only the arm in the image is scored: row 2's right arm.
+  EXPECT_EQ(m.absent.left.frames, 0);
+  EXPECT_EQ(m.absent.right.frames, 1);
+  EXPECT_NEAR(m.absent.right.l1, 0.02, 1e-6);
+  EXPECT_EQ(m.heavy_visible.left.frames, 1);
+  EXPECT_NEAR(m.heavy_visible.left.l1, 0.2, 1e-6);
+  EXPECT_EQ(m.light.right.frames, 1);
+  EXPECT_EQ(m.light.right.l1, 0.0);
+  // The table prints n/a for the empty per-arm subset, numbers for the others.
+  const std::string table = MetricsTable(m);
+  EXPECT_NE(table.find("n/a"), std::string::npos) << table;
+  EXPECT_NE(table.find("heavy (occ <= 15%)"), std::string::npos) << table;
+  EXPECT_NE(table.find("0.5000"), std::string::npos) << table;
+
+  // Without per-arm occupancy: heavy unchanged, the rest unknown and printed as n/a.
+  Predictions none = MakeArmPredictions();
+  none.arm_occupancy.clear();
+  const EvalMetrics u = ComputeMetrics(none);
+  EXPECT_EQ(u.heavy.frames, 4);
+  EXPECT_EQ(u.heavy.l1, m.heavy.l1);
+  EXPECT_EQ(u.arm_occupancy_frames, 0);
+  EXPECT_EQ(u.heavy_visible.frames + u.absent.frames + u.all.left.frames + u.all.right.frames, 0);
+  EXPECT_EQ(u.all.left.dim_l1.size(), 8u);
+  const std::string ut = MetricsTable(u);
+  EXPECT_NE(ut.find("no per-arm occupancy"), std::string::npos) << ut;
+  // The unknown buckets' lines say n/a, never a fake 0.000.
+  for (const std::string label : {"heavy, arms visible", "heavy, an arm absent"}) {
+    const size_t at = ut.find(label);
+    ASSERT_NE(at, std::string::npos) << ut;
+    const std::string line = ut.substr(at, ut.find('\n', at) - at);
+    EXPECT_NE(line.find("n/a"), std::string::npos) << line;
+    EXPECT_EQ(line.find("0.000"), std::string::npos) << line;
+  }
+  EXPECT_EQ(FormatMetric(u.absent, u.absent.l1), "n/a");
+}
+
+TEST(Metrics, JsonVersion2ArmsAndVersion1Files) {
+  const EvalMetrics m = ComputeMetrics(MakeArmPredictions());
+  const nlohmann::json j = MetricsToJson(m);
+  EXPECT_EQ(j["version"], 2);
+  EXPECT_EQ(j["subsets"]["absent"]["frames"], 2);
+  EXPECT_EQ(j["subsets"]["all"]["arms"]["right"]["frames"], 3);
+  const EvalMetrics back = MetricsFromJson(j, "metrics.json");
+  EXPECT_EQ(back.arm_occupancy_frames, 4);
+  EXPECT_EQ(back.heavy_visible.frames, 1);
+  EXPECT_DOUBLE_EQ(back.absent.l1, m.absent.l1);
+  EXPECT_EQ(back.all.right.dim_l1, m.all.right.dim_l1);
+  EXPECT_DOUBLE_EQ(back.absent.right.l1, m.absent.right.l1);
+  // A version 2 file without the arms of a subset names it.
+  nlohmann::json bad = j;
+  bad["subsets"]["heavy"].erase("arms");
+  try {
+    MetricsFromJson(bad, "metrics.json");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("subsets.heavy.arms"), std::string::npos) << e.what();
+  }
+  // Version 1 (as written before the buckets): reads, new buckets unknown.
+  nlohmann::json v1 = j;
+  v1["version"] = 1;
+  v1.erase("arm_occupancy_frames");
+  v1.erase("arm_dims");
+  v1["subsets"].erase("heavy_visible");
+  v1["subsets"].erase("absent");
+  for (auto& [name, sub] : v1["subsets"].items()) sub.erase("arms");
+  const EvalMetrics old = MetricsFromJson(v1, "old.json");
+  EXPECT_EQ(old.heavy.frames, 4);
+  EXPECT_DOUBLE_EQ(old.heavy.l1, m.heavy.l1);
+  EXPECT_EQ(old.arm_occupancy_frames, 0);
+  EXPECT_EQ(old.heavy_visible.frames, 0);
+  EXPECT_EQ(old.all.left.frames, 0);
+  nlohmann::json v3 = j;
+  v3["version"] = 3;
+  EXPECT_THROW(MetricsFromJson(v3, "metrics.json"), InputError);
 }
 
 TEST(Metrics, JsonRoundTripAndErrors) {

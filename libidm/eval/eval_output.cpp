@@ -1,0 +1,56 @@
+#include "libidm/eval/eval_output.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "datasets/window_dataset.h"
+#include "geometry/error.h"
+#include "geometry/io.h"
+
+namespace idm {
+namespace fs = std::filesystem;
+
+void AppendEpisodeRows(Predictions* p, const CachedEpisode& ep, bool corrupted_masks,
+                       const float* pred, int pred_dim, const float* weights, int angles,
+                       int* unknown_occupancy) {
+  IDM_ASSERT(pred_dim == p->action_dim && angles == p->NumAngles());
+  IDM_ASSERT(static_cast<int>(ep.occupancy.size()) >= ep.frames &&
+             static_cast<int>(ep.mask_corrupted.size()) >= ep.frames &&
+             ep.actions.size() >= static_cast<size_t>(ep.frames) * kActionDim);
+  const bool arms = ep.arm_occupancy.size() == static_cast<size_t>(ep.frames) * 2;
+  const int e = p->NumEpisodes();
+  p->episode_task.push_back(ep.task);
+  p->episode_id.push_back(ep.episode);
+  for (int t = 0; t < ep.frames; ++t) {
+    float occ = ep.occupancy[t];
+    if (!std::isfinite(occ)) {
+      occ = 0.f;
+      if (unknown_occupancy) ++*unknown_occupancy;
+    }
+    p->AddRow(e, t, occ, corrupted_masks && ep.mask_corrupted[t] != 0,
+              ep.actions.data() + static_cast<size_t>(t) * kActionDim,
+              pred + static_cast<size_t>(t) * pred_dim,
+              angles > 0 ? weights + static_cast<size_t>(t) * angles : nullptr,
+              arms ? ep.arm_occupancy.data() + static_cast<size_t>(t) * 2 : nullptr);
+  }
+}
+
+void WriteEvalOutputs(const std::string& out, const Predictions& p, const EvalMetrics& metrics,
+                      const nlohmann::json& extra, std::string* predictions_path,
+                      std::string* metrics_path) {
+  fs::create_directories(out);
+  const std::string pred_path = (fs::path(out) / "predictions.h5").string();
+  const std::string json_path = (fs::path(out) / "metrics.json").string();
+  WritePredictions(pred_path, p);
+  nlohmann::json j = MetricsToJson(metrics, p.action_names);
+  if (extra.is_object()) {
+    for (const auto& [key, value] : extra.items()) j[key] = value;
+  }
+  WriteJsonFile(json_path, j);
+  if (predictions_path) *predictions_path = pred_path;
+  if (metrics_path) *metrics_path = json_path;
+}
+
+}  // namespace idm

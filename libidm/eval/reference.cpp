@@ -1,0 +1,155 @@
+#include "libidm/eval/reference.h"
+
+#include <algorithm>
+#include <chrono>
+#include <exception>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+#include <nlohmann/json.hpp>
+
+#include "datasets/window_dataset.h"
+#include "geometry/action_layout.h"
+#include "geometry/error.h"
+#include "libidm/eval/eval_output.h"
+
+namespace idm {
+
+void ReferenceOptions::Check() const {
+  const std::string src = "reference options";
+  if (data.empty()) ThrowInputError(src, "data", "a dataset folder", "empty");
+  if (out.empty()) ThrowInputError(src, "out", "an output folder", "empty");
+  if (workers < 1) ThrowInputError(src, "workers", ">= 1", std::to_string(workers));
+  metrics.Check();
+}
+
+std::vector<float> MeanTrainingPose(const std::string& root, const std::string& split,
+                                    const DatasetOptions& options, int64_t* frames, int* episodes) {
+  std::vector<double> sum(kActionDim, 0.0);
+  int64_t n = 0;
+  int used = 0;
+  for (const EpisodeRef& r : ListEpisodes(root, options)) {
+    if (!r.complete || (!split.empty() && r.split != split)) continue;
+    const Episode e = ReadProprio(r.proprio_path);
+    // The targets a model trains on: the state, grippers normalised (WindowOptions defaults).
+    const Eigen::MatrixXf a = e.Actions(options.gripper, false, options.action_gripper);
+    for (int t = 0; t < a.rows(); ++t)
+      for (int d = 0; d < kActionDim; ++d) sum[d] += a(t, d);
+    n += a.rows();
+    ++used;
+  }
+  if (n == 0) {
+    ThrowInputError(root, "split",
+                    "frames in split '" + split + "' (the constant reference predicts their mean)",
+                    "none");
+  }
+  if (frames) *frames = n;
+  if (episodes) *episodes = used;
+  std::vector<float> pose(kActionDim);
+  for (int d = 0; d < kActionDim; ++d) pose[d] = static_cast<float>(sum[d] / n);
+  return pose;
+}
+
+namespace {
+
+Predictions EmptyConstantPredictions() {
+  Predictions p;
+  p.model = kConstantReference;
+  p.action_dim = kActionDim;
+  p.action_names = ActionLayout::Labels();
+  return p;
+}
+
+void AppendConstant(Predictions* p, const CachedEpisode& ep, const std::vector<float>& pose,
+                    bool corrupted_masks, int* unknown_occupancy) {
+  IDM_ASSERT(static_cast<int>(pose.size()) == kActionDim);
+  std::vector<float> pred;
+  pred.reserve(static_cast<size_t>(ep.frames) * kActionDim);
+  for (int t = 0; t < ep.frames; ++t) pred.insert(pred.end(), pose.begin(), pose.end());
+  AppendEpisodeRows(p, ep, corrupted_masks, pred.data(), kActionDim, nullptr, 0, unknown_occupancy);
+}
+
+}  // namespace
+
+Predictions ConstantPredictions(const std::vector<CachedEpisode>& episodes,
+                                const std::vector<float>& pose, bool corrupted_masks) {
+  Predictions p = EmptyConstantPredictions();
+  for (const CachedEpisode& ep : episodes) AppendConstant(&p, ep, pose, corrupted_masks, nullptr);
+  return p;
+}
+
+EvalResult EvaluateConstantReference(const ReferenceOptions& o,
+                                     const std::function<void(int64_t, int64_t)>& progress) {
+  o.Check();
+  WindowOptions wo;
+  wo.use_masks = true;  // occupancy from the masks when the dataset stores none, as idm eval
+  wo.workers = o.workers;
+  wo.dataset.masks = o.masks;
+  int64_t train_frames = 0;
+  int train_episodes = 0;
+  const std::vector<float> pose =
+      MeanTrainingPose(o.data, o.train_split, wo.dataset, &train_frames, &train_episodes);
+  std::vector<EpisodeRef> refs;
+  for (const EpisodeRef& r : ListEpisodes(o.data, wo.dataset)) {
+    if (r.complete && (o.split.empty() || r.split == o.split)) refs.push_back(r);
+  }
+  if (refs.empty()) {
+    ThrowInputError(o.data, "split", "episodes in split '" + o.split + "'", "none");
+  }
+  const bool corrupted_masks = o.masks != "masks";
+  Predictions p = EmptyConstantPredictions();
+  p.run =
+      std::string("reference:") + kConstantReference + " (mean of split '" + o.train_split + "')";
+  p.dataset = o.data;
+  p.split = o.split;
+  const auto t0 = std::chrono::steady_clock::now();
+  int unknown_occupancy = 0;
+  // Batches of `workers` episodes decoded in parallel, appended in order, then released.
+  for (size_t b = 0; b < refs.size(); b += o.workers) {
+    const size_t n = std::min(refs.size() - b, static_cast<size_t>(o.workers));
+    std::vector<CachedEpisode> batch(n);
+    std::vector<std::exception_ptr> errors(n);
+    std::vector<std::thread> threads;
+    for (size_t i = 0; i < n; ++i) {
+      threads.emplace_back([&, i] {
+        try {
+          batch[i] = DecodeEpisode(refs[b + i], wo);
+        } catch (...) {
+          errors[i] = std::current_exception();
+        }
+      });
+    }
+    for (std::thread& t : threads) t.join();
+    for (const std::exception_ptr& e : errors) {
+      if (e) std::rethrow_exception(e);
+    }
+    for (const CachedEpisode& ep : batch) {
+      AppendConstant(&p, ep, pose, corrupted_masks, &unknown_occupancy);
+    }
+    if (progress) progress(static_cast<int64_t>(b + n), static_cast<int64_t>(refs.size()));
+  }
+  if (unknown_occupancy > 0) {
+    spdlog::warn("eval: {} frames without masks or stored occupancy count as occupancy 0",
+                 unknown_occupancy);
+  }
+  EvalResult r;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r.frames = p.NumFrames();
+  r.episodes = p.NumEpisodes();
+  r.frames_per_s = r.frames / std::max(r.seconds, 1e-9);
+  r.metrics = ComputeMetrics(p, o.metrics);
+  nlohmann::json j;
+  j["reference"] = kConstantReference;
+  j["train_split"] = o.train_split;
+  j["train_frames"] = train_frames;
+  j["train_episodes"] = train_episodes;
+  j["pose"] = pose;
+  j["data"] = o.data;
+  j["split"] = o.split;
+  j["masks"] = o.masks;
+  j["episodes"] = r.episodes;
+  WriteEvalOutputs(o.out, p, r.metrics, j, &r.predictions_path, &r.metrics_path);
+  return r;
+}
+
+}  // namespace idm
