@@ -22,10 +22,12 @@ std::string Num(int64_t v) { return std::to_string(v); }
 void Predictions::AddRow(int episode_index, int frame_index, float occupancy_value, bool corrupted,
                          const float* gt_action, const float* pred_action, const float* weights,
                          const float* arm) {
+  // Rows so far are unknown (NaN) once a first row has per-arm occupancy.
+  const bool any = arm != nullptr || !arm_occupancy.empty();
   if (arm != nullptr && arm_occupancy.empty()) {
     arm_occupancy.assign(2 * frame.size(), std::numeric_limits<float>::quiet_NaN());
   }
-  if (!arm_occupancy.empty()) {
+  if (any) {
     const float nan = std::numeric_limits<float>::quiet_NaN();
     arm_occupancy.push_back(arm ? arm[0] : nan);
     arm_occupancy.push_back(arm ? arm[1] : nan);

@@ -215,10 +215,11 @@ void Append(Predictions* all, const Predictions& part) {
   }
   // Per-arm occupancy: unknown (NaN) rows for the side that has none, once either has some.
   const float nan = std::numeric_limits<float>::quiet_NaN();
+  const bool any = !part.arm_occupancy.empty() || !all->arm_occupancy.empty();
   if (!part.arm_occupancy.empty() && all->arm_occupancy.empty()) {
     all->arm_occupancy.assign(2 * all->frame.size(), nan);
   }
-  if (!all->arm_occupancy.empty()) {
+  if (any) {
     if (part.arm_occupancy.empty()) {
       all->arm_occupancy.insert(all->arm_occupancy.end(), 2 * part.frame.size(), nan);
     } else {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "datasets/predictions.h"
 #include "tests/apps/cli_util.h"
 #include "tests/common/temp_dir.h"
 
@@ -57,6 +58,32 @@ TEST(CliTrain, SynthTrainEvalAnnotate) {
   EXPECT_EQ(m["subsets"]["light"]["frames"].get<int>() + m["subsets"]["heavy"]["frames"].get<int>(),
             m["subsets"]["all"]["frames"].get<int>());
   EXPECT_TRUE(fs::exists(d + "/eval/predictions.h5"));
+  // The constant reference: no run, the same frames, occupancy and ground truth as the model's
+  // eval, every prediction the mean training pose.
+  r = Idm("eval --reference constant --data " + d + "/data --out " + d + "/eval_constant");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(Contains(r.out, "constant")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "heavy (occ <= 15%)")) << r.out;
+  {
+    const idm::Predictions model = idm::ReadPredictions(d + "/eval/predictions.h5");
+    const idm::Predictions constant = idm::ReadPredictions(d + "/eval_constant/predictions.h5");
+    EXPECT_EQ(constant.model, "constant");
+    EXPECT_EQ(constant.episode_id, model.episode_id);
+    EXPECT_EQ(constant.frame, model.frame);
+    EXPECT_EQ(constant.occupancy, model.occupancy);
+    EXPECT_EQ(constant.gt, model.gt);
+    EXPECT_EQ(constant.arm_occupancy.size(), model.arm_occupancy.size());
+    ASSERT_GT(constant.NumFrames(), 1);
+    for (int d16 = 0; d16 < 16; ++d16) EXPECT_EQ(constant.pred[d16], constant.pred[16 + d16]);
+    const nlohmann::json c =
+        nlohmann::json::parse(std::ifstream(d + "/eval_constant/metrics.json"));
+    EXPECT_EQ(c["version"], 2);
+    EXPECT_EQ(c["reference"], "constant");
+    EXPECT_EQ(c["subsets"]["heavy"]["frames"], m["subsets"]["heavy"]["frames"]);
+    if (c["arm_occupancy_frames"] == 0) {
+      EXPECT_TRUE(Contains(r.out, "no per-arm occupancy")) << r.out;
+    }
+  }
   // The severe-mask-failure test: the corrupted masks as input.
   r = Idm("eval --run " + d + "/run --data " + d + "/data --split '' --masks masks_corrupted " +
           "--out " + d + "/eval_corrupt --threads 1 --device cpu");
@@ -73,6 +100,19 @@ TEST(CliTrain, SynthTrainEvalAnnotate) {
 
 TEST(CliTrain, UserErrors) {
   idm::testing::TempDir dir("cli_train_err");
+  // eval: exactly one of --run / --reference; the nearest-neighbour reference is not there yet.
+  for (const std::string& args :
+       {std::string("--reference nearest"), std::string("--reference mean"), std::string(""),
+        "--run " + dir.path() + " --reference constant"}) {
+    const CmdResult e =
+        Idm("eval " + args + " --data " + dir.path() + " --out " + dir.path() + "/e");
+    EXPECT_EQ(e.code, 2) << args << "\n" << e.out;
+    EXPECT_FALSE(fs::exists(dir.path() + "/e")) << args;
+  }
+  CmdResult e = Idm("eval --reference nearest --data " + dir.path() + " --out " + dir.path());
+  EXPECT_TRUE(Contains(e.out, "not available")) << e.out;
+  e = Idm("eval --data " + dir.path() + " --out " + dir.path());
+  EXPECT_TRUE(Contains(e.out, "--run or --reference")) << e.out;
   CmdResult r = Idm("train --data " + dir.path() + " --model nosuch --out " + dir.path() + "/r");
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, "stableidm-no-dfa")) << r.out;  // lists the known names
