@@ -40,8 +40,9 @@ using namespace idm;
 
 namespace {
 
-// The constant reference predictor's eval folder under OUT (bench/reproduce_tables.sh).
-const char* const kConstantDir = "reference/constant/eval-masks";
+// The constant reference predictor's folder under OUT (bench/reproduce_tables.sh): eval-masks/,
+// eval-masks_corrupted/ (idm eval --reference constant) and geomerr/.
+const char* const kConstantDir = "reference/constant";
 const char* const kConstantLabel = "*Constant (mean training pose)*";
 
 const std::vector<std::string> kMethods = {"resnet", "anypos", "vidar", "stableidm"};
@@ -135,18 +136,10 @@ EvalMetrics MetricsOfRows(Predictions p, const std::vector<uint8_t>& keep,
   return ComputeMetrics(p, options);
 }
 
-Run LoadRun(const fs::path& dir, const std::string& model, int seed) {
-  Run r;
-  r.model = model;
-  r.seed = seed;
-  r.dir = dir;
-  const fs::path clean_dir = dir / "eval-masks", bad_dir = dir / "eval-masks_corrupted";
-  r.clean =
-      MetricsFromJson(ReadJson(clean_dir / "metrics.json"), (clean_dir / "metrics.json").string());
-  r.corrupted =
-      MetricsFromJson(ReadJson(bad_dir / "metrics.json"), (bad_dir / "metrics.json").string());
-  // Table 2 splits the severe-mask-failure frames by truncation; the clean-mask eval of the same
-  // frames says how much of their error the corrupted masks cause.
+/// Table 2 splits the severe-mask-failure frames by truncation; the clean-mask eval of the same
+/// frames says how much of their error the corrupted masks cause.
+void LoadSevere(Run* rp, const fs::path& clean_dir, const fs::path& bad_dir) {
+  Run& r = *rp;
   const Predictions bad = ReadPredictions((bad_dir / "predictions.h5").string());
   const Predictions good = ReadPredictions((clean_dir / "predictions.h5").string());
   if (bad.frame != good.frame || bad.episode != good.episode) {
@@ -160,6 +153,19 @@ Run LoadRun(const fs::path& dir, const std::string& model, int seed) {
   r.severe_heavy = sev.heavy;
   r.clean_severe_light = sev_clean.light;
   r.clean_severe_heavy = sev_clean.heavy;
+}
+
+Run LoadRun(const fs::path& dir, const std::string& model, int seed) {
+  Run r;
+  r.model = model;
+  r.seed = seed;
+  r.dir = dir;
+  const fs::path clean_dir = dir / "eval-masks", bad_dir = dir / "eval-masks_corrupted";
+  r.clean =
+      MetricsFromJson(ReadJson(clean_dir / "metrics.json"), (clean_dir / "metrics.json").string());
+  r.corrupted =
+      MetricsFromJson(ReadJson(bad_dir / "metrics.json"), (bad_dir / "metrics.json").string());
+  LoadSevere(&r, clean_dir, bad_dir);
   r.geomerr = ReadJson(dir / "geomerr" / "summary.json");
   r.smooth = ReadJson(dir / "smooth" / "summary.json");
   // The last log line of the run: its step and loss.
@@ -267,10 +273,29 @@ int main(int argc, char** argv) {
       if (!runs.count(m)) ThrowInputError(runs_dir.string(), m, "a run of every model", "missing");
 
     // The constant reference (optional): OUT/reference/constant/eval-masks/metrics.json.
+    // Its corrupted-mask eval gives Table 2's row, its geomerr the 3D errors' row.
     std::optional<EvalMetrics> constant;
+    std::optional<Run> constant_run;
+    json constant_geomerr;
     {
-      const fs::path cm = fs::path(root) / kConstantDir / "metrics.json";
-      if (fs::exists(cm)) constant = MetricsFromJson(ReadJsonFile(cm.string()), cm.string());
+      const fs::path cd = fs::path(root) / kConstantDir;
+      const fs::path cm = cd / "eval-masks" / "metrics.json";
+      const fs::path bm = cd / "eval-masks_corrupted" / "metrics.json";
+      if (fs::exists(cm)) {
+        constant = MetricsFromJson(ReadJsonFile(cm.string()), cm.string());
+        if (fs::exists(bm)) {
+          Run c;
+          c.model = "constant";
+          c.dir = cd;
+          c.clean = *constant;
+          c.corrupted = MetricsFromJson(ReadJsonFile(bm.string()), bm.string());
+          LoadSevere(&c, cd / "eval-masks", cd / "eval-masks_corrupted");
+          constant_run = c;
+        }
+        if (fs::exists(cd / "geomerr" / "summary.json")) {
+          constant_geomerr = ReadJsonFile((cd / "geomerr" / "summary.json").string());
+        }
+      }
     }
 
     // Wall time per step from timings.tsv.
@@ -435,7 +460,8 @@ int main(int argc, char** argv) {
             "\"× constant\" is a model's distance over the constant's in the same bucket "
             "(below 1: better than predicting the mean pose).\n\n";
     } else {
-      md << "No constant reference eval under `" << (fs::path(root) / kConstantDir).generic_string()
+      md << "No constant reference eval under `"
+         << (fs::path(root) / kConstantDir / "eval-masks").generic_string()
          << "`, so no floor row.\n\n";
     }
     ours_table1();
@@ -499,6 +525,15 @@ int main(int argc, char** argv) {
        << "| Model | light: severe | light: all | light: severe, clean masks | heavy: severe | "
           "heavy: all | heavy: severe, clean masks | severe frames (light / heavy) |\n"
        << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    if (constant_run) {
+      const Run& c = *constant_run;
+      md << "| " << kConstantLabel;
+      for (const SubsetMetrics* x : {&c.severe_light, &c.corrupted.light, &c.clean_severe_light,
+                                     &c.severe_heavy, &c.corrupted.heavy, &c.clean_severe_heavy}) {
+        md << " | " << (x->frames > 0 ? Num(x->l1) : std::string("n/a"));
+      }
+      md << " | " << c.severe_light.frames << " / " << c.severe_heavy.frames << " |\n";
+    }
     std::vector<std::string> order = kMethods;
     order.insert(order.end(), kAblations.begin(), kAblations.end() - 1);
     for (const std::string& m : order) {
@@ -527,9 +562,8 @@ int main(int argc, char** argv) {
        << "| Model | left EE mm (all) | right EE mm (all) | left EE mm (heavy) | right EE mm "
           "(heavy) | left EE deg | right EE deg | swept IoU ↑ |\n"
        << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
-    for (const std::string& m : order) {
-      const json& g = runs.at(m).front().geomerr;
-      md << "| " << Label(m) << " | "
+    auto geomerr_row = [&](const std::string& label, const json& g) {
+      md << "| " << label << " | "
          << Num(JsonNum(g, {"subsets", "all", "left_ee_pos_mm", "mean"}), 1) << " | "
          << Num(JsonNum(g, {"subsets", "all", "right_ee_pos_mm", "mean"}), 1) << " | "
          << Num(JsonNum(g, {"subsets", "heavy", "left_ee_pos_mm", "mean"}), 1) << " | "
@@ -537,7 +571,9 @@ int main(int argc, char** argv) {
          << Num(JsonNum(g, {"subsets", "all", "left_ee_rot_deg", "mean"}), 1) << " | "
          << Num(JsonNum(g, {"subsets", "all", "right_ee_rot_deg", "mean"}), 1) << " | "
          << Num(JsonNum(g, {"swept_volume_iou", "arms", "mean"}), 3) << " |\n";
-    }
+    };
+    if (constant_geomerr.is_object()) geomerr_row(kConstantLabel, constant_geomerr);
+    for (const std::string& m : order) geomerr_row(Label(m), runs.at(m).front().geomerr);
 
     // --- Smoothness --------------------------------------------------------------------------
     md << "\n## Smoothness (`idm smooth`, seed 0)\n\n"

@@ -128,12 +128,19 @@ T_START=$(date +%s)
 log "mode $MODE: out $OUT, $STEPS steps, seeds 0..$((SEEDS - 1)) for $SEED_MODELS, seed 0 for the others"
 timed synth data "$IDM" synth --out "$DATA" --seed 0 "${SYNTH[@]}"
 
-# The constant reference predictor (no training): Table 1's floor row and the "x constant" ratios.
-REF=$OUT/reference/constant/eval-masks
-if [[ ! -f $REF/metrics.json ]]; then
-  log "eval reference constant (mean training pose)"
-  timed eval reference/constant "$IDM" eval --reference constant --data "$DATA" --out "$REF" \
-    "${EVAL[@]}"
+# The constant reference predictor (no training; the mean training pose for every frame): the
+# floor row of Tables 1 and 2 and of the 3D errors, and Table 1's "x constant" ratios.
+REF=$OUT/reference/constant
+for masks in masks masks_corrupted; do
+  if [[ -f $REF/eval-$masks/metrics.json ]]; then continue; fi
+  log "eval reference constant with $masks"
+  timed eval "reference/constant/$masks" "$IDM" eval --reference constant --data "$DATA" \
+    --out "$REF/eval-$masks" --masks "$masks" "${EVAL[@]}"
+done
+if [[ ! -f $REF/geomerr/summary.json ]]; then
+  log "geomerr reference constant"
+  timed geomerr reference/constant "$IDM" geomerr --data "$DATA" \
+    --pred "$REF/eval-masks/predictions.h5" --out "$REF/geomerr" "${GEOMERR[@]}"
 fi
 
 has_seeds() { [[ ",$SEED_MODELS," == *",$1,"* ]]; }

@@ -13,7 +13,7 @@
 IDM_FUZZ_H5_MUTATOR("format", "version", "model", "run", "dataset", "split", "action_names",
                     "dfa_angles_deg", "episodes/task", "episodes/id", "frames/episode",
                     "frames/frame", "frames/occupancy", "frames/mask_corrupted", "frames/has_gt",
-                    "frames/gt", "frames/pred", "frames/dfa_weights")
+                    "frames/gt", "frames/pred", "frames/dfa_weights", "frames/arm_occupancy")
 
 IDM_FUZZ_QUIET_LOGS()
 

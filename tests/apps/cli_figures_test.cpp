@@ -97,6 +97,14 @@ TEST(CliFigures, TwoEvalsAllFigures) {
   EXPECT_TRUE(Contains(gp, "'stableidm-no-dfa' 1")) << gp;
   const std::string dat = Read(d + "/figs/teaser.dat");
   EXPECT_TRUE(Contains(dat, "method 1 = stableidm-no-dfa")) << dat;
+  // The teaser has the four truncation buckets; unknown or empty ones are NaN (no bar, n/a).
+  EXPECT_TRUE(Contains(dat, "heavy_visible_l1")) << dat;
+  EXPECT_TRUE(Contains(dat, "absent_acc_pct")) << dat;
+  EXPECT_TRUE(Contains(gp, "heavy, an arm absent")) << gp;
+  if (metrics["arm_occupancy_frames"].get<int>() == 0) {
+    EXPECT_TRUE(Contains(dat, "NaN")) << dat;
+    EXPECT_TRUE(Contains(index.dump(), "n/a (no per-arm occupancy")) << index.dump(1);
+  }
   // The trajectory figure plots the ground truth and both methods (three data blocks).
   const std::string traj = Read(d + "/figs/trajectories.dat");
   EXPECT_TRUE(Contains(traj, "# index 2: predicted by stableidm-no-dfa")) << traj.substr(0, 500);

@@ -159,8 +159,11 @@ class ReportEndToEnd : public ::testing::Test {
           pred[t % 16] += static_cast<float>(err);
           const bool heavy = t % 2 == 0;
           const std::vector<float> w = {0.1f, 0.2f, 0.3f, 0.4f};
+          // Per-arm occupancy for the first method only: heavy frames alternate between both
+          // arms visible (t % 4 == 0) and the left arm absent.
+          const float arms[2] = {heavy ? (t % 4 == 0 ? 0.03f : 0.f) : 0.3f, heavy ? 0.02f : 0.2f};
           p.AddRow(e, t, heavy ? 0.05f : 0.5f, t % 5 == 0, gt.data(), pred.data(),
-                   m == 0 ? w.data() : nullptr);
+                   m == 0 ? w.data() : nullptr, m == 0 ? arms : nullptr);
           const double l1 = std::abs(static_cast<double>(pred[t % 16]) - gt[t % 16]);
           (heavy ? heavy_l1_[m] : light_l1_[m]).push_back(l1);
         }
@@ -229,6 +232,17 @@ TEST_F(ReportEndToEnd, WritesPagesImagesAndFigures) {
   EXPECT_NE(index.find("L1 &lt;light&gt; vs heavy"), std::string::npos);
   EXPECT_NE(index.find("<img src=\"figures/teaser.png\""), std::string::npos);
   EXPECT_EQ(Count(index, "class=\"method-row\""), 2);
+  // The metrics table has the heavy buckets: numbers for the method with per-arm occupancy, n/a
+  // (all four cells of heavy visible and absent) for the one without.
+  EXPECT_NE(index.find(">heavy visible</th>"), std::string::npos);
+  EXPECT_NE(index.find(">absent (an arm outside)</th>"), std::string::npos);
+  const size_t row0 = index.find("<tr class=\"method-row\">");
+  const size_t row1 = index.find("<tr class=\"method-row\">", row0 + 1);
+  ASSERT_NE(row1, std::string::npos);
+  const std::string first = index.substr(row0, row1 - row0);
+  const std::string second = index.substr(row1, index.find("</tr>", row1) - row1);
+  EXPECT_EQ(Count(first, "n/a"), 0) << first;
+  EXPECT_EQ(Count(second, "n/a"), 8) << second;
   // The blob round-trips the hostile strings exactly.
   const std::string cases = idm::testing::FileBytes(report_ + "/cases.html");
   const std::string open = "<script type=\"application/json\" id=\"report-data\">";
