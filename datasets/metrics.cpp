@@ -258,6 +258,11 @@ std::string MetricsTable(const EvalMetrics& m) {
                   FormatMetric(*x, x->l1, "%.4f").c_str(), static_cast<long long>(x->frames));
     s += buf;
   }
+  if (m.arm_occupancy_frames == 0) {
+    return s +
+           "(no per-arm occupancy in these predictions: heavy visible / absent and the "
+           "per-arm metrics are unknown)\n";
+  }
   std::snprintf(buf, sizeof(buf), "%-24s %8s %8s %10s %9s | %8s %8s %10s %9s\n", "visible arm only",
                 "L acc", "L a/dim", "L L1", "L frames", "R acc", "R a/dim", "R L1", "R frames");
   s += buf;
@@ -269,10 +274,6 @@ std::string MetricsTable(const EvalMetrics& m) {
                   FormatMetric(r, r.acc).c_str(), FormatMetric(r, r.acc_per_dim).c_str(),
                   FormatMetric(r, r.l1, "%.4f").c_str(), static_cast<long long>(r.frames));
     s += buf;
-  }
-  if (m.arm_occupancy_frames == 0) {
-    s += "(no per-arm occupancy in these predictions: heavy visible / absent and the per-arm "
-         "metrics are unknown)\n";
   }
   return s;
 }

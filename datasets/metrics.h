@@ -93,7 +93,8 @@ EvalMetrics MetricsFromJson(const nlohmann::json& j, const std::string& source);
 std::string FormatMetric(const MetricValues& subset, double value, const char* format = "%.3f");
 
 /// A text table of the metrics for terminals: subsets x acc / acc-per-dim / L1 / frames, then the
-/// per-arm metrics of each subset (left dims 0-7, right dims 8-15); n/a for empty subsets.
+/// per-arm metrics of each subset (left dims 0-7, right dims 8-15), or a line saying they are
+/// unknown when no frame has per-arm occupancy; n/a for empty subsets.
 std::string MetricsTable(const EvalMetrics& metrics);
 
 }  // namespace idm
