@@ -10,6 +10,8 @@ idm_add_library(NAME libidm
        train/checkpoint.cpp
        train/train_options.cpp
        train/trainer.cpp
+       pretrain/pretrain_net.cpp
+       pretrain/pretrain.cpp
        infer/predictor.cpp
        eval/evaluate.cpp
        annotate/annotate.cpp

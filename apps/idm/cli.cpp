@@ -9,6 +9,8 @@
 
 namespace idm::cli {
 
+int RunPretrain(int argc, char** argv);  // apps/idm/cmd_pretrain.cpp
+
 const std::vector<Command>& Commands() {
   static const std::vector<Command> table = {
       {"demo", "render the built-in robot from its head camera and report arm occupancy", RunDemo},
@@ -16,6 +18,8 @@ const std::vector<Command>& Commands() {
        RunDataset},
       {"synth", "generate the synthetic truncation benchmark (AgiBot World layout)", RunSynth},
       {"train", "train an IDM (StableIDM, ablations, baselines) into a run folder", RunTrain},
+      {"pretrain", "pretrain an arm-part segmentation encoder, export it as TorchScript",
+       RunPretrain},
       {"eval", "evaluate a run: predictions.h5 and the paper's metrics", RunEval},
       {"annotate", "label videos + masks with a trained run (dataset layout out; --shard i/N)",
        RunAnnotate},

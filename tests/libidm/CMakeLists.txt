@@ -12,3 +12,9 @@ idm_add_test(NAME train
   DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 target_compile_options(test_train PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_train REUSE_FROM test_libidm)
+# idm pretrain: classes, TorchScript export, a tiny end-to-end run with resume.
+idm_add_test(NAME pretrain
+  SRCS pretrain_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_pretrain PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_pretrain REUSE_FROM test_libidm)
