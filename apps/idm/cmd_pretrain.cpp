@@ -23,7 +23,8 @@ int RunPretrain(int argc, char** argv) {
   PretrainOptions o;
   std::string size = "96x96";
   app.add_option("--data", o.data, "dataset root with link-ID masks (e.g. idm synth)")->required();
-  app.add_option("--out", o.out, "TorchScript file to write (ENCODER.pt; .json, .quality.png beside)")
+  app.add_option("--out", o.out,
+                 "TorchScript file to write (ENCODER.pt; .json, .quality.png beside)")
       ->required();
   app.add_option("--size", size, "model input WxH, multiples of 8 (the cpu preset: 96x96)")
       ->capture_default_str();
@@ -53,8 +54,8 @@ int RunPretrain(int argc, char** argv) {
     PretrainCallbacks cb;
     cb.on_decode = [&](int64_t done, int64_t total) { decode.Update(done, total); };
     cb.on_loaded = [&](int64_t train, int64_t val, int spe) {
-      std::cout << "data: " << train << " training frames, " << val << " validation frames, "
-                << spe << " steps per epoch\n";
+      std::cout << "data: " << train << " training frames, " << val << " validation frames, " << spe
+                << " steps per epoch\n";
     };
     cb.on_step = [&](int step, int total, double) { bar.Update(step, total); };
     const PretrainResult r = Pretrain(o, cb);
@@ -75,8 +76,8 @@ int RunPretrain(int argc, char** argv) {
     }
     std::cout << "encoder: " << r.encoder_path << " (" << r.json_path << ", " << r.figure_path
               << ")\nuse: \"encoder\": {\"type\": \"torchscript\", \"path\": \"" << r.encoder_path
-              << "\", \"channels\": " << r.channels << ", \"global_channels\": "
-              << r.global_channels << ", \"grid\": " << r.grid_height
+              << "\", \"channels\": " << r.channels
+              << ", \"global_channels\": " << r.global_channels << ", \"grid\": " << r.grid_height
               << "} with image_width/height " << r.grid_width * 8 << "/" << r.grid_height * 8
               << "\n";
     return kExitOk;

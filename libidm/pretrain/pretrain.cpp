@@ -13,13 +13,13 @@
 #include <sstream>
 #include <thread>
 
+#include <spdlog/spdlog.h>
+#include <torch/script.h>
+#include <torch/torch.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <spdlog/spdlog.h>
-#include <torch/script.h>
-#include <torch/torch.h>
 
 #include "datasets/episode.h"
 #include "datasets/mask_occupancy.h"
@@ -94,9 +94,9 @@ DecodedEpisode DecodeLinkEpisode(const EpisodeRef& ref, const DatasetOptions& da
   const std::vector<cv::Mat> masks = ReadMasks(ref, dataset);
   const int T = e.NumFrames();
   const std::string mask_dir =
-      ref.mask_dir.empty() ? (fs::path(ref.video_path).parent_path().parent_path() / dataset.masks)
-                                 .string()
-                           : ref.mask_dir;
+      ref.mask_dir.empty()
+          ? (fs::path(ref.video_path).parent_path().parent_path() / dataset.masks).string()
+          : ref.mask_dir;
   if (masks.empty()) {
     ThrowInputError(mask_dir, "masks",
                     "link-ID robot masks (" + dataset.masks +
@@ -240,13 +240,13 @@ Tensors ToTensors(const FrameSet& s, int height, int width) {
   Tensors t;
   t.n = s.n;
   if (s.n == 0) return t;
-  t.rgb = torch::from_blob(const_cast<uint8_t*>(s.rgb.data()), {s.n, height, width, 3},
-                           torch::kUInt8)
-              .clone();
+  t.rgb =
+      torch::from_blob(const_cast<uint8_t*>(s.rgb.data()), {s.n, height, width, 3}, torch::kUInt8)
+          .clone();
   t.mask = MasksFromBytes(s.mask.data(), s.n, height, width).clone();
-  t.labels = torch::from_blob(const_cast<uint8_t*>(s.labels.data()), {s.n, height, width},
-                              torch::kUInt8)
-                 .to(torch::kLong);
+  t.labels =
+      torch::from_blob(const_cast<uint8_t*>(s.labels.data()), {s.n, height, width}, torch::kUInt8)
+          .to(torch::kLong);
   return t;
 }
 
@@ -274,19 +274,15 @@ torch::Tensor TrainImages(const Tensors& t, const std::vector<int64_t>& frames, 
     contrast[i] = static_cast<float>(rng.Range(1 - o.jitter, 1 + o.jitter));
     sat[i] = static_cast<float>(rng.Range(1 - o.jitter, 1 + o.jitter));
   }
-  const auto col = [&](const std::vector<float>& v) {
-    return torch::tensor(v).view({b, 1, 1, 1});
-  };
+  const auto col = [&](const std::vector<float>& v) { return torch::tensor(v).view({b, 1, 1, 1}); };
   if (o.jitter > 0) {
     x = x * col(bright);
-    const torch::Tensor gray = (x.select(1, 0) * 0.299 + x.select(1, 1) * 0.587 +
-                                x.select(1, 2) * 0.114)
-                                   .unsqueeze(1);
+    const torch::Tensor gray =
+        (x.select(1, 0) * 0.299 + x.select(1, 1) * 0.587 + x.select(1, 2) * 0.114).unsqueeze(1);
     const torch::Tensor gm = gray.mean({2, 3}, /*keepdim=*/true);
     x = (x - gm) * col(contrast) + gm;
-    const torch::Tensor g2 = (x.select(1, 0) * 0.299 + x.select(1, 1) * 0.587 +
-                              x.select(1, 2) * 0.114)
-                                 .unsqueeze(1);
+    const torch::Tensor g2 =
+        (x.select(1, 0) * 0.299 + x.select(1, 1) * 0.587 + x.select(1, 2) * 0.114).unsqueeze(1);
     x = (g2 + (x - g2) * col(sat)).clamp(0.0, 1.0);
   }
   x = (x - Mean()) / Std();
@@ -375,8 +371,7 @@ std::string QualityFigurePng(const std::vector<cv::Mat>& images,
   const int legend_cols = 3, legend_row = 16;
   const int legend_rows = (classes.num_classes() + legend_cols - 1) / legend_cols;
   const int width = cols * tw + (cols + 1) * gap;
-  const int height =
-      header + rows * (th + gap) + gap + legend_rows * legend_row + 20 + gap;
+  const int height = header + rows * (th + gap) + gap + legend_rows * legend_row + 20 + gap;
   cv::Mat canvas(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   const char* titles[cols] = {"image", "true classes", "predicted (raw)", "predicted (masked)"};
   for (int c = 0; c < cols; ++c) {
@@ -433,8 +428,8 @@ SegmentationClasses MakeSegmentationClasses(const RobotModel& model, const Actio
   const std::vector<uint8_t> side = ArmSideOfLinks(model, layout);
   // Part of joint j (0..6) or the gripper (7) in the chosen grouping.
   static const std::vector<std::vector<int>> kGroup = {
-      {}, {0, 0, 0, 0, 0, 0, 0, 0}, {0, 0, 0, 0, 0, 0, 0, 1}, {}, {0, 0, 1, 1, 2, 2, 2, 3},
-      {},  {},                       {},                       {0, 1, 2, 3, 4, 5, 6, 7}};
+      {}, {0, 0, 0, 0, 0, 0, 0, 0}, {0, 0, 0, 0, 0, 0, 0, 1}, {}, {0, 0, 1, 1, 2, 2, 2, 3}, {}, {},
+      {}, {0, 1, 2, 3, 4, 5, 6, 7}};
   static const std::vector<std::vector<std::string>> kNames = {
       {},
       {""},
@@ -530,9 +525,8 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   PretrainResult result;
   result.encoder_path = o.out;
   result.json_path = o.out + ".json";
-  result.figure_path = (fs::path(o.out).parent_path() / (fs::path(o.out).stem().string() +
-                                                          ".quality.png"))
-                           .string();
+  result.figure_path =
+      (fs::path(o.out).parent_path() / (fs::path(o.out).stem().string() + ".quality.png")).string();
   result.work_dir = o.out + ".work";
   const fs::path work(result.work_dir);
   const std::string run_json = (work / "pretrain.json").string();
@@ -541,9 +535,9 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
 
   const bool has_work = fs::exists(run_json);
   if (!o.resume && (has_work || fs::exists(o.out))) {
-    ThrowInputError(o.out, "--out", "a new output (or --resume to continue this run)",
-                    has_work ? "a work folder " + result.work_dir + " of an earlier run"
-                             : "an existing file");
+    ThrowInputError(
+        o.out, "--out", "a new output (or --resume to continue this run)",
+        has_work ? "a work folder " + result.work_dir + " of an earlier run" : "an existing file");
   }
   json saved;
   if (has_work) {
@@ -608,7 +602,8 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   std::vector<size_t> by_hash(refs.size());
   std::iota(by_hash.begin(), by_hash.end(), 0);
   std::stable_sort(by_hash.begin(), by_hash.end(), [&](size_t a, size_t b) {
-    return Fnv1a(refs[a].task + "/" + refs[a].episode) < Fnv1a(refs[b].task + "/" + refs[b].episode);
+    return Fnv1a(refs[a].task + "/" + refs[a].episode) <
+           Fnv1a(refs[b].task + "/" + refs[b].episode);
   });
   std::vector<bool> is_val(refs.size(), false);
   for (int i = 0; i < n_val; ++i) is_val[by_hash[i]] = true;
@@ -800,9 +795,13 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
     const int done = s + 1;
     if (cb.on_step) cb.on_step(done, total, loss_v);
     if (done % o.log_every == 0 || done == total) {
-      const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double sec =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       result.final_loss = loss_sum / logged;
-      log << json({{"step", done}, {"epoch", epoch}, {"loss", result.final_loss}, {"lr", lr},
+      log << json({{"step", done},
+                   {"epoch", epoch},
+                   {"loss", result.final_loss},
+                   {"lr", lr},
                    {"frames_per_s", frames_done / std::max(sec, 1e-9)}})
                  .dump()
           << "\n"
@@ -860,8 +859,10 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
     for (int r = 0; r < rows; ++r)
       picks.push_back(candidates[(2 * r + 1) * candidates.size() / (2 * rows)]);
     const torch::Tensor idx = torch::tensor(picks, torch::kLong);
-    const torch::Tensor pr = net->Forward(EvalImages(src, idx, false)).logits.argmax(1).to(torch::kUInt8).contiguous();
-    const torch::Tensor pm = net->Forward(EvalImages(src, idx, true)).logits.argmax(1).to(torch::kUInt8).contiguous();
+    const torch::Tensor pr =
+        net->Forward(EvalImages(src, idx, false)).logits.argmax(1).to(torch::kUInt8).contiguous();
+    const torch::Tensor pm =
+        net->Forward(EvalImages(src, idx, true)).logits.argmax(1).to(torch::kUInt8).contiguous();
     const torch::Tensor tl = src.labels.index_select(0, idx).to(torch::kUInt8).contiguous();
     const torch::Tensor rgb = src.rgb.index_select(0, idx).contiguous();
     std::vector<cv::Mat> images;
@@ -889,7 +890,13 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   // Export (atomic), then check it loads and time it.
   const torch::jit::Module exported = net->ExportEncoder();
   if (!fs::path(o.out).parent_path().empty()) fs::create_directories(fs::path(o.out).parent_path());
-  WriteAtomicWith(o.out, [&](const std::string& tmp) { exported.save(tmp); });
+  {
+    // Through a stream: a file save names the zip's root folder after the (temporary) file, so
+    // the bytes would depend on the temp name; a stream archive is always "archive/".
+    std::ostringstream bytes;
+    exported.save(bytes);
+    WriteFileAtomic(o.out, bytes.str());
+  }
   result.channels = static_cast<int>(net->grid_channels());
   result.global_channels = static_cast<int>(net->global_channels());
   result.grid_height = o.height / kStride;
@@ -941,8 +948,9 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
       {"global_channels", result.global_channels},
       {"global", "concat(spatial mean, spatial max) of the C + 2 grid channels"},
       {"grid", {{"height", result.grid_height}, {"width", result.grid_width}, {"stride", kStride}}},
-      {"input", "rgb / 255 ImageNet-normalised (ImagesFromBytes); trained on raw and masked "
-                "(image * robot mask) frames"},
+      {"input",
+       "rgb / 255 ImageNet-normalised (ImagesFromBytes); trained on raw and masked "
+       "(image * robot mask) frames"},
       {"encoder_parameters", net->EncoderParameterCount()},
       {"classes", classes.names},
       {"class_colors", class_colors},

@@ -44,7 +44,7 @@ namespace idm {
 /// An arm's links (ArmSideOfLinks: below its first joint) are assigned to the last of its 7
 /// joints on their chain; the links strictly below the 7th joint's child link form the gripper.
 struct SegmentationClasses {
-  std::vector<std::string> names;    ///< class names, index = class
+  std::vector<std::string> names;       ///< class names, index = class
   std::array<uint8_t, 256> of_value{};  ///< mask value -> class (values past the links: 1)
   int parts_per_arm = 8;
   int num_classes() const { return static_cast<int>(names.size()); }
@@ -55,27 +55,27 @@ SegmentationClasses MakeSegmentationClasses(const RobotModel& model, const Actio
                                             int parts_per_arm = 8);
 
 struct PretrainOptions {
-  std::string data;            ///< dataset root (AgiBot World layout, link-ID masks)
-  std::string out;             ///< the TorchScript file to write (ENCODER.pt)
+  std::string data;             ///< dataset root (AgiBot World layout, link-ID masks)
+  std::string out;              ///< the TorchScript file to write (ENCODER.pt)
   std::string split = "train";  ///< only this split is read (never the eval split)
   std::string masks = "masks";  ///< mask folder name under each episode
-  std::string robot;           ///< "builtin" or a URDF; "" = the dataset's synth_config.json
-                               ///< robot, else builtin
+  std::string robot;            ///< "builtin" or a URDF; "" = the dataset's synth_config.json
+                                ///< robot, else builtin
   int width = 96, height = 96;  ///< model input size (multiples of 8)
   int channels = 64;            ///< C of the grid (before the 2 coordinate channels)
   int stem_width = 32;          ///< channels at stride 2 (stride 4: 2x, capped at C)
   int parts_per_arm = 8;        ///< 1, 2, 4 or 8 (SegmentationClasses)
   int epochs = 4;
   int batch_size = 32;
-  double lr = 3e-3;             ///< peak AdamW learning rate (warmup 5 %, cosine to 5 %)
-  double weight_decay = 1e-4;   ///< on weights of rank >= 2
-  double val_fraction = 0.1;    ///< share of the split's episodes held out for the IoU numbers
-  double masked_fraction = 0.5;  ///< share of frames fed masked (image * robot mask)
-  double jitter = 0.15;          ///< brightness / contrast / saturation factor in [1 -j, 1 + j]
+  double lr = 3e-3;               ///< peak AdamW learning rate (warmup 5 %, cosine to 5 %)
+  double weight_decay = 1e-4;     ///< on weights of rank >= 2
+  double val_fraction = 0.1;      ///< share of the split's episodes held out for the IoU numbers
+  double masked_fraction = 0.5;   ///< share of frames fed masked (image * robot mask)
+  double jitter = 0.15;           ///< brightness / contrast / saturation factor in [1 -j, 1 + j]
   double grid_loss_weight = 0.5;  ///< weight of the linear per-cell head on the grid
   uint64_t seed = 0;
-  int threads = 0;  ///< torch intra-op threads (0 = libtorch default)
-  int workers = 2;  ///< decoding threads
+  int threads = 0;             ///< torch intra-op threads (0 = libtorch default)
+  int workers = 2;             ///< decoding threads
   int checkpoint_every = 100;  ///< steps
   int log_every = 10;          ///< steps between log.jsonl lines
   int figure_frames = 6;       ///< rows of OUT.quality.png
@@ -96,9 +96,9 @@ struct PretrainResult {
   std::vector<double> val_iou_masked;  ///< per class, masked input
   double mean_iou = 0;                 ///< over classes present in validation, raw input
   double mean_iou_masked = 0;
-  double grid_mean_iou = 0;            ///< linear head on the stride-8 grid, raw input
-  double train_frames_per_s = 0;       ///< training (forward + backward), this process
-  double encode_frames_per_s = 0;      ///< exported encoder forward, batch 32, no grad
+  double grid_mean_iou = 0;        ///< linear head on the stride-8 grid, raw input
+  double train_frames_per_s = 0;   ///< training (forward + backward), this process
+  double encode_frames_per_s = 0;  ///< exported encoder forward, batch 32, no grad
   double final_loss = 0;
 };
 

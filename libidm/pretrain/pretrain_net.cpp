@@ -110,9 +110,8 @@ std::string PretrainNetImpl::EncoderSource() const {
     const std::string in = i == 0 ? "x" : "h";
     s << "    " << (l.residual ? "h = h + " : "h = ") << "torch.gelu(torch.group_norm(torch.conv2d("
       << in << ", self." << l.name << "_weight, None, [" << l.stride << ", " << l.stride << "], ["
-      << l.padding << ", " << l.padding << "], [" << l.dilation << ", " << l.dilation
-      << "], 1), " << l.groups << ", self." << l.name << "_gn_weight, self." << l.name
-      << "_gn_bias, 1e-05))\n";
+      << l.padding << ", " << l.padding << "], [" << l.dilation << ", " << l.dilation << "], 1), "
+      << l.groups << ", self." << l.name << "_gn_weight, self." << l.name << "_gn_bias, 1e-05))\n";
   }
   s << "    n = h.size(0)\n"
        "    gh = h.size(2)\n"

@@ -8,11 +8,11 @@
 #include <set>
 
 #include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <torch/script.h>
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "datasets/episode.h"
 #include "geometry/builtin_robot.h"
@@ -150,12 +150,10 @@ void WriteLinkDataset(const std::string& root, bool binary = false) {
     cv::Scalar bgr;
     int r;
   };
-  const std::vector<Blob> blobs = {{"body_link2", {90, 90, 90}, 9},
-                                   {"arm_l_link2", {20, 20, 230}, 6},
-                                   {"arm_l_link4", {20, 200, 230}, 5},
-                                   {"gripper_l_finger1", {230, 230, 20}, 4},
-                                   {"arm_r_link2", {230, 20, 20}, 6},
-                                   {"arm_r_end_link", {20, 230, 20}, 5}};
+  const std::vector<Blob> blobs = {
+      {"body_link2", {90, 90, 90}, 9},    {"arm_l_link2", {20, 20, 230}, 6},
+      {"arm_l_link4", {20, 200, 230}, 5}, {"gripper_l_finger1", {230, 230, 20}, 4},
+      {"arm_r_link2", {230, 20, 20}, 6},  {"arm_r_end_link", {20, 230, 20}, 5}};
   EpisodeWriter writer(root);
   std::vector<EpisodeRef> refs;
   for (int e = 0; e <= kEpisodes; ++e) {
@@ -274,7 +272,8 @@ TEST_F(PretrainRun, WritesEncoderJsonAndFigureFromTheTrainSplitOnly) {
   EXPECT_GT(colours.size(), 20u);
   const nlohmann::json left2 = j["class_colors"][3];  // left_j2: true column shows it
   EXPECT_TRUE(colours.count(static_cast<uint32_t>(left2[2]) << 16 |
-                            static_cast<uint32_t>(left2[1]) << 8 | static_cast<uint32_t>(left2[0])));
+                            static_cast<uint32_t>(left2[1]) << 8 |
+                            static_cast<uint32_t>(left2[0])));
 
   // StableIDM (cpu preset settings) on the export at the encoder's image size.
   ModelConfig c = MakePresetConfig("stableidm", "cpu");
@@ -314,13 +313,13 @@ TEST_F(PretrainRun, SameSeedSameBytesAndResumeAfterAKillEqualsAnUninterruptedRun
   PretrainOptions same = o;
   same.out = dir_->path() + "/same/encoder.pt";
   Pretrain(same);
-  EXPECT_EQ(Bytes(same.out), full);
+  EXPECT_TRUE(Bytes(same.out) == full) << "same seed, other bytes";
 
   PretrainOptions other = o;
   other.out = dir_->path() + "/other/encoder.pt";
   other.seed = 1;
   Pretrain(other);
-  EXPECT_NE(Bytes(other.out), full);
+  EXPECT_FALSE(Bytes(other.out) == full) << "another seed, same bytes";
 
   PretrainOptions killed = o;
   killed.out = dir_->path() + "/killed/encoder.pt";
@@ -339,9 +338,9 @@ TEST_F(PretrainRun, SameSeedSameBytesAndResumeAfterAKillEqualsAnUninterruptedRun
   const PretrainResult resumed = Pretrain(killed);
   EXPECT_EQ(resumed.resumed_from, 10);
   EXPECT_EQ(resumed.steps_done, resumed.total_steps);
-  EXPECT_EQ(Bytes(killed.out), full);
-  EXPECT_EQ(Bytes(resumed.figure_path),
-            Bytes((fs::path(o.out).parent_path() / "encoder.quality.png").string()));
+  EXPECT_TRUE(Bytes(killed.out) == full) << "resumed run differs";
+  EXPECT_TRUE(Bytes(resumed.figure_path) ==
+              Bytes((fs::path(o.out).parent_path() / "encoder.quality.png").string()));
 }
 
 TEST(PretrainInput, BinaryMasksAndBadOptionsAreInputErrors) {
