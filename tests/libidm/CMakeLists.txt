@@ -15,3 +15,10 @@ target_precompile_headers(test_train REUSE_FROM test_libidm)
 # The constant reference predictor (torch-free: links no libtorch).
 idm_add_test(NAME reference SRCS reference_test.cpp
   DEPS idm::eval_reference nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+
+# idm pretrain: classes, TorchScript export, a tiny end-to-end run with resume.
+idm_add_test(NAME pretrain
+  SRCS pretrain_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_pretrain PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_pretrain REUSE_FROM test_libidm)
