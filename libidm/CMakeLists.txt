@@ -10,8 +10,10 @@ idm_add_library(NAME libidm
        train/checkpoint.cpp
        train/train_options.cpp
        train/trainer.cpp
+       train/feature_cache.cpp
        infer/predictor.cpp
        eval/evaluate.cpp
+       eval/nearest_reference.cpp
        annotate/annotate.cpp
   PUBLIC_DEPS idm::datasets
   PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}

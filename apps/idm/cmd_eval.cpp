@@ -7,13 +7,20 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "libidm/eval/evaluate.h"
+#include "libidm/eval/nearest_reference.h"
 
 namespace idm::cli {
 
 int RunEval(int argc, char** argv) {
   CLI::App app("Evaluate a trained run: predictions file and the paper's metrics", argv[0]);
   EvalOptions o;
-  app.add_option("--run", o.run, "run folder of idm train")->required();
+  std::string reference, encoder;
+  app.add_option("--run", o.run, "run folder of idm train (required unless --reference)");
+  app.add_option("--reference", reference,
+                 "nearest: the training frame nearest in --encoder feature space gives the action "
+                 "(docs/MODELS.md)")
+      ->check(CLI::IsMember({"nearest"}));
+  app.add_option("--encoder", encoder, "frozen TorchScript encoder of --reference nearest");
   app.add_option("--data", o.data, "dataset root")->required();
   app.add_option("--out", o.out, "output folder (predictions.h5, metrics.json)")->required();
   app.add_option("--split", o.split, "split to evaluate (\"\" = all)")->capture_default_str();
@@ -31,8 +38,29 @@ int RunEval(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--gripper-tol", o.metrics.gripper_tol, "gripper tolerance of acc")
       ->capture_default_str();
+  app.callback([&] {  // runs inside parse: a usage error
+    if (reference.empty() && o.run.empty()) throw CLI::RequiredError("--run");
+    if (!reference.empty() && encoder.empty()) throw CLI::RequiredError("--encoder");
+  });
   return RunApp(app, argc, argv, [&] {
     LazyProgress bar("eval", "episodes");
+    if (reference == "nearest") {
+      NearestReferenceOptions n;
+      n.encoder = encoder;
+      n.data = o.data;
+      n.split = o.split;
+      n.masks = o.masks;
+      n.out = o.out;
+      n.workers = o.workers;
+      n.threads = o.threads;
+      n.metrics = o.metrics;
+      const NearestReferenceResult r = EvaluateNearestReference(
+          n, [&](int64_t done, int64_t total) { bar.Update(done, total); });
+      std::cout << MetricsTable(r.metrics) << r.episodes << " episodes, " << r.frames
+                << " frames against " << r.reference_frames << " training frames\nwrote "
+                << r.predictions_path << " and " << r.metrics_path << "\n";
+      return kExitOk;
+    }
     const EvalResult r = Evaluate(o, [&](int64_t done, int64_t total) { bar.Update(done, total); });
     std::cout << MetricsTable(r.metrics);
     std::cout << r.episodes << " episodes, " << r.frames << " frames, " << r.frames_per_s

@@ -13,6 +13,7 @@
 #include "geometry/io.h"
 #include "libidm/models/model_config.h"
 #include "libidm/models/model_factory.h"
+#include "libidm/train/feature_cache.h"
 #include "libidm/train/trainer.h"
 
 namespace idm::cli {
@@ -34,8 +35,8 @@ ModelConfig ResolveModelConfig(const std::string& model, const std::string& pres
 
 int RunTrain(int argc, char** argv) {
   CLI::App app("Train an IDM (StableIDM, an ablation or a baseline) on a dataset", argv[0]);
-  std::string model = "stableidm", preset = "cpu", run, options_file;
-  bool resume = false, no_augment = false;
+  std::string model = "stableidm", preset = "cpu", run, options_file, encoder;
+  bool resume = false, no_augment = false, no_cache = false;
   TrainOptions o;
   app.add_option("--data", o.data, "dataset root (AgiBot World layout)")->required();
   app.add_option("--model", model, "model name or model config .json (docs/MODELS.md)")
@@ -45,6 +46,20 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--options", options_file,
                  "training options JSON (fields of train.json \"options\"); flags override it");
   auto* steps = app.add_option("--steps", o.steps, "optimiser steps")->capture_default_str();
+  auto* epochs = app.add_option("--epochs", o.epochs,
+                                "budget in passes over the training windows (> 0: replaces "
+                                "--steps with ceil(epochs * windows / batch size))");
+  auto* val_fraction =
+      app.add_option("--val-fraction", o.val_fraction,
+                     "share of the split's episodes held out for validation (by episode id)")
+          ->capture_default_str();
+  app.add_option("--encoder", encoder,
+                 "frozen TorchScript encoder (ENCODER.pt of idm pretrain): the model trains its "
+                 "head from cached features of it");
+  auto* cache_dir = app.add_option("--feature-cache", o.feature_cache,
+                                   "feature cache folder (default <data>/.idm_cache/features)");
+  auto* jitter = app.add_option("--feature-jitter", o.feature_jitter,
+                                "std of the noise added to cached features (0 = off)");
   auto* batch =
       app.add_option("--batch-size", o.batch_size, "clips per step")->capture_default_str();
   auto* lr = app.add_option("--lr", o.lr, "peak learning rate (AdamW)")->capture_default_str();
@@ -64,6 +79,8 @@ int RunTrain(int argc, char** argv) {
   auto* device =
       app.add_option("--device", o.device, "auto, cpu, cuda or cuda:N")->capture_default_str();
   app.add_flag("--no-augment", no_augment, "turn the view / colour augmentations off");
+  app.add_flag("--no-feature-cache", no_cache,
+               "run a frozen encoder on every batch instead of training from cached features");
   app.add_flag("--resume", resume, "continue the run in --out from its last checkpoint");
   return RunApp(app, argc, argv, [&] {
     if (!options_file.empty()) {
@@ -74,6 +91,10 @@ int RunTrain(int argc, char** argv) {
         if (opt->count() > 0) *dst = src;
       };
       take(steps, &o.steps, flags.steps);
+      take(epochs, &o.epochs, flags.epochs);
+      take(val_fraction, &o.val_fraction, flags.val_fraction);
+      take(cache_dir, &o.feature_cache, flags.feature_cache);
+      take(jitter, &o.feature_jitter, flags.feature_jitter);
       take(batch, &o.batch_size, flags.batch_size);
       take(lr, &o.lr, flags.lr);
       take(warmup, &o.warmup_steps, flags.warmup_steps);
@@ -88,8 +109,10 @@ int RunTrain(int argc, char** argv) {
       o.data = flags.data;
     }
     if (no_augment) o.augment = false;
-    o.warmup_steps = std::min(o.warmup_steps, o.steps / 2);
-    const ModelConfig config = ResolveModelConfig(model, preset);
+    if (no_cache) o.use_feature_cache = false;
+    if (o.epochs <= 0) o.warmup_steps = std::min(o.warmup_steps, o.steps / 2);
+    ModelConfig config = ResolveModelConfig(model, preset);
+    if (!encoder.empty()) UseFrozenEncoder(&config, encoder);
     std::cout << MakeModel(config).Summary() << "\n";
     LazyProgress decode("decode", "episodes"), bar("train", "steps");
     TrainCallbacks cb;
@@ -98,6 +121,8 @@ int RunTrain(int argc, char** argv) {
       std::cout << "data: " << frames << " frames, " << windows << " windows of " << config.window
                 << ", " << spe << " steps per epoch\n";
     };
+    LazyProgress caching("feature cache", "frames");
+    cb.on_cache = [&](int64_t done, int64_t total) { caching.Update(done, total); };
     cb.on_step = [&](int step, int total, double) { bar.Update(step, total); };
     const TrainResult r = Train(config, o, run, resume, cb);
     bar.Finish();
@@ -110,6 +135,14 @@ int RunTrain(int argc, char** argv) {
     if (r.resumed_from > 0) std::cout << " (resumed from step " << r.resumed_from << ")";
     std::cout << "; final loss " << r.final_loss;
     if (!r.log.empty()) std::cout << ", " << r.log.back().targets_per_s << " targets/s";
+    if (r.val_episodes > 0) {
+      std::cout << "; val loss " << r.last_val_loss << " (best " << r.best_val_loss << " at step "
+                << r.best_val_step << ", " << r.val_episodes << " held-out episodes)";
+    }
+    if (r.used_feature_cache) {
+      std::cout << "\nhead trained from cached encoder features";
+      if (r.cache_frames_per_s > 0) std::cout << " (cached at " << r.cache_frames_per_s << " frames/s)";
+    }
     std::cout << "\nrun: " << run
               << " (model.json, train.json, normalizer.json, checkpoint.json, "
                  "log.jsonl)\n";

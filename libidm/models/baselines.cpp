@@ -28,14 +28,35 @@ ModelOutput PerFrameHead(nn::Sequential& mlp, const FrameFeatures& window) {
   return out;
 }
 
-EncoderConfig ResNetConfig(const ModelConfig& c, int output_stride) {
+bool FeatureLevel(const ModelConfig& c) { return c.encoder.type == "torchscript"; }
+
+// The baseline's encoder: its own ResNet, or (feature level) the configured TorchScript module.
+EncoderConfig BaselineEncoderConfig(const ModelConfig& c) {
+  if (FeatureLevel(c)) return c.encoder;
   EncoderConfig e = c.encoder;
   e.type = "resnet";
-  e.output_stride = output_stride;
   return e;
 }
 
+// [B,K,...] -> [B*K,...]
+torch::Tensor FlatBK(const torch::Tensor& t) {
+  std::vector<int64_t> s{t.size(0) * t.size(1)};
+  for (int64_t d = 2; d < t.dim(); ++d) s.push_back(t.size(d));
+  return t.reshape(s);
+}
+
 }  // namespace
+
+FrameFeatures EncoderFeatures(EncoderImpl& encoder, bool use_mask, const torch::Tensor& images,
+                              const torch::Tensor& masks) {
+  const EncoderOutput e = encoder.Encode(use_mask ? images * masks : images);
+  FrameFeatures f;
+  f.grid = e.grid;
+  f.global = e.global;
+  f.mask = F::adaptive_avg_pool2d(masks,
+                                  F::AdaptiveAvgPool2dFuncOptions({e.grid.size(2), e.grid.size(3)}));
+  return f;
+}
 
 nn::Sequential MakeMlp(int64_t in, int64_t hidden, int64_t out) {
   return nn::Sequential(nn::Linear(in, hidden), nn::GELU(), nn::Linear(hidden, hidden), nn::GELU(),
@@ -89,13 +110,13 @@ torch::Tensor DeformConv2dImpl::Apply(const torch::Tensor& x, const torch::Tenso
 
 ResNetMlpImpl::ResNetMlpImpl(const ModelConfig& config, const std::string& source)
     : IdmModelImpl(config) {
-  encoder_ = register_module(
-      "encoder", MakeEncoder(ResNetConfig(config, config.encoder.output_stride), source));
+  encoder_ = register_module("encoder", MakeEncoder(BaselineEncoderConfig(config), source));
   mlp_ = register_module(
       "mlp", MakeMlp(encoder_->global_channels(), config.head_hidden, config.action_dim));
 }
 
 FrameFeatures ResNetMlpImpl::EncodeFrame(const torch::Tensor& images, const torch::Tensor& masks) {
+  if (FeatureLevel(config())) return EncoderFeatures(*encoder_, config().use_mask, images, masks);
   FrameFeatures f;
   f.global = encoder_->Encode(config().use_mask ? images * masks : images).global;
   return f;
@@ -107,8 +128,8 @@ ModelOutput ResNetMlpImpl::Head(const FrameFeatures& window) { return PerFrameHe
 
 AnyPosImpl::AnyPosImpl(const ModelConfig& config, const std::string& source)
     : IdmModelImpl(config) {
-  encoder_ = register_module(
-      "encoder", MakeEncoder(ResNetConfig(config, config.encoder.output_stride), source));
+  feature_level_ = FeatureLevel(config);
+  encoder_ = register_module("encoder", MakeEncoder(BaselineEncoderConfig(config), source));
   const int64_t c = config.baseline.anypos_channels;
   reduce_ = register_module("reduce", nn::Conv2d(nn::Conv2dOptions(encoder_->channels(), c, 1)));
   for (size_t i = 0; i < config.baseline.anypos_dilations.size(); ++i) {
@@ -125,8 +146,14 @@ AnyPosImpl::AnyPosImpl(const ModelConfig& config, const std::string& source)
 }
 
 FrameFeatures AnyPosImpl::EncodeFrame(const torch::Tensor& images, const torch::Tensor& masks) {
-  torch::Tensor g = encoder_->Encode(config().use_mask ? images * masks : images).grid;
-  g = F::gelu(reduce_->forward(g));
+  if (feature_level_) return EncoderFeatures(*encoder_, config().use_mask, images, masks);
+  FrameFeatures f;
+  f.global = Decode(encoder_->Encode(config().use_mask ? images * masks : images).grid);
+  return f;
+}
+
+torch::Tensor AnyPosImpl::Decode(const torch::Tensor& grid) {
+  torch::Tensor g = F::gelu(reduce_->forward(grid));
   std::vector<torch::Tensor> branches;
   for (auto& conv : dilated_) branches.push_back(F::gelu(conv->forward(g)));
   g = F::gelu(merge_->forward(torch::cat(branches, 1)));
@@ -143,17 +170,35 @@ FrameFeatures AnyPosImpl::EncodeFrame(const torch::Tensor& images, const torch::
                         profile, F::AdaptiveAvgPool1dFuncOptions(config().baseline.anypos_profile))
                         .flatten(1));
   }
-  FrameFeatures f;
-  f.global = torch::cat(parts, 1);
-  return f;
+  return torch::cat(parts, 1);
 }
 
-ModelOutput AnyPosImpl::Head(const FrameFeatures& window) { return PerFrameHead(mlp_, window); }
+ModelOutput AnyPosImpl::Head(const FrameFeatures& window) {
+  if (!feature_level_) return PerFrameHead(mlp_, window);
+  const int64_t b = window.grid.size(0), k = window.grid.size(1);
+  ModelOutput out;
+  out.actions = mlp_->forward(Decode(FlatBK(window.grid)).view({b, k, -1}));
+  return out;
+}
 
 // ---- Vidar -------------------------------------------------------------------------------------
 
 VidarImpl::VidarImpl(const ModelConfig& config, const std::string& source) : IdmModelImpl(config) {
   const int64_t w = config.baseline.vidar_unet_width;
+  feature_level_ = FeatureLevel(config);
+  if (feature_level_) {
+    // The image-space U-Net cannot run on cached features: a cell mask from the grid instead.
+    encoder_ = register_module("encoder", MakeEncoder(config.encoder, source));
+    cell_net_ = register_module("cell_net", ConvBlock(encoder_->channels(), w));
+    cell_logits_ = register_module("cell_logits", nn::Conv2d(nn::Conv2dOptions(w, 1, 1)));
+    {
+      torch::NoGradGuard g;  // start with most cells kept (sigmoid(2) = 0.88)
+      cell_logits_->bias.fill_(2.0);
+    }
+    mlp_ = register_module("mlp",
+                           MakeMlp(encoder_->channels(), config.head_hidden, config.action_dim));
+    return;
+  }
   down1_ = register_module("down1", ConvBlock(3, w));
   down2_ = register_module("down2", ConvBlock(w, 2 * w));
   bottom_ = register_module("bottom", ConvBlock(2 * w, 4 * w));
@@ -164,10 +209,13 @@ VidarImpl::VidarImpl(const ModelConfig& config, const std::string& source) : Idm
     torch::NoGradGuard g;  // start with most of the image kept (sigmoid(2) = 0.88)
     logits_->bias.fill_(2.0);
   }
-  encoder_ = register_module(
-      "encoder", MakeEncoder(ResNetConfig(config, config.encoder.output_stride), source));
+  encoder_ = register_module("encoder", MakeEncoder(BaselineEncoderConfig(config), source));
   mlp_ = register_module(
       "mlp", MakeMlp(encoder_->global_channels(), config.head_hidden, config.action_dim));
+}
+
+torch::Tensor VidarImpl::PredictCellMask(const torch::Tensor& grid) {
+  return torch::sigmoid(cell_logits_->forward(cell_net_->forward(grid)));
 }
 
 torch::Tensor VidarImpl::PredictMask(const torch::Tensor& images) {
@@ -186,6 +234,7 @@ torch::Tensor VidarImpl::PredictMask(const torch::Tensor& images) {
 }
 
 FrameFeatures VidarImpl::EncodeFrame(const torch::Tensor& images, const torch::Tensor& masks) {
+  if (feature_level_) return EncoderFeatures(*encoder_, config().use_mask, images, masks);
   const torch::Tensor input = config().use_mask ? images * masks : images;
   const torch::Tensor soft = PredictMask(input);
   const torch::Tensor hard = (soft > 0.5).to(soft.dtype());
@@ -197,6 +246,19 @@ FrameFeatures VidarImpl::EncodeFrame(const torch::Tensor& images, const torch::T
 }
 
 ModelOutput VidarImpl::Head(const FrameFeatures& window) {
+  if (feature_level_) {
+    const int64_t b = window.grid.size(0), k = window.grid.size(1);
+    const torch::Tensor grid = FlatBK(window.grid);
+    const torch::Tensor soft = PredictCellMask(grid);
+    const torch::Tensor hard = (soft > 0.5).to(soft.dtype());
+    const torch::Tensor m = hard + soft - soft.detach();  // straight-through estimator
+    ModelOutput out;
+    out.actions = mlp_->forward((grid * m).mean({2, 3}).view({b, k, -1}));
+    const torch::Tensor kept = soft.mean({1, 2, 3}).view({b, k});  // L1 of the soft cell mask
+    out.aux_losses["mask_sparsity"] = config().baseline.vidar_sparsity_weight * kept.mean();
+    out.extras["mask_ratio"] = kept;
+    return out;
+  }
   ModelOutput out = PerFrameHead(mlp_, window);
   if (window.aux.defined()) {
     out.aux_losses["mask_sparsity"] = config().baseline.vidar_sparsity_weight * window.aux.mean();

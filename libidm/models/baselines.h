@@ -5,6 +5,15 @@
 //           (1,2,3,6) -> deformable conv v1 -> directional profiles at 0/45/90/135 deg -> MLP.
 //   vidar:  U-Net mask predictor, straight-through hard mask on the image, ResNet regressor + MLP,
 //           aux loss "mask_sparsity" = weight * mean(soft mask).
+//
+// Feature level (encoder.type "torchscript", e.g. the shared frozen encoder of `idm pretrain`):
+// EncodeFrame returns the encoder's own outputs (grid, global, mask pooled to the grid), exactly
+// what the feature cache stores (libidm/train/feature_store.h), and every trainable part runs in
+// Head:
+//   resnet: the global token g -> MLP;
+//   anypos: its decoder (dilated convs, deformable conv, directional profiles) on the grid -> MLP;
+//   vidar:  a small conv net on the grid predicts a soft cell mask, straight-through hard mask,
+//           grid * mask -> spatial mean -> MLP; "mask_sparsity" = weight * mean(soft cell mask).
 #pragma once
 
 #include <memory>
@@ -39,6 +48,11 @@ class DeformConv2dImpl : public torch::nn::Module {
 };
 TORCH_MODULE(DeformConv2d);
 
+/// The encoder's outputs as per-frame features: grid and global of E(images * masks) (use_mask)
+/// or E(images), and the masks pooled to the grid (adaptive average).
+FrameFeatures EncoderFeatures(EncoderImpl& encoder, bool use_mask, const torch::Tensor& images,
+                              const torch::Tensor& masks);
+
 class ResNetMlpImpl : public IdmModelImpl {
  public:
   ResNetMlpImpl(const ModelConfig& config, const std::string& source);
@@ -57,6 +71,9 @@ class AnyPosImpl : public IdmModelImpl {
   ModelOutput Head(const FrameFeatures& window) override;
 
  private:
+  /// The decoder on grids [N,C,h,w] -> descriptors [N, 4 * channels * profile].
+  torch::Tensor Decode(const torch::Tensor& grid);
+  bool feature_level_ = false;
   std::shared_ptr<EncoderImpl> encoder_;
   torch::nn::Conv2d reduce_{nullptr}, merge_{nullptr};
   std::vector<torch::nn::Conv2d> dilated_;
@@ -71,8 +88,13 @@ class VidarImpl : public IdmModelImpl {
   ModelOutput Head(const FrameFeatures& window) override;
   /// Soft mask sigmoid(U-Net(x)) [N,1,H,W].
   torch::Tensor PredictMask(const torch::Tensor& images);
+  /// Feature level: soft cell mask sigmoid(net(grid)) [N,1,h,w] of grids [N,C,h,w].
+  torch::Tensor PredictCellMask(const torch::Tensor& grid);
 
  private:
+  bool feature_level_ = false;
+  torch::nn::Sequential cell_net_{nullptr};
+  torch::nn::Conv2d cell_logits_{nullptr};
   torch::nn::Sequential down1_{nullptr}, down2_{nullptr}, bottom_{nullptr}, up2_{nullptr},
       up1_{nullptr};
   torch::nn::Conv2d logits_{nullptr};

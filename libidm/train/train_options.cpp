@@ -27,6 +27,11 @@ void Require(bool ok, const std::string& field, const std::string& expected, dou
 void TrainOptions::Check() const {
   Require(!data.empty(), "data", "a dataset folder", 0);
   Require(steps >= 1, "steps", ">= 1", steps);
+  Require(epochs >= 0 && std::isfinite(epochs) && epochs <= 1e6, "epochs",
+          ">= 0 (0 = use steps), at most 1e6", epochs);
+  Require(val_fraction >= 0 && val_fraction < 1, "val_fraction", "in [0,1)", val_fraction);
+  Require(feature_jitter >= 0 && std::isfinite(feature_jitter), "feature_jitter", ">= 0",
+          feature_jitter);
   Require(batch_size >= 1, "batch_size", ">= 1", batch_size);
   Require(lr > 0 && std::isfinite(lr), "lr", "> 0", lr);
   Require(weight_decay >= 0, "weight_decay", ">= 0", weight_decay);
@@ -46,6 +51,8 @@ json TrainOptionsToJson(const TrainOptions& o) {
           {"split", o.split},
           {"masks", o.masks},
           {"steps", o.steps},
+          {"epochs", o.epochs},
+          {"val_fraction", o.val_fraction},
           {"batch_size", o.batch_size},
           {"lr", o.lr},
           {"weight_decay", o.weight_decay},
@@ -60,7 +67,10 @@ json TrainOptionsToJson(const TrainOptions& o) {
           {"log_every", o.log_every},
           {"workers", o.workers},
           {"threads", o.threads},
-          {"device", o.device}};
+          {"device", o.device},
+          {"use_feature_cache", o.use_feature_cache},
+          {"feature_cache", o.feature_cache},
+          {"feature_jitter", o.feature_jitter}};
 }
 
 TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
@@ -70,6 +80,8 @@ TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
   s.Get("split", &o.split);
   s.Get("masks", &o.masks);
   s.Get("steps", &o.steps);
+  s.Get("epochs", &o.epochs);
+  s.Get("val_fraction", &o.val_fraction);
   s.Get("batch_size", &o.batch_size);
   s.Get("lr", &o.lr);
   s.Get("weight_decay", &o.weight_decay);
@@ -85,8 +97,18 @@ TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
   s.Get("workers", &o.workers);
   s.Get("threads", &o.threads);
   s.Get("device", &o.device);
+  s.Get("use_feature_cache", &o.use_feature_cache);
+  s.Get("feature_cache", &o.feature_cache);
+  s.Get("feature_jitter", &o.feature_jitter);
   s.Finish();
   return o;
+}
+
+int ResolvedSteps(const TrainOptions& o, size_t windows) {
+  if (o.epochs <= 0) return o.steps;
+  const double steps =
+      std::ceil(o.epochs * static_cast<double>(windows) / std::max(o.batch_size, 1));
+  return static_cast<int>(std::clamp(steps, 1.0, 2147483647.0));
 }
 
 double ScheduledLr(const TrainOptions& o, int step) {

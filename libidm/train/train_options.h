@@ -15,6 +15,13 @@ struct TrainOptions {
   std::string split = "train";  ///< split to train on ("" = all episodes)
   std::string masks = "masks";  ///< mask folder name
   int steps = 2000;             ///< optimiser steps (the schedule's length)
+  /// > 0: the budget in passes over the training windows instead: steps = ceil(epochs * windows /
+  /// batch_size) (Train resolves it once the data is loaded; `steps` is then ignored).
+  double epochs = 0;
+  /// Share of the split's episodes held out for validation (chosen by a hash of the episode id,
+  /// so the same episodes whatever the order; at least one when > 0 and the split has two or
+  /// more). Their loss is computed every epoch and at the end (log.jsonl "val_loss").
+  double val_fraction = 0.1;
   int batch_size = 8;          ///< clips per step (each K frames, every causal position supervised)
   double lr = 1e-3;            ///< peak learning rate (AdamW)
   double weight_decay = 0.01;  ///< AdamW decoupled decay (weights of rank >= 2 only)
@@ -30,6 +37,16 @@ struct TrainOptions {
   int workers = 2;             ///< decode / batch threads
   int threads = 0;             ///< torch intra-op threads (0 = libtorch's default)
   std::string device = "auto";
+  /// Frozen TorchScript encoders (encoder.type torchscript, trainable false): train the head from
+  /// cached per-frame features (libidm/train/feature_cache.h) instead of running the encoder on
+  /// every batch. false: end to end as for every other encoder (same numbers, slower).
+  bool use_feature_cache = true;
+  /// Folder of the feature caches; "" = <data>/.idm_cache/features. Not part of a run's identity.
+  std::string feature_cache;
+  /// Cached training only: std of Gaussian noise added to the cached grid and global features of
+  /// every training batch (seeded by (seed, step)); 0 = off. The image augmentations cannot apply
+  /// to cached features.
+  double feature_jitter = 0;
   /// Throws InputError("train options", field, ...) for an out-of-range value.
   void Check() const;
 };
@@ -37,6 +54,10 @@ struct TrainOptions {
 nlohmann::json TrainOptionsToJson(const TrainOptions& options);
 /// Unknown or mistyped fields throw InputError(source, field, ...).
 TrainOptions TrainOptionsFromJson(const nlohmann::json& j, const std::string& source);
+
+/// The optimiser steps of a run over `windows` training windows: options.steps, or
+/// ceil(epochs * windows / batch_size) when epochs > 0 (at least 1).
+int ResolvedSteps(const TrainOptions& options, size_t windows);
 
 /// Learning rate at step s (0-based) of the warmup + cosine schedule.
 double ScheduledLr(const TrainOptions& options, int step);

@@ -4,8 +4,14 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <atomic>
+#include <mutex>
+#include <algorithm>
 #include <future>
 #include <sstream>
+#include <thread>
+
+#include <ATen/CPUGeneratorImpl.h>
 
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
@@ -19,6 +25,7 @@
 #include "libidm/run.h"
 #include "libidm/torch_runtime.h"
 #include "libidm/train/checkpoint.h"
+#include "libidm/train/feature_store.h"
 
 namespace idm {
 namespace fs = std::filesystem;
@@ -29,7 +36,8 @@ namespace {
 // Fields whose change does not alter the result of a run.
 json ComparableOptions(const TrainOptions& o) {
   json j = TrainOptionsToJson(o);
-  for (const char* k : {"workers", "threads", "device", "log_every", "checkpoint_every"}) {
+  for (const char* k : {"workers", "threads", "device", "log_every", "checkpoint_every",
+                        "feature_cache"}) {
     j.erase(k);
   }
   return j;
@@ -59,6 +67,113 @@ json LogToJson(const TrainLogEntry& e) {
           {"seconds", e.seconds}};
 }
 
+uint64_t Mix(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+uint64_t HashId(const std::string& s) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ull;
+  return Mix(h);
+}
+
+// Indices of the episodes held out for validation: the round(fraction * n) (at least one when
+// fraction > 0 and n >= 2, at most n - 1) with the smallest hash of "task/episode", so the choice
+// depends on the ids only.
+std::vector<bool> ValidationEpisodes(const std::vector<EpisodeRef>& refs, double fraction) {
+  const size_t n = refs.size();
+  std::vector<bool> val(n, false);
+  if (fraction <= 0 || n < 2) return val;
+  size_t k = static_cast<size_t>(std::llround(fraction * static_cast<double>(n)));
+  k = std::clamp<size_t>(k, 1, n - 1);
+  std::vector<std::pair<uint64_t, size_t>> h;
+  for (size_t i = 0; i < n; ++i) h.emplace_back(HashId(refs[i].task + "/" + refs[i].episode), i);
+  std::sort(h.begin(), h.end());
+  for (size_t i = 0; i < k; ++i) val[h[i].second] = true;
+  return val;
+}
+
+template <typename Fn>
+void ParallelFor(int n, int workers, const Fn& fn) {
+  workers = std::max(1, std::min(workers, n));
+  std::atomic<int> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto run = [&] {
+    for (int i = next++; i < n; i = next++) {
+      try {
+        fn(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+        next = n;
+      }
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int w = 1; w < workers; ++w) threads.emplace_back(run);
+  run();
+  for (auto& t : threads) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+// The window ends of a dataset in WindowDataset's order (episode, then t every stride frames).
+struct WindowEnd {
+  int episode, end;
+};
+std::vector<WindowEnd> WindowEnds(const WindowDataset& d) {
+  std::vector<WindowEnd> w;
+  for (size_t e = 0; e < d.episodes().size(); ++e) {
+    for (int t = 0; t < d.episodes()[e].frames; t += d.options().stride) {
+      w.push_back({static_cast<int>(e), t});
+    }
+  }
+  IDM_ASSERT(w.size() == d.NumWindows(), "window index out of step with WindowDataset");
+  return w;
+}
+
+// One step's inputs: images / masks (end to end) or cached features [B*K,...], and targets.
+struct StepInputs {
+  torch::Tensor images, masks, actions, valid;
+  FrameFeatures features;
+};
+
+StepInputs EndToEndInputs(const WindowDataset& d, const std::vector<size_t>& idx, int epoch) {
+  ClipTensors t = ClipTensorsFromBatch(d.MakeBatch(idx, epoch));
+  return {t.images, t.masks, t.actions, t.valid, {}};
+}
+
+// The windows `idx` of `d` from the cache; to_cache maps d's episodes to the cache's.
+StepInputs CachedInputs(const WindowDataset& d, const std::vector<WindowEnd>& windows,
+                        const FeatureCache& cache, const std::vector<int>& to_cache,
+                        const std::vector<size_t>& idx, int64_t K) {
+  const int64_t B = static_cast<int64_t>(idx.size());
+  std::vector<std::pair<int, int>> frames;
+  frames.reserve(static_cast<size_t>(B * K));
+  StepInputs in;
+  in.actions = torch::empty({B, K, kActionDim});
+  in.valid = torch::empty({B, K}, torch::kBool);
+  float* a = in.actions.data_ptr<float>();
+  bool* v = in.valid.data_ptr<bool>();
+  for (int64_t i = 0; i < B; ++i) {
+    const WindowEnd& w = windows.at(idx[static_cast<size_t>(i)]);
+    const CachedEpisode& e = d.episodes()[static_cast<size_t>(w.episode)];
+    for (int64_t k = 0; k < K; ++k) {
+      const int64_t t_raw = w.end - (K - 1) + k;
+      const int t = static_cast<int>(std::max<int64_t>(0, t_raw));
+      frames.emplace_back(to_cache[static_cast<size_t>(w.episode)], t);
+      std::copy_n(e.actions.begin() + static_cast<size_t>(t) * kActionDim, kActionDim,
+                  a + (i * K + k) * kActionDim);
+      v[i * K + k] = t_raw >= 0;
+    }
+  }
+  in.features = cache.Gather(frames);
+  return in;
+}
+
 }  // namespace
 
 TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
@@ -74,6 +189,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
 
   TrainResult result;
   result.run_dir = run_dir;
+  result.last_val_loss = result.best_val_loss = std::nan("");
   const bool has_run = fs::exists(model_path);
   if (has_run && !resume) {
     ThrowInputError(run_dir, "", "a new run folder (or --resume to continue this run)",
@@ -86,14 +202,17 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       ThrowInputError(model_path, "model", "the model config of this run",
                       "another config: " + ModelConfigToJson(model_config).dump());
     }
-    const TrainOptions saved_train =
-        TrainOptionsFromJson(ReadJsonFile(train_path).at("options"), train_path);
+    const json saved_json = ReadJsonFile(train_path);
+    const TrainOptions saved_train = TrainOptionsFromJson(saved_json.at("options"), train_path);
     if (ComparableOptions(saved_train) != ComparableOptions(options)) {
       ThrowInputError(train_path, "options", "the training options of this run",
                       "other options: " + ComparableOptions(options).dump());
     }
+    const int saved_steps = saved_json.contains("steps") && saved_json["steps"].is_number_integer()
+                                ? saved_json["steps"].get<int>()
+                                : options.steps;
     latest = LatestCheckpoint(run_dir);
-    if (fs::exists(complete_path) && latest && latest->step >= options.steps) {
+    if (fs::exists(complete_path) && latest && latest->step >= saved_steps) {
       result.steps_done = latest->step;
       result.resumed_from = latest->step;
       spdlog::info("train: {} is complete ({} steps); nothing to do", run_dir, latest->step);
@@ -104,6 +223,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   const std::string device_name = ResolveDevice(options.device);
   const torch::Device device(device_name);
   if (options.threads > 0) torch::set_num_threads(options.threads);
+  const bool cached = HasFrozenEncoder(model_config) && options.use_feature_cache;
 
   WindowOptions wo;
   wo.window = model_config.window;
@@ -114,15 +234,88 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   wo.workers = options.workers;
   wo.seed = options.seed;
   wo.dataset.masks = options.masks;
-  wo.augment.enabled = options.augment;
-  const WindowDataset data = WindowDataset::Load(options.data, options.split, wo, cb.on_decode);
+  wo.augment.enabled = options.augment && !cached;
+  wo.Check();
+
+  // The split's episodes, the validation ones carved out by id (never another split).
+  std::vector<EpisodeRef> refs;
+  for (const EpisodeRef& r : ListEpisodes(options.data, wo.dataset)) {
+    if (r.complete && (options.split.empty() || r.split == options.split)) refs.push_back(r);
+  }
+  if (refs.empty()) {
+    ThrowInputError(options.data, "episodes",
+                    "complete episodes of split '" + options.split + "'", "none");
+  }
+  const std::vector<bool> is_val = ValidationEpisodes(refs, options.val_fraction);
+  std::vector<CachedEpisode> decoded(refs.size());
+  {
+    std::atomic<int64_t> done{0};
+    std::mutex progress_mutex;
+    ParallelFor(static_cast<int>(refs.size()), options.workers, [&](int i) {
+      decoded[static_cast<size_t>(i)] = DecodeEpisode(refs[static_cast<size_t>(i)], wo);
+      const int64_t d = ++done;
+      if (cb.on_decode) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        cb.on_decode(d, static_cast<int64_t>(refs.size()));
+      }
+    });
+  }
+
+  // Frozen encoder: every frame of the split encoded once (train and validation episodes).
+  std::unique_ptr<FeatureCache> cache;
+  if (cached) {
+    std::vector<const CachedEpisode*> ptrs;
+    for (const auto& e : decoded) ptrs.push_back(&e);
+    const FeatureCacheSpec spec =
+        FeatureCacheSpecFor(model_config, options.data, options.masks, options.feature_cache);
+    cache = std::make_unique<FeatureCache>(FeatureCache::Ensure(spec, ptrs, cb.on_cache));
+    result.used_feature_cache = true;
+    result.cache_frames_per_s = cache->stats().frames_per_s;
+    spdlog::info("train: head from the feature cache {} ({} frames, variant {})",
+                 cache->stats().dir, cache->stats().frames, spec.variant);
+    if (options.augment) {
+      spdlog::warn(
+          "train: the image augmentations do not apply to cached features (augment ignored); "
+          "feature_jitter = {}",
+          options.feature_jitter);
+    }
+    for (auto& e : decoded) {  // the pixels are not needed any more
+      std::vector<uint8_t>().swap(e.rgb);
+      std::vector<uint8_t>().swap(e.mask);
+    }
+  }
+  std::vector<CachedEpisode> train_eps, val_eps;
+  std::vector<int> train_to_cache, val_to_cache;
+  json train_ids = json::array(), val_ids = json::array();
+  for (size_t i = 0; i < decoded.size(); ++i) {
+    (is_val[i] ? val_ids : train_ids).push_back(decoded[i].task + "/" + decoded[i].episode);
+    (is_val[i] ? val_to_cache : train_to_cache).push_back(static_cast<int>(i));
+    (is_val[i] ? val_eps : train_eps).push_back(std::move(decoded[i]));
+  }
+  const WindowDataset data = WindowDataset::FromEpisodes(std::move(train_eps), wo);
+  WindowOptions val_wo = wo;
+  val_wo.augment.enabled = false;
+  const bool has_val = !val_eps.empty();
+  const WindowDataset val_data = WindowDataset::FromEpisodes(std::move(val_eps), val_wo);
+  const std::vector<WindowEnd> windows = WindowEnds(data), val_windows = WindowEnds(val_data);
+  result.train_episodes = static_cast<int>(data.episodes().size());
+  result.val_episodes = static_cast<int>(val_data.episodes().size());
+  result.train_windows = data.NumWindows();
+  result.val_windows = val_data.NumWindows();
+
   const int steps_per_epoch = static_cast<int>(data.NumWindows() / options.batch_size);
   if (steps_per_epoch < 1) {
     ThrowInputError(options.data, "split " + (options.split.empty() ? "(all)" : options.split),
-                    "at least batch_size = " + std::to_string(options.batch_size) + " windows",
+                    "at least batch_size = " + std::to_string(options.batch_size) +
+                        " training windows",
                     std::to_string(data.NumWindows()) + " windows in " +
-                        std::to_string(data.episodes().size()) + " episodes");
+                        std::to_string(data.episodes().size()) + " training episodes (" +
+                        std::to_string(val_data.episodes().size()) + " held out, val_fraction)");
   }
+  // The schedule's length: steps, or the epochs' worth of samples.
+  TrainOptions opt = options;
+  opt.steps = ResolvedSteps(options, data.NumWindows());
+  if (options.epochs > 0) opt.warmup_steps = std::min(opt.warmup_steps, opt.steps / 2);
   if (cb.on_loaded) cb.on_loaded(data.NumWindows(), data.NumFrames(), steps_per_epoch);
 
   ActionNormalizer normalizer;
@@ -138,11 +331,17 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   if (!has_run) {
     fs::create_directories(root);
     WriteJsonFile(norm_path, normalizer.ToJson());
-    WriteJsonFile(train_path, {{"options", TrainOptionsToJson(options)},
-                               {"windows", data.NumWindows()},
-                               {"frames", data.NumFrames()},
-                               {"episodes", data.episodes().size()},
-                               {"steps_per_epoch", steps_per_epoch}});
+    json train_json = {{"options", TrainOptionsToJson(options)},
+                       {"steps", opt.steps},
+                       {"windows", data.NumWindows()},
+                       {"frames", data.NumFrames()},
+                       {"episodes", data.episodes().size()},
+                       {"train_episodes", train_ids},
+                       {"val_episodes", val_ids},
+                       {"val_windows", val_data.NumWindows()},
+                       {"steps_per_epoch", steps_per_epoch}};
+    if (cache) train_json["feature_cache"] = cache->stats().dir;
+    WriteJsonFile(train_path, train_json);
     // model.json last: it marks the folder as a run.
     WriteJsonFile(model_path, ModelConfigToJson(model_config));
   }
@@ -177,14 +376,32 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   }
   TrimLog(log_path, start);
   result.resumed_from = start;
+  const auto note_val = [&](double v, int step) {
+    result.last_val_loss = v;
+    if (!(result.best_val_loss <= v)) {  // NaN (none yet) or better
+      result.best_val_loss = v;
+      result.best_val_step = step;
+    }
+  };
+  if (start > 0 && fs::exists(log_path)) {  // validations of the part already run
+    std::ifstream in(log_path);
+    std::string line;
+    while (std::getline(in, line)) {
+      const json j = json::parse(line, nullptr, false);
+      if (!j.is_discarded() && j.contains("val_loss") && j["val_loss"].is_number()) {
+        note_val(j["val_loss"].get<double>(), j.value("step", 0));
+      }
+    }
+  }
 
   const torch::Tensor mean = torch::tensor(normalizer.mean).view({1, 1, -1}).to(device);
   const torch::Tensor stdev = torch::tensor(normalizer.std).view({1, 1, -1}).to(device);
+  const int64_t K = model_config.window;
 
-  // The batch of step s: a pure function of (seed, s).
+  // The inputs of step s: a pure function of (seed, s).
   std::vector<size_t> order;
   int order_epoch = -1;
-  const auto batch_of = [&](int s) {
+  const auto inputs_of = [&](int s) {
     const int epoch = s / steps_per_epoch;
     const int pos = s % steps_per_epoch;
     if (epoch != order_epoch) {
@@ -193,8 +410,43 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     }
     std::vector<size_t> idx(order.begin() + static_cast<size_t>(pos) * options.batch_size,
                             order.begin() + static_cast<size_t>(pos + 1) * options.batch_size);
-    return std::async(std::launch::async,
-                      [&data, idx, epoch] { return data.MakeBatch(idx, epoch); });
+    return std::async(std::launch::async, [&, idx, epoch] {
+      return cache ? CachedInputs(data, windows, *cache, train_to_cache, idx, K)
+                   : EndToEndInputs(data, idx, epoch);
+    });
+  };
+  // Model outputs for step inputs (Head on cached features, else Forward).
+  const auto run_model = [&](const StepInputs& in) {
+    if (!cache) return module.Forward(in.images.to(device), in.masks.to(device));
+    FrameFeatures f = CachedToModel(model_config, in.features);
+    f.grid = f.grid.to(device);
+    f.global = f.global.to(device);
+    f.mask = f.mask.to(device);
+    return module.Head(ToWindow(f, in.actions.size(0), K));
+  };
+  // Validation: mean Smooth-L1 action loss over the valid positions of every validation window.
+  const auto validate = [&]() -> double {
+    torch::NoGradGuard no_grad;
+    module.eval();
+    double sum = 0, n = 0;
+    for (size_t b0 = 0; b0 < val_windows.size(); b0 += static_cast<size_t>(options.batch_size)) {
+      std::vector<size_t> idx;
+      for (size_t i = b0; i < std::min(val_windows.size(), b0 + options.batch_size); ++i) {
+        idx.push_back(i);
+      }
+      const StepInputs in = cache ? CachedInputs(val_data, val_windows, *cache, val_to_cache, idx, K)
+                                  : EndToEndInputs(val_data, idx, 0);
+      const ModelOutput out = run_model(in);
+      const torch::Tensor target = (in.actions.to(device) - mean) / stdev;
+      const torch::Tensor valid = in.valid.to(device).to(torch::kFloat32);
+      const torch::Tensor per = torch::smooth_l1_loss(out.actions, target, at::Reduction::None,
+                                                      options.smooth_l1_beta)
+                                    .mean(-1);
+      sum += (per * valid).sum().item<double>();
+      n += valid.sum().item<double>();
+    }
+    module.train();
+    return sum / std::max(n, 1.0);
   };
 
   std::ofstream log(log_path, std::ios::app);
@@ -203,21 +455,26 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   double loss_sum = 0, action_sum = 0;
   int64_t targets = 0;
   int logged_steps = 0;
-  std::future<WindowBatch> next = batch_of(start);
-  for (int s = start; s < options.steps; ++s) {
-    WindowBatch batch = next.get();
-    if (s + 1 < options.steps) next = batch_of(s + 1);
-    const double lr = ScheduledLr(options, s);
+  std::future<StepInputs> next = inputs_of(start);
+  for (int s = start; s < opt.steps; ++s) {
+    StepInputs in = next.get();
+    if (s + 1 < opt.steps) next = inputs_of(s + 1);
+    const double lr = ScheduledLr(opt, s);
     for (auto& g : optimizer.param_groups()) {
       static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
     }
-    ClipTensors t = ClipTensorsFromBatch(batch);
-    const torch::Tensor images = t.images.to(device);
-    const torch::Tensor masks = t.masks.to(device);
-    const torch::Tensor target = (t.actions.to(device) - mean) / stdev;
-    const torch::Tensor valid = t.valid.to(device).to(torch::kFloat32);
+    if (cache && options.feature_jitter > 0) {
+      auto gen = at::make_generator<at::CPUGeneratorImpl>(
+          Mix(options.seed ^ Mix(static_cast<uint64_t>(s) + 0x5eed)));
+      in.features.grid =
+          in.features.grid + options.feature_jitter * torch::randn(in.features.grid.sizes(), gen);
+      in.features.global = in.features.global +
+                           options.feature_jitter * torch::randn(in.features.global.sizes(), gen);
+    }
+    const torch::Tensor target = (in.actions.to(device) - mean) / stdev;
+    const torch::Tensor valid = in.valid.to(device).to(torch::kFloat32);
 
-    ModelOutput out = module.Forward(images, masks);
+    ModelOutput out = run_model(in);
     const torch::Tensor per_elem = torch::smooth_l1_loss(out.actions, target, at::Reduction::None,
                                                          options.smooth_l1_beta);  // [B,K,D]
     const torch::Tensor n_valid = valid.sum().clamp_min(1.0);
@@ -242,8 +499,8 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     targets += static_cast<int64_t>(valid.sum().item<double>());
     ++logged_steps;
     const int done = s + 1;
-    if (cb.on_step) cb.on_step(done, options.steps, loss_v);
-    if (done % options.log_every == 0 || done == options.steps) {
+    if (cb.on_step) cb.on_step(done, opt.steps, loss_v);
+    if (done % options.log_every == 0 || done == opt.steps) {
       const auto now = std::chrono::steady_clock::now();
       TrainLogEntry e;
       e.step = done;
@@ -261,7 +518,16 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       logged_steps = 0;
       t_last = now;
     }
-    if (done % options.checkpoint_every == 0 || done == options.steps) {
+    // Validation every epoch and at the end, logged before the checkpoint of the same step so
+    // that a resumed run does not miss it.
+    if (has_val && (done % steps_per_epoch == 0 || done == opt.steps)) {
+      const double v = validate();
+      note_val(v, done);
+      const double epoch = std::round(1000.0 * done / steps_per_epoch) / 1000.0;
+      log << json({{"step", done}, {"epoch", epoch}, {"val_loss", v}}).dump() << "\n"
+          << std::flush;
+    }
+    if (done % options.checkpoint_every == 0 || done == opt.steps) {
       SaveCheckpoint(run_dir, done, module, &optimizer);
       if (cb.after_checkpoint && !cb.after_checkpoint(done)) {
         result.steps_done = done;
@@ -270,9 +536,14 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     }
   }
   log.close();
-  WriteFileAtomic(complete_path,
-                  json({{"steps", options.steps}, {"final_loss", result.final_loss}}).dump(2));
-  result.steps_done = options.steps;
+  json complete = {{"steps", opt.steps}, {"final_loss", result.final_loss}};
+  if (has_val) {
+    complete["last_val_loss"] = result.last_val_loss;
+    complete["best_val_loss"] = result.best_val_loss;
+    complete["best_val_step"] = result.best_val_step;
+  }
+  WriteFileAtomic(complete_path, complete.dump(2));
+  result.steps_done = opt.steps;
   return result;
 }
 

@@ -11,7 +11,9 @@
 //   RUN/checkpoint.json     {"step": N, "dir": "checkpoints/step-NNNNNNNN"}: the latest complete
 //                           checkpoint, replaced atomically after that folder is fully written, so
 //                           a kill never leaves a partial checkpoint that is taken for a whole one
-//   RUN/log.jsonl           one JSON object per logged step: step, loss, lr, targets_per_s, ...
+//   RUN/log.jsonl           one JSON object per logged step: step, loss, lr, targets_per_s, ...;
+//                           and one per validation: step, epoch, val_loss (every epoch and at the
+//                           end, on the episodes carved from the split by options.val_fraction)
 //   RUN/COMPLETE            written last, when the final checkpoint is in place
 //
 // Determinism and resume: the batch of optimiser step s is a pure function of (seed, s): epoch
@@ -19,6 +21,12 @@
 // (seed, e, window). Weights are initialised from the seed, the optimiser and RNG states are in the
 // checkpoint, so `--resume` after a kill continues to the same final weights as an uninterrupted
 // run (CPU, same thread count).
+//
+// Frozen encoders (encoder.type torchscript, trainable false; options.use_feature_cache): every
+// frame of the split is encoded once into the feature cache (libidm/train/feature_cache.h) and
+// each step gathers its windows' FrameFeatures [B,K,...] from it and runs only the model's Head:
+// the same numbers as Forward on the same batch (tested), without the image augmentations (they
+// cannot apply to cached features; options.feature_jitter adds seeded feature noise instead).
 #pragma once
 
 #include <cstdint>
@@ -49,6 +57,15 @@ struct TrainResult {
   int steps_done = 0;              ///< total steps of the run (including those of a resumed part)
   int resumed_from = 0;            ///< step of the checkpoint resumed from (0 = fresh)
   double final_loss = 0;           ///< mean loss of the last log_every steps
+  int train_episodes = 0, val_episodes = 0;
+  size_t train_windows = 0, val_windows = 0;
+  /// Validation action loss (Smooth-L1 on normalised actions over valid positions), NaN without a
+  /// validation split: the last one computed and the best, with its step (whole run, also across
+  /// a resume).
+  double last_val_loss = 0, best_val_loss = 0;
+  int best_val_step = 0;
+  bool used_feature_cache = false;
+  double cache_frames_per_s = 0;  ///< encoding rate of the cache build (0 when it was complete)
   std::vector<TrainLogEntry> log;  ///< entries logged by this process
   std::string run_dir;
 };
@@ -56,6 +73,8 @@ struct TrainResult {
 struct TrainCallbacks {
   /// Called once the dataset is loaded: windows, frames, steps per epoch.
   std::function<void(size_t windows, size_t frames, int steps_per_epoch)> on_loaded;
+  /// Feature cache build progress (frames encoded, total).
+  std::function<void(int64_t, int64_t)> on_cache;
   /// After every step (for a progress bar): steps done, total steps, the step's loss.
   std::function<void(int step, int total, double loss)> on_step;
   /// Dataset decode progress (episodes done, total).

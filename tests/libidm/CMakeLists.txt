@@ -8,7 +8,7 @@ target_compile_options(test_libidm PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_libidm PRIVATE <torch/torch.h> <torch/script.h> <gtest/gtest.h>)
 # Training, checkpoints, evaluation, streaming and annotation on a tiny on-disk dataset.
 idm_add_test(NAME train
-  SRCS train_test.cpp annotate_test.cpp
+  SRCS train_test.cpp annotate_test.cpp feature_cache_test.cpp
   DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 target_compile_options(test_train PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_train REUSE_FROM test_libidm)

@@ -64,7 +64,10 @@ std::vector<double> LoggedLosses(const std::string& run) {
   std::ifstream in(run + "/log.jsonl");
   std::vector<double> losses;
   std::string line;
-  while (std::getline(in, line)) losses.push_back(nlohmann::json::parse(line)["loss"]);
+  while (std::getline(in, line)) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (j.contains("loss")) losses.push_back(j["loss"]);  // not the validation lines
+  }
   return losses;
 }
 

@@ -1,0 +1,63 @@
+// The on-disk feature cache (torch; internal to libidm). Format and key: feature_cache.h.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "datasets/window_dataset.h"
+#include "libidm/models/idm_model.h"
+#include "libidm/train/feature_cache.h"
+
+namespace idm {
+
+/// The cached (grid, global, grid mask) of one frame batch, as the frozen encoder gives them:
+/// grid = E(x).grid, global = E(x).global with x = image * mask (masked variants) or the image,
+/// mask = adaptive_avg_pool2d(mask, grid size). `images` [N,3,H,W] normalised, `masks` [N,1,H,W].
+FrameFeatures EncodeForCache(EncoderImpl& encoder, bool masked, const torch::Tensor& images,
+                             const torch::Tensor& masks);
+
+/// The FrameFeatures `config`'s EncodeFrame returns, made from cached ones (the StableIDM family
+/// without mask sees an all-ones grid mask; every other model the cached mask).
+FrameFeatures CachedToModel(const ModelConfig& config, FrameFeatures cached);
+
+class FeatureCache {
+ public:
+  /// Opens the cache of `episodes` (decoded at spec.width x spec.height with spec.masks, in the
+  /// dataset's list order) or builds its missing entries with the encoder of the spec.
+  /// `progress(frames done, total)` is called while encoding. Throws InputError naming the folder
+  /// when it cannot be written.
+  static FeatureCache Ensure(const FeatureCacheSpec& spec,
+                             const std::vector<const CachedEpisode*>& episodes,
+                             const std::function<void(int64_t, int64_t)>& progress = {});
+  /// Opens a complete cache (manifest present and matching) of `episodes` without building it;
+  /// nullptr when there is none.
+  static std::unique_ptr<FeatureCache> OpenIfComplete(
+      const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes);
+
+  const FeatureCacheStats& stats() const { return stats_; }
+  int64_t channels() const { return c_; }
+  int64_t global_channels() const { return cg_; }
+  int64_t grid_height() const { return h_; }
+  int64_t grid_width() const { return w_; }
+  size_t NumEpisodes() const { return entries_.size(); }
+  int64_t EpisodeFrames(size_t e) const;
+
+  /// Features of the frames (episode, frame) [N,...] (grid, global, mask), float32 CPU.
+  FrameFeatures Gather(const std::vector<std::pair<int, int>>& frames) const;
+  /// Every frame of one episode [T,...].
+  FrameFeatures Episode(size_t e) const;
+
+  struct Mapped;  ///< one memory-mapped entry
+
+ private:
+  std::vector<std::shared_ptr<Mapped>> entries_;
+  FeatureCacheStats stats_;
+  int64_t c_ = 0, cg_ = 0, h_ = 0, w_ = 0;
+};
+
+}  // namespace idm
