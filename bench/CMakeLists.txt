@@ -6,6 +6,8 @@ idm_add_bench(NAME occupancy SRCS bench_occupancy.cpp DEPS idm::datasets ${OpenC
 idm_add_bench(NAME orient_geomerr SRCS bench_orient_geomerr.cpp DEPS idm::datasets ${OpenCV_LIBS})
 idm_add_bench(NAME idm SRCS bench_idm.cpp DEPS idm::libidm ${TORCH_LIBRARIES})
 target_compile_options(bench_idm PRIVATE ${TORCH_CXX_FLAGS})
+idm_add_bench(NAME feature_cache SRCS bench_feature_cache.cpp DEPS idm::libidm ${TORCH_LIBRARIES})
+target_compile_options(bench_feature_cache PRIVATE ${TORCH_CXX_FLAGS})
 # PyTorch peer (bench/peers/README.md): export + timing + equality check against the Python model.
 idm_add_bench(NAME peer_reference SRCS peer_reference.cpp
   DEPS idm::libidm ${TORCH_LIBRARIES} CLI11::CLI11)

@@ -10,6 +10,7 @@
 #include <torch/torch.h>
 
 #include "datasets/window_dataset.h"
+#include "libidm/models/encoders.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/train/feature_cache.h"
 
