@@ -177,7 +177,7 @@ TEST_F(FeatureCacheTest, CachedFeaturesEqualEncodeFrameForEveryModel) {
   FeatureCacheSpec spec = FeatureCacheSpecFor(c, Data(), "masks", Cache());
   const FeatureCache again = FeatureCache::Ensure(spec, Ptrs(data));
   EXPECT_EQ(again.stats().encoded_frames, 0);
-  spec.variant = "unmasked";
+  spec.variant = "masked_other";
   EXPECT_FALSE(FeatureCache::OpenIfComplete(spec, Ptrs(data)));
   EXPECT_NE(FeatureCache::Ensure(spec, Ptrs(data)).stats().key, again.stats().key);
   const std::string enc2 = Path("enc2.pt");
@@ -371,9 +371,12 @@ TEST_F(FeatureCacheTest, EveryModelTrainsFromTheCache) {
 }
 
 TEST_F(FeatureCacheTest, NearestReferenceIsExactOnItsOwnFrames) {
+  // One episode: the tiny dataset's episodes share their frames (only the actions differ), so
+  // across episodes the nearest frame is a tie.
+  testing_util::WriteTinyDataset(Path("one"), 1);
   NearestReferenceOptions o;
   o.encoder = Encoder();
-  o.data = Data();
+  o.data = Path("one");
   o.reference_split = "";
   o.split = "";
   o.image_width = o.image_height = 32;
@@ -381,8 +384,8 @@ TEST_F(FeatureCacheTest, NearestReferenceIsExactOnItsOwnFrames) {
   o.out = Path("nearest");
   o.workers = 1;
   const NearestReferenceResult r = EvaluateNearestReference(o);
-  EXPECT_EQ(r.frames, 3 * testing::kT);
-  EXPECT_EQ(r.reference_frames, 3 * testing::kT);
+  EXPECT_EQ(r.frames, testing::kT);
+  EXPECT_EQ(r.reference_frames, testing::kT);
   EXPECT_NEAR(r.metrics.all.l1, 0.0, 1e-12);
   EXPECT_DOUBLE_EQ(r.metrics.all.acc, 1.0);
   const Predictions p = ReadPredictions(r.predictions_path);
