@@ -131,8 +131,7 @@ void TrainStep(benchmark::State& state, bool cached) {
   const auto step = [&] {
     idm::ModelOutput out;
     if (cached) {
-      out = h.module->Head(
-          idm::ToWindow(idm::CachedToModel(c, cache.Gather(frames)), kB, K));
+      out = h.module->Head(idm::ToWindow(idm::CachedToModel(c, cache.Gather(frames)), kB, K));
     } else {
       const torch::Tensor images =
           idm::ImagesFromBytes(rgb.data(), kB * K, kSide, kSide).view({kB, K, 3, kSide, kSide});
@@ -156,9 +155,17 @@ void BM_TrainStepEndToEnd(benchmark::State& state) { TrainStep(state, false); }
 void BM_TrainStepFromCache(benchmark::State& state) { TrainStep(state, true); }
 
 BENCHMARK(BM_CacheFrames)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
-BENCHMARK(BM_TrainStepEndToEnd)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK(BM_TrainStepEndToEnd)
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
     ->MinTime(2.0);
-BENCHMARK(BM_TrainStepFromCache)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK(BM_TrainStepFromCache)
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
     ->MinTime(2.0);
 
 }  // namespace

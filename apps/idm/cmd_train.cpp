@@ -141,7 +141,8 @@ int RunTrain(int argc, char** argv) {
     }
     if (r.used_feature_cache) {
       std::cout << "\nhead trained from cached encoder features";
-      if (r.cache_frames_per_s > 0) std::cout << " (cached at " << r.cache_frames_per_s << " frames/s)";
+      if (r.cache_frames_per_s > 0)
+        std::cout << " (cached at " << r.cache_frames_per_s << " frames/s)";
     }
     std::cout << "\nrun: " << run
               << " (model.json, train.json, normalizer.json, checkpoint.json, "

@@ -50,9 +50,9 @@ Split LoadSplit(const NearestReferenceOptions& o, const FeatureCacheSpec& base,
   Split s{WindowDataset::Load(o.data, split, wo), nullptr};
   FeatureCacheSpec spec = base;
   spec.masks = masks;
-  spec.variant = o.use_mask ? (masks == "masks" ? "masked"
+  spec.variant = o.use_mask ? (masks == "masks"                ? "masked"
                                : masks.rfind("masks_", 0) == 0 ? "masked_" + masks.substr(6)
-                                                                : "masked_" + masks)
+                                                               : "masked_" + masks)
                             : "unmasked";
   std::vector<const CachedEpisode*> ptrs;
   for (const auto& e : s.data.episodes()) ptrs.push_back(&e);
@@ -74,8 +74,8 @@ NearestReferenceResult EvaluateNearestReference(
   o.Check();
   if (o.threads > 0) torch::set_num_threads(o.threads);
   int width = o.image_width, height = o.image_height;
-  const EncoderInfo info = DescribeTorchScriptEncoder(o.encoder, width > 0 ? width : 224,
-                                                      height > 0 ? height : 224);
+  const EncoderInfo info =
+      DescribeTorchScriptEncoder(o.encoder, width > 0 ? width : 224, height > 0 ? height : 224);
   if (width == 0) {
     width = info.image_width > 0 ? info.image_width : 224;
     height = info.image_height > 0 ? info.image_height : 224;

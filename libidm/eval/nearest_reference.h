@@ -15,18 +15,18 @@
 namespace idm {
 
 struct NearestReferenceOptions {
-  std::string encoder;                ///< TorchScript encoder file (ENCODER.pt)
-  std::string data;                   ///< dataset root
+  std::string encoder;                    ///< TorchScript encoder file (ENCODER.pt)
+  std::string data;                       ///< dataset root
   std::string reference_split = "train";  ///< the frames searched ("" = all episodes)
-  std::string split = "eval";         ///< the frames predicted ("" = all episodes)
-  std::string masks = "masks";        ///< mask folder of the predicted frames
+  std::string split = "eval";             ///< the frames predicted ("" = all episodes)
+  std::string masks = "masks";            ///< mask folder of the predicted frames
   std::string reference_masks = "masks";  ///< mask folder of the reference frames
-  bool use_mask = true;               ///< encode image * mask ("masked" variants) or raw images
+  bool use_mask = true;                   ///< encode image * mask ("masked" variants) or raw images
   int image_width = 0, image_height = 0;  ///< 0: ENCODER.json's size, else 224 x 224
-  std::string feature_cache;          ///< cache root ("" = <data>/.idm_cache/features)
-  std::string out;                    ///< output folder (predictions.h5, metrics.json)
-  int workers = 2;                    ///< decode threads
-  int threads = 0;                    ///< torch intra-op threads (0 = default)
+  std::string feature_cache;              ///< cache root ("" = <data>/.idm_cache/features)
+  std::string out;                        ///< output folder (predictions.h5, metrics.json)
+  int workers = 2;                        ///< decode threads
+  int threads = 0;                        ///< torch intra-op threads (0 = default)
   MetricsOptions metrics;
   void Check() const;
 };

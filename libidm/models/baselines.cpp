@@ -53,8 +53,8 @@ FrameFeatures EncoderFeatures(EncoderImpl& encoder, bool use_mask, const torch::
   FrameFeatures f;
   f.grid = e.grid;
   f.global = e.global;
-  f.mask = F::adaptive_avg_pool2d(masks,
-                                  F::AdaptiveAvgPool2dFuncOptions({e.grid.size(2), e.grid.size(3)}));
+  f.mask = F::adaptive_avg_pool2d(
+      masks, F::AdaptiveAvgPool2dFuncOptions({e.grid.size(2), e.grid.size(3)}));
   return f;
 }
 

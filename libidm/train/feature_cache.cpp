@@ -198,8 +198,8 @@ EncoderInfo DescribeTorchScriptEncoder(const std::string& path, int width, int h
   try {
     out = m.forward({torch::zeros({1, 3, height, width})});
   } catch (const std::exception& e) {
-    ThrowInputError(path, "forward", "a module taking x [N,3," + ToString(height) + "," +
-                                         ToString(width) + "]",
+    ThrowInputError(path, "forward",
+                    "a module taking x [N,3," + ToString(height) + "," + ToString(width) + "]",
                     e.what());
   }
   torch::Tensor tokens, global;
@@ -269,8 +269,8 @@ FrameFeatures EncodeForCache(EncoderImpl& encoder, bool masked, const torch::Ten
   FrameFeatures f;
   f.grid = e.grid;
   f.global = e.global;
-  f.mask = F::adaptive_avg_pool2d(masks,
-                                  F::AdaptiveAvgPool2dFuncOptions({e.grid.size(2), e.grid.size(3)}));
+  f.mask = F::adaptive_avg_pool2d(
+      masks, F::AdaptiveAvgPool2dFuncOptions({e.grid.size(2), e.grid.size(3)}));
   return f;
 }
 
@@ -338,7 +338,7 @@ static void WriteEntry(const std::string& path, const FrameFeatures& f) {
   const torch::Tensor grid = f.grid.to(torch::kCPU, torch::kFloat32).contiguous();
   const torch::Tensor global = f.global.to(torch::kCPU, torch::kFloat32).contiguous();
   const torch::Tensor mask = f.mask.to(torch::kCPU, torch::kFloat32).contiguous();
-  const int64_t hdr[kHeaderWords] = {grid.size(0), grid.size(1), grid.size(2),
+  const int64_t hdr[kHeaderWords] = {grid.size(0), grid.size(1),   grid.size(2),
                                      grid.size(3), global.size(1), 0};
   WriteAtomicWith(path, [&](const std::string& tmp) {
     FILE* out = std::fopen(tmp.c_str(), "wb");
@@ -454,8 +454,8 @@ FeatureCache FeatureCache::Ensure(const FeatureCacheSpec& spec,
                    {"frames", episodes[i]->frames},
                    {"file", EntryName(i)}});
   }
-  auto opened_first = episodes.empty() ? nullptr : OpenEntry((dir / EntryName(0)).string(),
-                                                             episodes[0]->frames);
+  auto opened_first =
+      episodes.empty() ? nullptr : OpenEntry((dir / EntryName(0)).string(), episodes[0]->frames);
   json manifest = {{"format", "idm-feature-cache"},
                    {"version", kFeatureCacheFormatVersion},
                    {"key", key},

@@ -1,13 +1,13 @@
 #include "libidm/train/trainer.h"
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <atomic>
-#include <mutex>
-#include <algorithm>
 #include <future>
+#include <mutex>
 #include <sstream>
 #include <thread>
 
@@ -36,8 +36,8 @@ namespace {
 // Fields whose change does not alter the result of a run.
 json ComparableOptions(const TrainOptions& o) {
   json j = TrainOptionsToJson(o);
-  for (const char* k : {"workers", "threads", "device", "log_every", "checkpoint_every",
-                        "feature_cache"}) {
+  for (const char* k :
+       {"workers", "threads", "device", "log_every", "checkpoint_every", "feature_cache"}) {
     j.erase(k);
   }
   return j;
@@ -243,8 +243,8 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     if (r.complete && (options.split.empty() || r.split == options.split)) refs.push_back(r);
   }
   if (refs.empty()) {
-    ThrowInputError(options.data, "episodes",
-                    "complete episodes of split '" + options.split + "'", "none");
+    ThrowInputError(options.data, "episodes", "complete episodes of split '" + options.split + "'",
+                    "none");
   }
   const std::vector<bool> is_val = ValidationEpisodes(refs, options.val_fraction);
   std::vector<CachedEpisode> decoded(refs.size());
@@ -305,12 +305,12 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
 
   const int steps_per_epoch = static_cast<int>(data.NumWindows() / options.batch_size);
   if (steps_per_epoch < 1) {
-    ThrowInputError(options.data, "split " + (options.split.empty() ? "(all)" : options.split),
-                    "at least batch_size = " + std::to_string(options.batch_size) +
-                        " training windows",
-                    std::to_string(data.NumWindows()) + " windows in " +
-                        std::to_string(data.episodes().size()) + " training episodes (" +
-                        std::to_string(val_data.episodes().size()) + " held out, val_fraction)");
+    ThrowInputError(
+        options.data, "split " + (options.split.empty() ? "(all)" : options.split),
+        "at least batch_size = " + std::to_string(options.batch_size) + " training windows",
+        std::to_string(data.NumWindows()) + " windows in " +
+            std::to_string(data.episodes().size()) + " training episodes (" +
+            std::to_string(val_data.episodes().size()) + " held out, val_fraction)");
   }
   // The schedule's length: steps, or the epochs' worth of samples.
   TrainOptions opt = options;
@@ -434,14 +434,15 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       for (size_t i = b0; i < std::min(val_windows.size(), b0 + options.batch_size); ++i) {
         idx.push_back(i);
       }
-      const StepInputs in = cache ? CachedInputs(val_data, val_windows, *cache, val_to_cache, idx, K)
-                                  : EndToEndInputs(val_data, idx, 0);
+      const StepInputs in = cache
+                                ? CachedInputs(val_data, val_windows, *cache, val_to_cache, idx, K)
+                                : EndToEndInputs(val_data, idx, 0);
       const ModelOutput out = run_model(in);
       const torch::Tensor target = (in.actions.to(device) - mean) / stdev;
       const torch::Tensor valid = in.valid.to(device).to(torch::kFloat32);
-      const torch::Tensor per = torch::smooth_l1_loss(out.actions, target, at::Reduction::None,
-                                                      options.smooth_l1_beta)
-                                    .mean(-1);
+      const torch::Tensor per =
+          torch::smooth_l1_loss(out.actions, target, at::Reduction::None, options.smooth_l1_beta)
+              .mean(-1);
       sum += (per * valid).sum().item<double>();
       n += valid.sum().item<double>();
     }
@@ -524,8 +525,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       const double v = validate();
       note_val(v, done);
       const double epoch = std::round(1000.0 * done / steps_per_epoch) / 1000.0;
-      log << json({{"step", done}, {"epoch", epoch}, {"val_loss", v}}).dump() << "\n"
-          << std::flush;
+      log << json({{"step", done}, {"epoch", epoch}, {"val_loss", v}}).dump() << "\n" << std::flush;
     }
     if (done % options.checkpoint_every == 0 || done == opt.steps) {
       SaveCheckpoint(run_dir, done, module, &optimizer);

@@ -54,9 +54,9 @@ struct TrainLogEntry {
 };
 
 struct TrainResult {
-  int steps_done = 0;              ///< total steps of the run (including those of a resumed part)
-  int resumed_from = 0;            ///< step of the checkpoint resumed from (0 = fresh)
-  double final_loss = 0;           ///< mean loss of the last log_every steps
+  int steps_done = 0;     ///< total steps of the run (including those of a resumed part)
+  int resumed_from = 0;   ///< step of the checkpoint resumed from (0 = fresh)
+  double final_loss = 0;  ///< mean loss of the last log_every steps
   int train_episodes = 0, val_episodes = 0;
   size_t train_windows = 0, val_windows = 0;
   /// Validation action loss (Smooth-L1 on normalised actions over valid positions), NaN without a
@@ -65,7 +65,7 @@ struct TrainResult {
   double last_val_loss = 0, best_val_loss = 0;
   int best_val_step = 0;
   bool used_feature_cache = false;
-  double cache_frames_per_s = 0;  ///< encoding rate of the cache build (0 when it was complete)
+  double cache_frames_per_s = 0;   ///< encoding rate of the cache build (0 when it was complete)
   std::vector<TrainLogEntry> log;  ///< entries logged by this process
   std::string run_dir;
 };

@@ -136,9 +136,9 @@ TEST_F(FeatureCacheTest, FrozenEncoderFromTheModuleOrItsJson) {
   const std::string other = Path("side/ENCODER.pt");
   fs::create_directories(Path("side"));
   WriteEncoder(other);
-  WriteJsonFile(Path("side/ENCODER.json"),
-                {{"channels", 8}, {"global_channels", 16}, {"image_width", 40},
-                 {"image_height", 48}});
+  WriteJsonFile(
+      Path("side/ENCODER.json"),
+      {{"channels", 8}, {"global_channels", 16}, {"image_width", 40}, {"image_height", 48}});
   ModelConfig d = testing_util::TinyConfig("anypos");
   UseFrozenEncoder(&d, other);
   EXPECT_EQ(d.image_width, 40);
@@ -287,7 +287,8 @@ TEST_F(FeatureCacheTest, CachedTrainingEqualsEndToEndAndResumes) {
     for (auto& j : v) j.erase("seconds"), j.erase("targets_per_s");
     return v;
   };
-  EXPECT_EQ(strip(LogLines(Path("run-cached"), "step")), strip(LogLines(Path("run-killed"), "step")));
+  EXPECT_EQ(strip(LogLines(Path("run-cached"), "step")),
+            strip(LogLines(Path("run-killed"), "step")));
   const LoadedRun a = LoadRun(Path("run-cached")), b = LoadRun(Path("run-killed"));
   const auto pa = a.model.module->named_parameters(), pb = b.model.module->named_parameters();
   for (const auto& p : pa) EXPECT_TRUE(torch::equal(p.value(), pb[p.key()])) << p.key();
@@ -312,7 +313,8 @@ TEST_F(FeatureCacheTest, CachedTrainingEqualsEndToEndAndResumes) {
       std::vector<float> row(last[t].data_ptr<float>(), last[t].data_ptr<float>() + 16);
       a.normalizer.Denormalize(row.data());
       for (int g : {7, 15}) row[g] = std::clamp(row[g], 0.f, 1.f);
-      for (int d = 0; d < 16; ++d) diff = std::max<double>(diff, std::abs(row[d] - pred.actions[t * 16 + d]));
+      for (int d = 0; d < 16; ++d)
+        diff = std::max<double>(diff, std::abs(row[d] - pred.actions[t * 16 + d]));
     }
     EXPECT_LT(diff, 1e-5) << "episode " << e;
   }
@@ -337,8 +339,8 @@ TEST_F(FeatureCacheTest, EpochsAndTheValidationSplit) {
   EXPECT_DOUBLE_EQ(val[0]["epoch"].get<double>(), 1.0);
   EXPECT_DOUBLE_EQ(val[1]["epoch"].get<double>(), 2.0);
   EXPECT_DOUBLE_EQ(r.last_val_loss, val[1]["val_loss"].get<double>());
-  EXPECT_DOUBLE_EQ(r.best_val_loss, std::min(val[0]["val_loss"].get<double>(),
-                                             val[1]["val_loss"].get<double>()));
+  EXPECT_DOUBLE_EQ(r.best_val_loss,
+                   std::min(val[0]["val_loss"].get<double>(), val[1]["val_loss"].get<double>()));
   // The held-out episode is the same whatever else changes, and never a training one.
   const nlohmann::json t = ReadJsonFile(Path("run-epochs") + "/train.json");
   ASSERT_EQ(t["val_episodes"].size(), 1u);
