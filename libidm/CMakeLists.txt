@@ -20,8 +20,10 @@ idm_add_library(NAME libidm
        train/trainer.cpp
        pretrain/pretrain_net.cpp
        pretrain/pretrain.cpp
+       train/feature_cache.cpp
        infer/predictor.cpp
        eval/evaluate.cpp
+       eval/nearest_reference.cpp
        annotate/annotate.cpp
   PUBLIC_DEPS idm::datasets idm::eval_reference
   PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}

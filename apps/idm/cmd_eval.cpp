@@ -9,6 +9,7 @@
 #include "apps/idm/progress.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/eval/reference.h"
+#include "libidm/eval/nearest_reference.h"
 
 namespace idm::cli {
 
@@ -18,20 +19,19 @@ int RunEval(int argc, char** argv) {
       "predictions file and the paper's metrics",
       argv[0]);
   EvalOptions o;
-  std::string reference;
+  std::string reference, encoder;
   auto* run_opt = app.add_option("--run", o.run, "run folder of idm train");
   auto* ref_opt =
       app.add_option("--reference", reference,
                      "a reference predictor instead of a run: constant (the mean training pose, "
-                     "per-dimension mean of the train split's actions)")
+                     "per-dimension mean of the train split's actions) or nearest (the action of "
+                     "the training frame nearest in --encoder feature space; docs/MODELS.md)")
           ->check([](const std::string& v) -> std::string {
-            if (v == kConstantReference) return "";
-            if (v == "nearest") {
-              return "the nearest-neighbour reference is not available yet (available: constant)";
-            }
-            return "unknown reference '" + v + "' (available: constant)";
+            if (v == kConstantReference || v == "nearest") return "";
+            return "unknown reference '" + v + "' (available: constant, nearest)";
           });
   run_opt->excludes(ref_opt);
+  app.add_option("--encoder", encoder, "frozen TorchScript encoder of --reference nearest");
   app.add_option("--data", o.data, "dataset root")->required();
   app.add_option("--out", o.out, "output folder (predictions.h5, metrics.json)")->required();
   app.add_option("--split", o.split, "split to evaluate (\"\" = all)")->capture_default_str();
@@ -57,10 +57,27 @@ int RunEval(int argc, char** argv) {
     if (run_opt->count() == 0 && ref_opt->count() == 0) {
       throw CLI::RequiredError("--run or --reference");
     }
+    if (reference == "nearest" && encoder.empty()) throw CLI::RequiredError("--encoder");
   });
   return RunApp(app, argc, argv, [&] {
     LazyProgress bar("eval", "episodes");
     const auto update = [&](int64_t done, int64_t total) { bar.Update(done, total); };
+    if (reference == "nearest") {
+      NearestReferenceOptions n;
+      n.encoder = encoder;
+      n.data = o.data;
+      n.split = o.split;
+      n.masks = o.masks;
+      n.out = o.out;
+      n.workers = o.workers;
+      n.threads = o.threads;
+      n.metrics = o.metrics;
+      const NearestReferenceResult r = EvaluateNearestReference(n, update);
+      std::cout << MetricsTable(r.metrics) << r.episodes << " episodes, " << r.frames
+                << " frames against " << r.reference_frames << " training frames\nwrote "
+                << r.predictions_path << " and " << r.metrics_path << "\n";
+      return kExitOk;
+    }
     EvalResult r;
     if (!reference.empty()) {
       ReferenceOptions ro;
