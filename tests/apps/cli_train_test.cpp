@@ -100,7 +100,7 @@ TEST(CliTrain, SynthTrainEvalAnnotate) {
 
 TEST(CliTrain, UserErrors) {
   idm::testing::TempDir dir("cli_train_err");
-  // eval: exactly one of --run / --reference; the nearest-neighbour reference is not there yet.
+  // eval: exactly one of --run / --reference; --reference nearest needs --encoder.
   for (const std::string& args :
        {std::string("--reference nearest"), std::string("--reference mean"), std::string(""),
         "--run " + dir.path() + " --reference constant"}) {
@@ -110,7 +110,7 @@ TEST(CliTrain, UserErrors) {
     EXPECT_FALSE(fs::exists(dir.path() + "/e")) << args;
   }
   CmdResult e = Idm("eval --reference nearest --data " + dir.path() + " --out " + dir.path());
-  EXPECT_TRUE(Contains(e.out, "not available")) << e.out;
+  EXPECT_TRUE(Contains(e.out, "--encoder")) << e.out;
   e = Idm("eval --data " + dir.path() + " --out " + dir.path());
   EXPECT_TRUE(Contains(e.out, "--run or --reference")) << e.out;
   CmdResult r = Idm("train --data " + dir.path() + " --model nosuch --out " + dir.path() + "/r");
