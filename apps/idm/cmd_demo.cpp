@@ -20,6 +20,9 @@
 #include "geometry/error.h"
 #include "geometry/io.h"
 #include "libidm/eval/evaluate.h"
+#include "libidm/eval/reference.h"
+#include "libidm/pretrain/pretrain.h"
+#include "libidm/train/feature_cache.h"
 #include "libidm/models/model_factory.h"
 #include "libidm/train/trainer.h"
 #include "viz/renderer.h"
@@ -122,13 +125,14 @@ void Stage(int i, int n, const std::string& what) {
 
 int RunDemo(int argc, char** argv) {
   CLI::App app(
-      "The main job on the built-in default: render the robot, generate a small synthetic "
-      "truncation benchmark, train StableIDM briefly, evaluate, write figures and the HTML report",
+      "The main job on the built-in default: render the robot, generate a synthetic truncation "
+      "benchmark, pretrain the encoder on its masks, train StableIDM from the cached features, "
+      "evaluate beside the constant predictor, write figures and the HTML report",
       argv[0]);
-  std::string out = "demo_out", size = "640x480", pose = "home", data_size = "128x128";
+  std::string out = "demo_out", size = "640x480", pose = "home", data_size = "64x64";
   std::string model = "stableidm";
-  double heavy_threshold = 0.15;
-  int episodes = 24, steps = 400, threads = 0;
+  double heavy_threshold = 0.15, epochs = 4;
+  int episodes = 100, pretrain_epochs = 2, steps = 0, threads = 0;
   bool render_only = false, quick = false;
   app.add_option("--out", out, "output folder (a rerun resumes there)")->capture_default_str();
   app.add_option("--size", size, "robot view image size WxH")->capture_default_str();
@@ -139,31 +143,40 @@ int RunDemo(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--episodes", episodes, "synthetic episodes (80/20 train/eval)")
       ->capture_default_str();
-  app.add_option("--data-size", data_size, "synthetic image size WxH")->capture_default_str();
+  app.add_option("--data-size", data_size,
+                 "synthetic image size WxH, also the encoder's and model's input (multiples of 8)")
+      ->capture_default_str();
   app.add_option("--model", model, "model to train (a name of idm train --model)")
       ->capture_default_str();
-  app.add_option("--steps", steps, "training steps")->capture_default_str();
+  app.add_option("--pretrain-epochs", pretrain_epochs, "epochs of idm pretrain")
+      ->capture_default_str();
+  app.add_option("--epochs", epochs, "training budget in passes over the training windows")
+      ->capture_default_str();
+  app.add_option("--steps", steps, "training steps instead of --epochs (0 = use --epochs)")
+      ->capture_default_str();
   app.add_option("--threads", threads, "torch threads (0 = default)")->capture_default_str();
   app.add_flag("--render-only", render_only, "only the robot view (stage 1)");
   app.add_flag("--quick", quick,
-               "smoke run in seconds: 6 episodes at 64x64, a tiny model, 6 steps (numbers mean "
-               "nothing)");
+               "smoke run in seconds: 6 episodes at 32x32, a tiny model, a few steps (numbers "
+               "mean nothing)");
   return RunApp(app, argc, argv, [&] {
     namespace fs = std::filesystem;
-    const int n = render_only ? 1 : 6;
+    const int n = render_only ? 1 : 7;
     Stage(1, n, "robot view: the built-in robot from its head camera");
     RenderRobotView((fs::path(out) / "robot").string(), size, pose, heavy_threshold);
     if (render_only) return kExitOk;
 
-    const ModelConfig config = MakePresetConfig(model, quick ? "tiny" : "cpu");
     if (quick) {
       episodes = 6;
-      data_size = "64x64";
+      data_size = "32x32";
+      pretrain_epochs = 1;
       steps = 6;
     }
     const std::string data = (fs::path(out) / "data").string();
+    const std::string encoder = (fs::path(out) / "encoder" / "encoder.pt").string();
     const std::string run = (fs::path(out) / "run").string();
     const std::string eval = (fs::path(out) / "eval").string();
+    const std::string constant = (fs::path(out) / "eval_constant").string();
     const std::string figures = (fs::path(out) / "figures").string();
     const std::string report = (fs::path(out) / "report").string();
 
@@ -189,14 +202,46 @@ int RunDemo(int argc, char** argv) {
                 << 100 * s.heavy_fraction << "% of them\n";
     }
 
-    Stage(3, n, "train " + model + " for " + std::to_string(steps) + " steps");
+    Stage(3, n,
+          "pretrain the encoder on arm-part segmentation of the train split (" +
+              std::to_string(pretrain_epochs) + " epochs; no joint labels)");
+    PretrainOptions po;
+    po.data = data;
+    po.out = encoder;
+    po.width = so.width;
+    po.height = so.height;
+    po.epochs = pretrain_epochs;
+    po.threads = threads;
+    po.resume = fs::exists(encoder + ".work");
+    if (quick) po.channels = 16;
+    {
+      fs::create_directories(fs::path(encoder).parent_path());
+      LazyProgress bar("pretrain", "steps");
+      PretrainCallbacks cb;
+      cb.on_step = [&](int step, int total, double) { bar.Update(step, total); };
+      const PretrainResult r = Pretrain(po, cb);
+      bar.Finish();
+      std::cout << "validation mean IoU " << std::setprecision(3) << r.mean_iou << " (raw), "
+                << r.mean_iou_masked << " (masked); " << r.figure_path << "\n";
+    }
+
+    ModelConfig config = MakePresetConfig(model, quick ? "tiny" : "cpu");
+    UseFrozenEncoder(&config, encoder);
     TrainOptions to;
     to.data = data;
-    to.steps = steps;
-    to.warmup_steps = std::min(to.warmup_steps, steps / 2);
-    to.checkpoint_every = std::max(1, steps / 4);
     to.threads = threads;
-    to.batch_size = quick ? 2 : to.batch_size;
+    to.window_stride = 4;  // every frame is still supervised (K = 8 positions per window)
+    if (steps > 0) {
+      to.steps = steps;
+    } else {
+      to.epochs = epochs;
+    }
+    to.warmup_steps = quick ? 1 : 50;
+    to.batch_size = quick ? 2 : 16;
+    to.checkpoint_every = quick ? 3 : 200;
+    Stage(4, n,
+          "train " + model + " from the cached features of the frozen encoder (" +
+              (steps > 0 ? std::to_string(steps) + " steps" : ToString(epochs) + " epochs") + ")");
     std::cout << MakeModel(config).Summary() << "\n";
     {
       LazyProgress bar("train", "steps");
@@ -207,7 +252,7 @@ int RunDemo(int argc, char** argv) {
       std::cout << "final loss " << r.final_loss << " after " << r.steps_done << " steps\n";
     }
 
-    Stage(4, n, "evaluate on the eval split");
+    Stage(5, n, "evaluate on the eval split, beside the constant predictor (mean training pose)");
     EvalOptions eo;
     eo.run = run;
     eo.data = data;
@@ -217,18 +262,34 @@ int RunDemo(int argc, char** argv) {
     LazyProgress eval_bar("eval", "episodes");
     const EvalResult er =
         Evaluate(eo, [&](int64_t done, int64_t total) { eval_bar.Update(done, total); });
+    eval_bar.Finish();
+    ReferenceOptions ro;
+    ro.data = data;
+    ro.out = constant;
+    ro.metrics = eo.metrics;
+    const EvalResult cr = EvaluateConstantReference(ro);
 
-    Stage(5, n, "figures");
-    if (RunCommand("figures", {"--eval", eval, "--data", data, "--out", figures}) != kExitOk) {
+    Stage(6, n, "figures");
+    if (RunCommand("figures", {"--eval", eval, constant, "--data", data, "--out", figures}) !=
+        kExitOk) {
       ThrowInputError("idm demo", "figures", "idm figures to succeed", "a failure (see above)");
     }
-    Stage(6, n, "HTML failure-case report");
-    if (RunCommand("report", {"--eval", eval, "--data", data, "--figures", figures, "--out",
-                              report}) != kExitOk) {
+    Stage(7, n, "HTML failure-case report");
+    if (RunCommand("report", {"--eval", eval, "--eval", constant, "--data", data, "--figures",
+                              figures, "--out", report}) != kExitOk) {
       ThrowInputError("idm demo", "report", "idm report to succeed", "a failure (see above)");
     }
 
-    std::cout << "\n" << MetricsTable(er.metrics);
+    std::cout << "\n" << model << " (trained):\n" << MetricsTable(er.metrics);
+    std::cout << "\nconstant predictor (the floor):\n" << MetricsTable(cr.metrics);
+    const auto ratio = [](const SubsetMetrics& m, const SubsetMetrics& c) {
+      return m.frames > 0 && c.frames > 0 && c.l1 > 0 ? ToString(m.l1 / c.l1) + "x" : "n/a";
+    };
+    std::cout << "\ndistance of " << model << " / constant: light "
+              << ratio(er.metrics.light, cr.metrics.light) << ", heavy "
+              << ratio(er.metrics.heavy, cr.metrics.heavy) << ", heavy-visible "
+              << ratio(er.metrics.heavy_visible, cr.metrics.heavy_visible) << ", absent "
+              << ratio(er.metrics.absent, cr.metrics.absent) << "\n";
     if (quick) std::cout << "(--quick: a smoke run; these numbers mean nothing)\n";
     std::cout << "report: " << (fs::absolute(report) / "index.html").string() << "\n";
     return kExitOk;

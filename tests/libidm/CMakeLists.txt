@@ -22,3 +22,11 @@ idm_add_test(NAME pretrain
   DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 target_compile_options(test_pretrain PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_pretrain REUSE_FROM test_libidm)
+
+# The learning test: synth -> pretrain -> cached-feature heads -> eval beats the constant predictor
+# (fixed steps and seed; about a minute of CPU). Label "learning".
+idm_add_test(NAME learning TIMEOUT 900
+  SRCS learning_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_learning PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_learning REUSE_FROM test_libidm)
