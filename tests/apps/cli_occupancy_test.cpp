@@ -37,15 +37,18 @@ nlohmann::json ReadJson(const std::string& path) {
 TEST(CliOccupancy, SynthDatasetMatchesStoredOccupancyAndGeometryTracksIt) {
   idm::testing::TempDir dir("occ");
   const std::string data = dir / "data", out = dir / "out";
-  CmdResult r = Idm("synth --out " + data + " --episodes 2 --tasks 2 --size 96x96");
+  // 4 episodes: with 2, one episode's arm motion decides the correlation below (with the synth
+  // format 2 labels the right arm's pixel share and in-image surface share hardly correlate in
+  // episode 1 of seed 0: the gripper reaching down and away shrinks in the image).
+  CmdResult r = Idm("synth --out " + data + " --episodes 4 --tasks 2 --size 96x96");
   ASSERT_EQ(r.code, 0) << r.out;
   r = Idm("occupancy --data " + data + " --out " + out);
   ASSERT_EQ(r.code, 0) << r.out;
   const auto rows = ReadCsv(out + "/occupancy.csv");
   const nlohmann::json s = ReadJson(out + "/summary.json");
   ASSERT_EQ(static_cast<int64_t>(rows.size()), s["frames"].get<int64_t>());
-  EXPECT_EQ(s["episodes"], 2);
-  EXPECT_EQ(s["mask_kinds"]["ids"], 2);
+  EXPECT_EQ(s["episodes"], 4);
+  EXPECT_EQ(s["mask_kinds"]["ids"], 4);
 
   // Pixel occupancy equals what synth stored per frame (same link-ID masks, same arm links).
   idm::DatasetOptions o;
@@ -80,8 +83,8 @@ TEST(CliOccupancy, SynthDatasetMatchesStoredOccupancyAndGeometryTracksIt) {
   int64_t hist_total = 0;
   for (const auto& b : s["histograms"]["occupancy"]) hist_total += b["count"].get<int64_t>();
   EXPECT_EQ(hist_total, static_cast<int64_t>(rows.size()));
-  // Each arm's share of surface inside the image moves with its pixel share (0.58 and 0.73 for
-  // this seed).
+  // Each arm's share of surface inside the image moves with its pixel share (0.86 and 0.74 for
+  // this seed; seeds 1 and 2: 0.92 / 0.87 and 0.87 / 0.86).
   const nlohmann::json& c = s["geometry"]["correlation_with_pixel_occupancy"];
   EXPECT_GT(c["left_in_image"].get<double>(), 0.3) << c.dump();
   EXPECT_GT(c["right_in_image"].get<double>(), 0.3) << c.dump();
