@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -752,6 +753,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   int logged = 0;
   int64_t frames_done = 0;
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   for (int s = start; s < total; ++s) {
     const int epoch = s / steps_per_epoch, pos = s % steps_per_epoch;
     if (epoch != order_epoch) {
@@ -821,6 +823,9 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   const double train_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   result.train_frames_per_s = frames_done > 0 ? frames_done / std::max(train_seconds, 1e-9) : 0;
+  const double train_cpu_seconds = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+  result.train_frames_per_cpu_s =
+      frames_done > 0 ? frames_done / std::max(train_cpu_seconds, 1e-9) : 0;
   result.steps_done = total;
 
   // Validation (decoder at full resolution, raw and masked; grid head on the raw input).
@@ -987,6 +992,8 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
         {"grid_mean_iou", NumberOrNull(result.grid_mean_iou)}}},
       {"speed",
        {{"train_frames_per_s", result.train_frames_per_s},
+        {"train_frames_per_cpu_s", result.train_frames_per_cpu_s},
+        {"train_seconds", train_seconds},
         {"encode_frames_per_s", result.encode_frames_per_s},
         {"threads", torch::get_num_threads()}}},
       {"quality_figure", fs::path(result.figure_path).filename().string()}};

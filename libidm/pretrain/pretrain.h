@@ -63,7 +63,7 @@ struct PretrainOptions {
                                 ///< robot, else builtin
   int width = 96, height = 96;  ///< model input size (multiples of 8)
   int channels = 64;            ///< C of the grid (before the 2 coordinate channels)
-  int stem_width = 32;          ///< channels at stride 2 (stride 4: 2x, capped at C)
+  int stem_width = 16;          ///< channels at stride 2 (stride 4: 2x, capped at C)
   int parts_per_arm = 8;        ///< 1, 2, 4 or 8 (SegmentationClasses)
   int epochs = 4;
   int batch_size = 32;
@@ -96,9 +96,10 @@ struct PretrainResult {
   std::vector<double> val_iou_masked;  ///< per class, masked input
   double mean_iou = 0;                 ///< over classes present in validation, raw input
   double mean_iou_masked = 0;
-  double grid_mean_iou = 0;        ///< linear head on the stride-8 grid, raw input
-  double train_frames_per_s = 0;   ///< training (forward + backward), this process
-  double encode_frames_per_s = 0;  ///< exported encoder forward, batch 32, no grad
+  double grid_mean_iou = 0;           ///< linear head on the stride-8 grid, raw input
+  double train_frames_per_s = 0;      ///< training (forward + backward), this process
+  double train_frames_per_cpu_s = 0;  ///< the same per second of process CPU time (all threads)
+  double encode_frames_per_s = 0;     ///< exported encoder forward, batch 32, no grad
   double final_loss = 0;
 };
 

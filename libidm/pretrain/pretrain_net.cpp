@@ -45,7 +45,8 @@ PretrainNetImpl::PretrainNetImpl(const PretrainNetOptions& o) : options_(o) {
   AddConvGn("ctx2", c, c, 3, 1, 4, true, &encoder_);
   AddConvGn("dec_in", c + 2, d, 1, 1, 1, false, &decoder_);
   AddConvGn("dec_s4", d + w2, d, 3, 1, 1, false, &decoder_);
-  AddConvGn("dec_s2", d + w, d / 2, 3, 1, 1, false, &decoder_);
+  AddConvGn("dec_s2", d + w, d / 2, 1, 1, 1, false, &decoder_);  // 1x1: the stride-2 level is
+                                                                 // the costliest on the CPU
   const auto linear = [&](const std::string& name, int64_t in, int64_t out, torch::Tensor* weight,
                           torch::Tensor* bias) {
     torch::Tensor wt = torch::empty({out, in, 1, 1});

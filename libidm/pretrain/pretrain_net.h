@@ -9,7 +9,7 @@
 //   grid  [features C, x, y] with x, y in (-1, 1) at cell centres: (2j + 1) / w - 1
 //   global [mean over the grid, max over the grid] of the C + 2 channels
 // Decoder (pretraining only): 1x1 (C+2 -> D) GN GELU, bilinear x2, concat s4b, 3x3 -> D,
-//   bilinear x2, concat stem, 3x3 -> D/2 (stride 2), 1x1 -> classes, bilinear to H x W.
+//   bilinear x2, concat stem, 1x1 -> D/2 (stride 2), 1x1 -> classes, bilinear to H x W.
 // Grid head (pretraining only): 1x1 (C+2 -> classes) on the grid, trained against the class
 //   shares of each cell, so the grid itself linearly carries the arm parts.
 #pragma once
@@ -23,9 +23,9 @@
 namespace idm {
 
 struct PretrainNetOptions {
-  int64_t stem_width = 32;
+  int64_t stem_width = 16;
   int64_t channels = 64;
-  int64_t decoder_width = 48;
+  int64_t decoder_width = 32;
   int64_t classes = 18;
 };
 
