@@ -232,8 +232,15 @@ const torch::Tensor& Std() {
 
 struct Tensors {
   torch::Tensor rgb;     ///< [N,H,W,3] uint8
-  torch::Tensor mask;    ///< [N,1,H,W] float 0/1
-  torch::Tensor labels;  ///< [N,H,W] int64
+  torch::Tensor mask;    ///< [N,1,H,W] uint8 0/1
+  torch::Tensor labels;  ///< [N,H,W] uint8 class
+  /// Frames `idx`: masks [B,1,H,W] float, labels [B,H,W] int64.
+  torch::Tensor Mask(const torch::Tensor& idx) const {
+    return mask.index_select(0, idx).to(torch::kFloat32);
+  }
+  torch::Tensor Labels(const torch::Tensor& idx) const {
+    return labels.index_select(0, idx).to(torch::kLong);
+  }
   int64_t n = 0;
 };
 
@@ -244,10 +251,12 @@ Tensors ToTensors(const FrameSet& s, int height, int width) {
   t.rgb =
       torch::from_blob(const_cast<uint8_t*>(s.rgb.data()), {s.n, height, width, 3}, torch::kUInt8)
           .clone();
-  t.mask = MasksFromBytes(s.mask.data(), s.n, height, width).clone();
+  t.mask =
+      torch::from_blob(const_cast<uint8_t*>(s.mask.data()), {s.n, 1, height, width}, torch::kUInt8)
+          .clone();
   t.labels =
       torch::from_blob(const_cast<uint8_t*>(s.labels.data()), {s.n, height, width}, torch::kUInt8)
-          .to(torch::kLong);
+          .clone();
   return t;
 }
 
@@ -255,7 +264,7 @@ Tensors ToTensors(const FrameSet& s, int height, int width) {
 torch::Tensor EvalImages(const Tensors& t, const torch::Tensor& idx, bool masked) {
   const torch::Tensor rgb = t.rgb.index_select(0, idx).contiguous();
   torch::Tensor x = ImagesFromBytes(rgb.data_ptr<uint8_t>(), rgb.size(0), rgb.size(1), rgb.size(2));
-  if (masked) x = x * t.mask.index_select(0, idx);
+  if (masked) x = x * t.Mask(idx);
   return x;
 }
 
@@ -288,7 +297,7 @@ torch::Tensor TrainImages(const Tensors& t, const std::vector<int64_t>& frames, 
   }
   x = (x - Mean()) / Std();
   const torch::Tensor m = col(masked);
-  const torch::Tensor mask = t.mask.index_select(0, idx);
+  const torch::Tensor mask = t.Mask(idx);
   return x * (m * mask + (1 - m));
 }
 
@@ -698,7 +707,14 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
 
   // Class weights: inverse square root of the training pixel shares, normalised so that the
   // weighted mean over pixels is 1; classes absent from training get 0.
-  const torch::Tensor counts = torch::bincount(train.labels.reshape(-1), {}, K).to(torch::kDouble);
+  std::vector<double> class_pixels(static_cast<size_t>(K), 0.0);
+  {
+    const uint8_t* lab = train.labels.data_ptr<uint8_t>();
+    std::vector<int64_t> c(static_cast<size_t>(K), 0);
+    for (int64_t i = 0, n = train.labels.numel(); i < n; ++i) ++c[lab[i]];
+    for (int64_t k = 0; k < K; ++k) class_pixels[k] = static_cast<double>(c[k]);
+  }
+  const torch::Tensor counts = torch::tensor(class_pixels, torch::kDouble);
   const torch::Tensor share = counts / counts.sum();
   torch::Tensor weights =
       torch::where(share > 0, share.clamp_min(1e-12).rsqrt(), torch::zeros_like(share));
@@ -767,7 +783,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
                                       order.begin() + static_cast<int64_t>(pos + 1) * o.batch_size);
     const torch::Tensor idx = torch::tensor(frames, torch::kLong);
     const torch::Tensor x = TrainImages(train, frames, epoch, o);
-    const torch::Tensor y = train.labels.index_select(0, idx);
+    const torch::Tensor y = train.Labels(idx);
     const double lr = ScheduledLr(o, s, total);
     for (auto& g : optimizer.param_groups()) {
       static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
@@ -836,7 +852,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   const int64_t eval_batch = 64;
   for (int64_t b0 = 0; b0 < val.n; b0 += eval_batch) {
     const torch::Tensor idx = torch::arange(b0, std::min(val.n, b0 + eval_batch), torch::kLong);
-    const torch::Tensor y = val.labels.index_select(0, idx);
+    const torch::Tensor y = val.Labels(idx);
     const PretrainNetOutput raw = net->Forward(EvalImages(val, idx, false));
     cm_raw += Confusion(y, raw.logits.argmax(1), K);
     cm_grid += Confusion(CellShares(y, K).argmax(1), raw.grid_logits.argmax(1), K);
@@ -868,7 +884,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
         net->Forward(EvalImages(src, idx, false)).logits.argmax(1).to(torch::kUInt8).contiguous();
     const torch::Tensor pm =
         net->Forward(EvalImages(src, idx, true)).logits.argmax(1).to(torch::kUInt8).contiguous();
-    const torch::Tensor tl = src.labels.index_select(0, idx).to(torch::kUInt8).contiguous();
+    const torch::Tensor tl = src.labels.index_select(0, idx).contiguous();
     const torch::Tensor rgb = src.rgb.index_select(0, idx).contiguous();
     std::vector<cv::Mat> images;
     std::vector<std::vector<uint8_t>> truth, pred_raw, pred_masked;
