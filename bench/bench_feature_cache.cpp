@@ -12,6 +12,9 @@
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
+#include <system_error>
+
+#include <unistd.h>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -53,6 +56,11 @@ const std::string& Folder() {
           return (t, torch.cat([t.mean(1), t.amax(1)], 1))
     )");
     m.save((p / "ENCODER.pt").string());
+    std::atexit([] {
+      std::error_code ec;
+      fs::remove_all(fs::temp_directory_path() / ("idm_bench_fc_" + std::to_string(::getpid())),
+                     ec);
+    });
     return p.string();
   }();
   return dir;
