@@ -227,10 +227,12 @@ int main(int argc, char** argv) {
                "reproduce_results");
   std::string root, mode = "full", out, figures, notes, command = "bench/reproduce_tables.sh";
   int steps = 0;
+  double epochs = 0;
   double wall_s = std::nan("");
   app.add_option("--root", root, "output folder of reproduce_tables.sh")->required();
   app.add_option("--mode", mode, "full or quick")->check(CLI::IsMember({"full", "quick"}));
-  app.add_option("--steps", steps, "training steps of every run")->required();
+  app.add_option("--steps", steps, "training steps of every run (0: budget by --epochs)");
+  app.add_option("--epochs", epochs, "training budget of every run in passes over the windows");
   app.add_option("--out", out, "RESULTS.md to write")->required();
   app.add_option("--figures", figures, "folder with the figure PNGs RESULTS.md links to");
   app.add_option("--notes", notes, "markdown appended as the discussion (hand-written)");
@@ -350,8 +352,14 @@ int main(int argc, char** argv) {
                : std::string("heavy-visible / absent unknown: no per-arm occupancy"))
        << "); " << ref.corrupted.severe.frames
        << " frames with a corrupted mask in `masks_corrupted/`.\n";
-    md << "- Training: every model " << steps
-       << " steps with the same data, schedule and seed (idm train defaults otherwise); seeds: ";
+    if (steps > 0) {
+      md << "- Training: every model " << steps << " steps";
+    } else {
+      md << "- Training: every model's head " << Num(epochs, 1)
+         << " epochs over the training windows (the same samples for every method), from the "
+            "cached features of one frozen encoder pretrained by `idm pretrain` on the train split";
+    }
+    md << " with the same data, schedule and seed (idm train defaults otherwise); seeds: ";
     for (const auto& [m, rs] : runs) {
       if (rs.size() > 1) md << m << " " << rs.size() << " seeds, ";
     }

@@ -3,8 +3,10 @@
 # (docs/RESULTS.md explains every column). Everything goes through the idm CLI, so each step can be
 # rerun by hand:
 #
-#   idm synth    the default benchmark (100 episodes, ten tasks, 80/20 split, 20 % with corrupted masks)
-#   idm train    all eight models of Table 1, identical data, schedule and seed (per seed)
+#   idm synth    the benchmark (full: 200 episodes, ten tasks, 80/20 split, 20 % with corrupted masks)
+#   idm pretrain one shared frozen encoder (arm-part segmentation of the train split's masks)
+#   idm train    all eight models of Table 1 with --encoder: heads trained from its cached features,
+#                identical data, epochs and seed (per seed)
 #   idm eval     each run on the eval split, with the clean masks (Table 1) and with masks_corrupted
 #                (Table 2: the severe-mask-failure frames vs all frames); --reference constant:
 #                the mean training pose for every eval frame, Table 1's floor row
@@ -18,9 +20,11 @@
 #                                             # docs/RESULTS.md and docs/results/*.png
 #   bench/reproduce_tables.sh --quick         # smoke test of the pipeline (minutes; numbers mean
 #                                             # nothing), writes OUT/RESULTS.md only
-#   options: --out DIR (default out/reproduce-full or out/reproduce-quick), --steps N (full: 400),
+#   options: --out DIR (default out/reproduce-full or out/reproduce-quick), --steps N (default: none,
+#            the budget is EPOCHS passes over the training windows: full 6, quick 1; env EPOCHS),
 #            --image-size N (full: 64; the model preset's input size is used when empty in quick),
-#            --seeds N (seeds 0..N-1 for the models in --seed-models; seed 0 for all the others),
+#            --seeds N (full: 3; seeds 0..N-1 for the models in --seed-models, default stableidm and
+#            resnet; seed 0 for all the others),
 #            --seed-models a,b,..., --idm PATH, --writer PATH, --results FILE, --build DIR,
 #            --clean (start over: removes OUT, only if this script wrote it)
 #
@@ -37,7 +41,7 @@ OUT=""
 STEPS=""
 IMAGE=""
 SEEDS=""
-SEED_MODELS="stableidm,stableidm-no-dfa"
+SEED_MODELS="stableidm,resnet"
 IDM=""
 WRITER=""
 RESULTS=""
@@ -66,7 +70,9 @@ MODELS=(resnet anypos vidar stableidm stableidm-no-refinement stableidm-no-dfa s
 if [[ $QUICK == 1 ]]; then
   MODE=quick
   OUT=${OUT:-out/reproduce-quick}
-  STEPS=${STEPS:-12}
+  EPOCHS=${EPOCHS:-1}
+  PT_EPOCHS=1
+  PT=(--size 32x32 --channels 16 --threads 1 --workers 1)
   SEEDS=${SEEDS:-2}
   [[ $SEED_MODELS_SET == 1 ]] || SEED_MODELS=stableidm
   RESULTS=${RESULTS:-$OUT/RESULTS.md}
@@ -81,17 +87,24 @@ else
   OUT=${OUT:-out/reproduce-full}
   # 64x64 input (the cpu preset's layout at 4/9 of its 96x96 pixels) and 400 steps: what fits in
   # 90 minutes on the 2-core machine with other work on it (docs/RESULTS.md gives the time).
-  STEPS=${STEPS:-400}
+  # 64x64 input: the encoder idm pretrain writes, and every model's head trained for the same
+  # number of epochs from its cached features (docs/RESULTS.md gives the time).
+  EPOCHS=${EPOCHS:-6}
+  PT_EPOCHS=2
   IMAGE=${IMAGE:-64}
-  SEEDS=${SEEDS:-2}
+  PT=(--size "${IMAGE}x${IMAGE}")
+  SEEDS=${SEEDS:-3}
   RESULTS=${RESULTS:-docs/RESULTS.md}
-  SYNTH=()
+  SYNTH=(--episodes 200)
   PRESET=cpu
-  TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 100 --log-every 10)
+  TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 500 --log-every 10)
   EVAL=()
   GEOMERR=(--hausdorff-every 0)  # RESULTS.md reports EE errors and swept IoU, not Hausdorff
 fi
-if ! [[ $STEPS =~ ^[1-9][0-9]*$ ]]; then echo "--steps: expected a positive integer, got '$STEPS'" >&2; exit 2; fi
+if [[ -n $STEPS ]] && ! [[ $STEPS =~ ^[1-9][0-9]*$ ]]; then echo "--steps: expected a positive integer, got '$STEPS'" >&2; exit 2; fi
+# The budget: --steps N when given, else EPOCHS passes over the training windows (window stride 4:
+# every frame is still supervised at each of the K window positions).
+if [[ -n $STEPS ]]; then BUDGET=(--steps "$STEPS"); else BUDGET=(--epochs "$EPOCHS"); fi
 if [[ -n $IMAGE ]] && ! [[ $IMAGE =~ ^[1-9][0-9]*$ ]]; then echo "--image-size: expected a positive integer, got '$IMAGE'" >&2; exit 2; fi
 if ! [[ $SEEDS =~ ^[1-9][0-9]*$ ]]; then echo "--seeds: expected a positive integer, got '$SEEDS'" >&2; exit 2; fi
 
@@ -125,8 +138,22 @@ timed() {
 }
 T_START=$(date +%s)
 
-log "mode $MODE: out $OUT, $STEPS steps, seeds 0..$((SEEDS - 1)) for $SEED_MODELS, seed 0 for the others"
+log "mode $MODE: out $OUT, ${BUDGET[*]}, seeds 0..$((SEEDS - 1)) for $SEED_MODELS, seed 0 for the others"
 timed synth data "$IDM" synth --out "$DATA" --seed 0 "${SYNTH[@]}"
+
+# The shared frozen encoder: arm-part segmentation of the train split's link-ID masks (never the
+# joint labels); every model trains its head from cached features of it (docs/MODELS.md).
+ENC=$OUT/encoder/encoder.pt
+if [[ ! -f $ENC.json ]]; then
+  log "pretrain encoder ($PT_EPOCHS epochs)"
+  mkdir -p "$OUT/encoder"
+  pt_resume=(); [[ -d $ENC.work ]] && pt_resume=(--resume)
+  timed pretrain encoder "$IDM" pretrain --data "$DATA" --out "$ENC" --epochs "$PT_EPOCHS" \
+    "${PT[@]}" "${pt_resume[@]}"
+fi
+STRIDE=$OUT/configs/train_options.json
+mkdir -p "$OUT/configs"
+echo '{"window_stride": 4}' >"$STRIDE"
 
 # The constant reference predictor (no training; the mean training pose for every frame): the
 # floor row of Tables 1 and 2 and of the 3D errors, and Table 1's "x constant" ratios.
@@ -156,7 +183,7 @@ for r in "${RUNS[@]}"; do
   seed=${r%%/*}; seed=${seed#seed-}; m=${r#*/}
   dir=$OUT/runs/$r
   if [[ -f $dir/train/COMPLETE ]]; then log "train $r: complete"; else
-    log "train $r ($STEPS steps)"
+    log "train $r (${BUDGET[*]})"
     resume=(); [[ -d $dir/train ]] && resume=(--resume)
     mkdir -p "$dir"
     model=$m
@@ -167,8 +194,8 @@ for r in "${RUNS[@]}"; do
       printf '{"model": "%s", "preset": "%s", "image_height": %d, "image_width": %d}\n' \
         "$m" "$PRESET" "$IMAGE" "$IMAGE" >"$model"
     fi
-    timed train "$r" "$IDM" train --data "$DATA" --model "$model" --out "$dir/train" --steps "$STEPS" \
-      --seed "$seed" "${TRAIN[@]}" "${resume[@]}"
+    timed train "$r" "$IDM" train --data "$DATA" --model "$model" --out "$dir/train" "${BUDGET[@]}" \
+      --encoder "$ENC" --options "$STRIDE" --seed "$seed" "${TRAIN[@]}" "${resume[@]}"
   fi
   for masks in masks masks_corrupted; do
     ev=$dir/eval-$masks
@@ -213,7 +240,7 @@ if [[ $MODE == full ]]; then
   done
 fi
 log "writing $RESULTS"
-"$WRITER" --root "$OUT" --mode "$MODE" --steps "$STEPS" --wall-s $((T_END - T_START)) \
+"$WRITER" --root "$OUT" --mode "$MODE" --steps "${STEPS:-0}" --epochs "${EPOCHS:-0}" --wall-s $((T_END - T_START)) \
   --out "$RESULTS" ${FIGDIR:+--figures "$FIGDIR"} \
   ${NOTES:+--notes "$NOTES"} --command "bench/reproduce_tables.sh${ARGS:+ $ARGS}"
 log "done in $((T_END - T_START)) s: $RESULTS"

@@ -21,9 +21,9 @@
 #include "geometry/io.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/eval/reference.h"
+#include "libidm/models/model_factory.h"
 #include "libidm/pretrain/pretrain.h"
 #include "libidm/train/feature_cache.h"
-#include "libidm/models/model_factory.h"
 #include "libidm/train/trainer.h"
 #include "viz/renderer.h"
 

@@ -8,8 +8,8 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "libidm/eval/evaluate.h"
-#include "libidm/eval/reference.h"
 #include "libidm/eval/nearest_reference.h"
+#include "libidm/eval/reference.h"
 
 namespace idm::cli {
 

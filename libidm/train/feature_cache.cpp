@@ -159,9 +159,23 @@ EncoderInfo DescribeTorchScriptEncoder(const std::string& path, int width, int h
   if (!fs::exists(path)) {
     ThrowInputError(path, "--encoder", "a TorchScript encoder file (ENCODER.pt)", "missing");
   }
-  const fs::path side = fs::path(path).replace_extension(".json");
+  // ENCODER.json of idm pretrain is OUT + ".json" (encoder.pt.json); also accept encoder.json.
+  fs::path side = fs::path(path + ".json");
+  if (!fs::exists(side)) side = fs::path(path).replace_extension(".json");
   if (fs::exists(side)) {
-    const json j = ReadJsonFile(side.string());
+    json j = ReadJsonFile(side.string());
+    // idm pretrain's layout: "image": {"width", "height"}, "grid": {"width", "height", ...}.
+    if (j.contains("image") && j["image"].is_object()) {
+      if (j["image"].contains("width")) j["image_width"] = j["image"]["width"];
+      if (j["image"].contains("height")) j["image_height"] = j["image"]["height"];
+    }
+    if (j.contains("grid") && j["grid"].is_object()) {
+      const json g = j["grid"];
+      j.erase("grid");
+      if (g.contains("height") && g.contains("width") && g["height"] != g["width"]) {
+        j["grid"] = g["height"];
+      }
+    }
     const auto get = [&](const char* key, int* out, bool required) {
       if (!j.contains(key)) {
         if (required) ThrowInputError(side.string(), key, "an integer", "missing");

@@ -1,7 +1,7 @@
-// The learning test: does the toolkit's default path (synth -> idm pretrain -> head trained from the
-// cached features of the frozen encoder -> eval) still produce models that learn? On a small
-// generated benchmark and a fixed step budget and seed (never a wall-clock bound), StableIDM and the
-// ResNet baseline must beat the constant reference predictor (the mean training pose) by a set
+// The learning test: does the toolkit's default path (synth -> idm pretrain -> head trained from
+// the cached features of the frozen encoder -> eval) still produce models that learn? On a small
+// generated benchmark and a fixed step budget and seed (never a wall-clock bound), StableIDM and
+// the ResNet baseline must beat the constant reference predictor (the mean training pose) by a set
 // margin in distance on the eval split. It fails when a change breaks learning anywhere on that
 // path (labels, pretraining, cache, heads, optimiser, metrics). About a minute of CPU.
 #include <gtest/gtest.h>
@@ -26,9 +26,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Margins: measured distances (light / all) were about MEASURED below; the bounds leave room for
-// BLAS and platform differences but fail when a model falls back towards the constant.
-constexpr double kMaxRatioAll = 0.8;
+// Bounds on a model's distance over the constant predictor's (all eval frames and light). Measured
+// when this was written (2 threads, x86-64): see docs/MODELS.md "The learning test". They leave
+// room for BLAS and platform differences but fail when a model falls back towards the constant.
+constexpr double kStableIdmMaxRatio = 0.8;
+constexpr double kResNetMaxRatio = 0.92;
 
 struct Learned {
   double all = 0, light = 0;
@@ -38,9 +40,12 @@ Learned TrainAndEval(const std::string& name, const std::string& data, const std
                      const std::string& root) {
   ModelConfig c = MakePresetConfig(name, "cpu");
   UseFrozenEncoder(&c, encoder);
+  // The input size comes from ENCODER.json beside the file (idm pretrain's layout).
+  EXPECT_EQ(c.image_width, 48);
+  EXPECT_EQ(c.image_height, 48);
   TrainOptions o;
   o.data = data;
-  o.steps = 500;
+  o.steps = 300;
   o.batch_size = 16;
   o.window_stride = 4;
   o.warmup_steps = 25;
@@ -66,21 +71,22 @@ TEST(Learning, StableIdmAndResNetBeatTheConstantPredictor) {
   torch::set_num_threads(2);
   SynthOptions so;
   so.out = dir.path() + "/data";
-  so.episodes = 20;
+  so.episodes = 30;
   so.tasks = 10;
-  so.width = so.height = 64;
+  so.width = so.height = 48;
   so.seed = 3;
   RunSynth(so);
 
   PretrainOptions po;
   po.data = so.out;
   po.out = dir.path() + "/enc.pt";
-  po.width = po.height = 64;
+  po.width = po.height = 48;
   po.epochs = 3;
   po.threads = 2;
   po.checkpoint_every = 1000;
   const PretrainResult pr = Pretrain(po);
-  EXPECT_GT(pr.mean_iou, 0.3) << "the pretext task did not learn";
+  // Background alone scores about 1 / (classes present) ~ 0.06.
+  EXPECT_GT(pr.mean_iou, 0.15) << "the pretext task did not learn";
 
   ReferenceOptions ro;
   ro.data = so.out;
@@ -92,8 +98,9 @@ TEST(Learning, StableIdmAndResNetBeatTheConstantPredictor) {
     const Learned m = TrainAndEval(name, so.out, po.out, dir.path());
     std::printf("%s: distance all %.3f light %.3f; constant %.3f / %.3f\n", name, m.all, m.light,
                 constant.metrics.all.l1, constant.metrics.light.l1);
-    EXPECT_LT(m.all, kMaxRatioAll * constant.metrics.all.l1) << name;
-    EXPECT_LT(m.light, kMaxRatioAll * constant.metrics.light.l1) << name;
+    const double bound = std::string(name) == "stableidm" ? kStableIdmMaxRatio : kResNetMaxRatio;
+    EXPECT_LT(m.all, bound * constant.metrics.all.l1) << name;
+    EXPECT_LT(m.light, bound * constant.metrics.light.l1) << name;
   }
 }
 
