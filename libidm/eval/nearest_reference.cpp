@@ -132,7 +132,10 @@ NearestReferenceResult EvaluateNearestReference(
       if (!std::isfinite(occ)) occ = 0.f;
       p.AddRow(ei, t, occ, corrupted_masks && ep.mask_corrupted[t] != 0,
                ep.actions.data() + static_cast<size_t>(t) * kActionDim,
-               ref_actions.data() + static_cast<size_t>(best_a[t]) * kActionDim, nullptr);
+               ref_actions.data() + static_cast<size_t>(best_a[t]) * kActionDim, nullptr,
+               ep.arm_occupancy.size() == static_cast<size_t>(2 * ep.frames)
+                   ? ep.arm_occupancy.data() + 2 * static_cast<size_t>(t)
+                   : nullptr);
     }
     if (progress) progress(static_cast<int64_t>(e) + 1, total);
   }
