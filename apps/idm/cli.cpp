@@ -9,8 +9,6 @@
 
 namespace idm::cli {
 
-int RunPretrain(int argc, char** argv);  // apps/idm/cmd_pretrain.cpp
-
 const std::vector<Command>& Commands() {
   static const std::vector<Command> table = {
       {"demo", "render the built-in robot from its head camera and report arm occupancy", RunDemo},

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -217,7 +218,12 @@ TEST(CliKill, TrainResumedAfterSigkillEqualsAnUninterruptedRun) {
   // The log: the same steps, losses and learning rates (wall-clock fields aside).
   const auto log_full = LogWithoutTimes(d + "/full/log.jsonl");
   const auto log_killed = LogWithoutTimes(killed + "/log.jsonl");
-  EXPECT_EQ(static_cast<int>(log_full.size()), steps);
+  // One line per step (log_every 1) plus the validation lines (val_loss after each epoch and at
+  // the end), which must match too.
+  const auto steps_logged = std::count_if(log_full.begin(), log_full.end(),
+                                          [](const auto& j) { return j.contains("loss"); });
+  EXPECT_EQ(static_cast<int>(steps_logged), steps);
+  EXPECT_GE(log_full.size() - steps_logged, 1u);
   EXPECT_EQ(log_full, log_killed);
 }
 

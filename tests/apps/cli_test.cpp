@@ -118,17 +118,21 @@ TEST(Cli, DemoReportsOccupancy) {
   fs::remove_all(dir);
 }
 
-// The whole main job (render, synth, train, eval, figures, report) at smoke-test size.
+// The whole main job (render, synth, pretrain, train from cached features, eval beside the
+// constant predictor, figures, report) at smoke-test size.
 TEST(Cli, DemoQuickRunsThePipeline) {
   idm::testing::TempDir dir("demo_quick");
   const CmdResult r = Idm("demo --quick --threads 1 --out " + dir.path());
   ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_TRUE(Contains(r.out, "[6/6] HTML failure-case report")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "[7/7] HTML failure-case report")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "constant predictor (the floor)")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "distance of stableidm / constant: light ")) << r.out;
   EXPECT_TRUE(Contains(r.out, "heavy (occ <= 15%)")) << r.out;
   EXPECT_TRUE(Contains(r.out, "report: ")) << r.out;
   for (const char* f :
-       {"robot/summary.json", "data/episodes.csv", "run/COMPLETE", "eval/metrics.json",
-        "eval/predictions.h5", "figures/index.json", "report/index.html"}) {
+       {"robot/summary.json", "data/episodes.csv", "encoder/encoder.pt", "encoder/encoder.pt.json",
+        "run/COMPLETE", "eval/metrics.json", "eval/predictions.h5", "eval_constant/metrics.json",
+        "figures/index.json", "report/index.html"}) {
     EXPECT_TRUE(fs::exists(fs::path(dir.path()) / f)) << f;
   }
   // A rerun resumes every stage (the run is complete: no retraining).
