@@ -12,6 +12,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "datasets/parallel_for.h"
 #include "geometry/error.h"
 
 namespace idm {
@@ -36,30 +37,6 @@ class Rng {
  private:
   uint64_t state_;
 };
-
-template <typename Fn>
-void ParallelFor(int n, int workers, const Fn& fn) {
-  workers = std::max(1, std::min(workers, n));
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto run = [&] {
-    for (int i = next++; i < n; i = next++) {
-      try {
-        fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        next = n;
-      }
-    }
-  };
-  std::vector<std::thread> threads;
-  for (int w = 1; w < workers; ++w) threads.emplace_back(run);
-  run();
-  for (auto& t : threads) t.join();
-  if (error) std::rethrow_exception(error);
-}
 
 }  // namespace
 

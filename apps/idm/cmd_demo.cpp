@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <sstream>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -283,7 +284,10 @@ int RunDemo(int argc, char** argv) {
     std::cout << "\n" << model << " (trained):\n" << MetricsTable(er.metrics);
     std::cout << "\nconstant predictor (the floor):\n" << MetricsTable(cr.metrics);
     const auto ratio = [](const SubsetMetrics& m, const SubsetMetrics& c) {
-      return m.frames > 0 && c.frames > 0 && c.l1 > 0 ? ToString(m.l1 / c.l1) + "x" : "n/a";
+      if (m.frames == 0 || c.frames == 0 || !(c.l1 > 0)) return std::string("n/a");
+      std::ostringstream r;
+      r << std::fixed << std::setprecision(2) << m.l1 / c.l1 << "x";
+      return r.str();
     };
     std::cout << "\ndistance of " << model << " / constant: light "
               << ratio(er.metrics.light, cr.metrics.light) << ", heavy "

@@ -184,19 +184,6 @@ json Comparable(json j) {
   return j;
 }
 
-void TrimLog(const std::string& path, int last_step) {
-  if (!fs::exists(path)) return;
-  std::ifstream in(path);
-  std::string line, kept;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    json j = json::parse(line, nullptr, /*allow_exceptions=*/false);
-    if (j.is_discarded() || !j.contains("step")) continue;
-    if (j["step"].get<int>() <= last_step) kept += line + "\n";
-  }
-  WriteFileAtomic(path, kept);
-}
-
 std::string ResolveRobotSpec(const PretrainOptions& o, bool* allow_missing) {
   *allow_missing = false;
   if (!o.robot.empty()) return o.robot;

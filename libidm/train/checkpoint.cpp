@@ -164,4 +164,17 @@ void LoadTrainingState(const std::string& dir, torch::optim::Optimizer& optimize
   }
 }
 
+void TrimLog(const std::string& path, int last_step) {
+  if (!fs::exists(path)) return;
+  std::ifstream in(path);
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+    if (j.is_discarded() || !j.contains("step")) continue;
+    if (j["step"].get<int>() <= last_step) kept += line + "\n";
+  }
+  WriteFileAtomic(path, kept);
+}
+
 }  // namespace idm

@@ -30,4 +30,8 @@ void LoadWeights(const std::string& dir, torch::nn::Module& module);
 /// Restores the optimizer state and the CPU RNG of a checkpoint.
 void LoadTrainingState(const std::string& dir, torch::optim::Optimizer& optimizer);
 
+/// Rewrites a log.jsonl keeping the complete lines with "step" <= last_step (a killed run may have
+/// logged past its last checkpoint, or died in the middle of a line); atomic. No file: nothing.
+void TrimLog(const std::string& path, int last_step);
+
 }  // namespace idm

@@ -17,6 +17,7 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
+#include "datasets/parallel_for.h"
 #include "datasets/window_dataset.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
@@ -41,21 +42,6 @@ json ComparableOptions(const TrainOptions& o) {
     j.erase(k);
   }
   return j;
-}
-
-// Rewrites log.jsonl keeping the complete lines with step <= last_step (a killed run may have
-// logged past its last checkpoint, or died in the middle of a line).
-void TrimLog(const std::string& path, int last_step) {
-  if (!fs::exists(path)) return;
-  std::ifstream in(path);
-  std::string line, kept;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    json j = json::parse(line, nullptr, /*allow_exceptions=*/false);
-    if (j.is_discarded() || !j.contains("step")) continue;
-    if (j["step"].get<int>() <= last_step) kept += line + "\n";
-  }
-  WriteFileAtomic(path, kept);
 }
 
 json LogToJson(const TrainLogEntry& e) {
@@ -94,30 +80,6 @@ std::vector<bool> ValidationEpisodes(const std::vector<EpisodeRef>& refs, double
   std::sort(h.begin(), h.end());
   for (size_t i = 0; i < k; ++i) val[h[i].second] = true;
   return val;
-}
-
-template <typename Fn>
-void ParallelFor(int n, int workers, const Fn& fn) {
-  workers = std::max(1, std::min(workers, n));
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto run = [&] {
-    for (int i = next++; i < n; i = next++) {
-      try {
-        fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        next = n;
-      }
-    }
-  };
-  std::vector<std::thread> threads;
-  for (int w = 1; w < workers; ++w) threads.emplace_back(run);
-  run();
-  for (auto& t : threads) t.join();
-  if (error) std::rethrow_exception(error);
 }
 
 // The window ends of a dataset in WindowDataset's order (episode, then t every stride frames).
