@@ -132,8 +132,8 @@ int RunDemo(int argc, char** argv) {
       argv[0]);
   std::string out = "demo_out", size = "640x480", pose = "home", data_size = "64x64";
   std::string model = "stableidm";
-  double heavy_threshold = 0.15, epochs = 4;
-  int episodes = 100, pretrain_epochs = 2, steps = 0, threads = 0;
+  double heavy_threshold = 0.15, epochs = 6;
+  int episodes = 200, pretrain_epochs = 3, steps = 0, threads = 0;
   bool render_only = false, quick = false;
   app.add_option("--out", out, "output folder (a rerun resumes there)")->capture_default_str();
   app.add_option("--size", size, "robot view image size WxH")->capture_default_str();
