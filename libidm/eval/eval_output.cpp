@@ -1,8 +1,10 @@
 #include "libidm/eval/eval_output.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
+#include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
 #include "datasets/window_dataset.h"
@@ -51,6 +53,21 @@ void WriteEvalOutputs(const std::string& out, const Predictions& p, const EvalMe
   WriteJsonFile(json_path, j);
   if (predictions_path) *predictions_path = pred_path;
   if (metrics_path) *metrics_path = json_path;
+}
+
+EvalResult SummarizeEval(const Predictions& p, const MetricsOptions& options, double seconds,
+                         int unknown_occupancy) {
+  if (unknown_occupancy > 0) {
+    spdlog::warn("eval: {} frames without masks or stored occupancy count as occupancy 0",
+                 unknown_occupancy);
+  }
+  EvalResult r;
+  r.seconds = seconds;
+  r.frames = p.NumFrames();
+  r.episodes = p.NumEpisodes();
+  r.frames_per_s = r.frames / std::max(r.seconds, 1e-9);
+  r.metrics = ComputeMetrics(p, options);
+  return r;
 }
 
 }  // namespace idm

@@ -10,6 +10,7 @@
 
 #include "datasets/metrics.h"
 #include "datasets/predictions.h"
+#include "libidm/eval/evaluate.h"
 
 namespace idm {
 
@@ -24,6 +25,12 @@ struct CachedEpisode;
 void AppendEpisodeRows(Predictions* p, const CachedEpisode& ep, bool corrupted_masks,
                        const float* pred, int pred_dim, const float* weights, int angles,
                        int* unknown_occupancy);
+
+/// The result of an evaluation whose rows are all in `p`: frames, episodes, the metrics, the time
+/// since `seconds` of inference and the rate; warns once when `unknown_occupancy` frames had no
+/// occupancy (counted as 0). The output paths are left for WriteEvalOutputs.
+EvalResult SummarizeEval(const Predictions& p, const MetricsOptions& options, double seconds,
+                         int unknown_occupancy);
 
 /// Creates `out` and writes out/predictions.h5 then out/metrics.json (MetricsToJson(metrics,
 /// p.action_names) plus the keys of `extra`), each atomically; returns their paths.

@@ -77,16 +77,9 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
     ++done;
     if (progress) progress(done, total);
   }
-  if (unknown_occupancy > 0) {
-    spdlog::warn("eval: {} frames without masks or stored occupancy count as occupancy 0",
-                 unknown_occupancy);
-  }
-  EvalResult r;
-  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  r.frames = p.NumFrames();
-  r.episodes = p.NumEpisodes();
-  r.frames_per_s = r.frames / std::max(r.seconds, 1e-9);
-  r.metrics = ComputeMetrics(p, o.metrics);
+  EvalResult r = SummarizeEval(
+      p, o.metrics, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+      unknown_occupancy);
 
   nlohmann::json j;
   j["run"] = o.run;

@@ -5,7 +5,6 @@
 #include <exception>
 #include <thread>
 
-#include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
 #include "datasets/window_dataset.h"
@@ -128,16 +127,9 @@ EvalResult EvaluateConstantReference(const ReferenceOptions& o,
     }
     if (progress) progress(static_cast<int64_t>(b + n), static_cast<int64_t>(refs.size()));
   }
-  if (unknown_occupancy > 0) {
-    spdlog::warn("eval: {} frames without masks or stored occupancy count as occupancy 0",
-                 unknown_occupancy);
-  }
-  EvalResult r;
-  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  r.frames = p.NumFrames();
-  r.episodes = p.NumEpisodes();
-  r.frames_per_s = r.frames / std::max(r.seconds, 1e-9);
-  r.metrics = ComputeMetrics(p, o.metrics);
+  EvalResult r = SummarizeEval(
+      p, o.metrics, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+      unknown_occupancy);
   nlohmann::json j;
   j["reference"] = kConstantReference;
   j["train_split"] = o.train_split;

@@ -19,13 +19,13 @@
 
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "libidm/models/baselines.h"
 #include "libidm/models/encoders.h"
 #include "libidm/train/feature_store.h"
 
 namespace idm {
 namespace fs = std::filesystem;
 using nlohmann::json;
-namespace F = torch::nn::functional;
 
 namespace {
 
@@ -279,13 +279,8 @@ void UseFrozenEncoder(ModelConfig* c, const std::string& path) {
 
 FrameFeatures EncodeForCache(EncoderImpl& encoder, bool masked, const torch::Tensor& images,
                              const torch::Tensor& masks) {
-  const EncoderOutput e = encoder.Encode(masked ? images * masks : images);
-  FrameFeatures f;
-  f.grid = e.grid;
-  f.global = e.global;
-  f.mask = F::adaptive_avg_pool2d(
-      masks, F::AdaptiveAvgPool2dFuncOptions({e.grid.size(2), e.grid.size(3)}));
-  return f;
+  // What the feature-level models' EncodeFrame computes (libidm/models/baselines.h).
+  return EncoderFeatures(encoder, masked, images, masks);
 }
 
 FrameFeatures CachedToModel(const ModelConfig& config, FrameFeatures f) {
