@@ -325,11 +325,30 @@ SynthEpisode SynthGenerator::Generate(int index) {
   synth::TaskPlan plan;
   std::optional<synth::EpisodeMotion> motion;
   std::vector<std::string> failures;
+  std::optional<synth::TaskPlan> slowest;  // the draw that only missed a velocity limit, by least
+  double slowest_ratio = 0;
   for (int attempt = 0; attempt < 20 && !motion; ++attempt) {
     plan = synth::PlanTask(template_id, setup, table, &task_rng);
     std::string why;
-    motion = synth::SolveMotion(setup, plan, o.fps, 1e-3, &why);
+    double ratio = 0;
+    motion = synth::SolveMotion(setup, plan, o.fps, 1e-3, &why, &ratio);
     if (!motion) failures.push_back(why);
+    if (!motion && ratio > 0 && (!slowest || ratio < slowest_ratio)) {
+      slowest = plan;
+      slowest_ratio = ratio;
+    }
+  }
+  // Every draw too fast somewhere: the draw closest to its limits, slowed down until each segment
+  // is within them (a later segment can be the next to exceed, so a few rounds).
+  for (int round = 0; round < 6 && !motion && slowest; ++round) {
+    plan = synth::StretchPlan(*slowest, slowest_ratio * 1.05);
+    std::string why;
+    double ratio = 0;
+    motion = synth::SolveMotion(setup, plan, o.fps, 1e-3, &why, &ratio);
+    if (!motion) failures.push_back(why + " (slowed down)");
+    if (ratio <= 0) break;
+    slowest = plan;
+    slowest_ratio = ratio;
   }
   if (!motion) {
     throw InternalError("synth: no feasible plan for episode " + std::to_string(index) +

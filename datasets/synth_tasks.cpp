@@ -858,8 +858,22 @@ int FrameOf(double time, double fps) { return static_cast<int>(std::lround(time 
 
 }  // namespace
 
+TaskPlan StretchPlan(const TaskPlan& plan, double factor) {
+  IDM_ASSERT(factor >= 1.0 && std::isfinite(factor), "stretch factor " << factor);
+  TaskPlan out = plan;
+  for (auto& keys : out.arm)
+    for (ArmKey& k : keys) k.time *= factor;
+  for (auto& keys : out.gripper)
+    for (GripperKey& k : keys) k.time *= factor;
+  for (AttachEvent& e : out.attach) e.time *= factor;
+  out.duration *= factor;
+  return out;
+}
+
 std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan& plan, double fps,
-                                         double max_position_error, std::string* failure) {
+                                         double max_position_error, std::string* failure,
+                                         double* speed_ratio) {
+  if (speed_ratio) *speed_ratio = 0;
   const RobotModel& model = *robot.model;
   auto fail = [&](const std::string& why) -> std::optional<EpisodeMotion> {
     if (failure) *failure = why;
@@ -935,17 +949,23 @@ std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan
       // Continuity: the segment's peak joint speed 1.875 |dq| / T within the velocity limit.
       if (!knots.empty()) {
         const double T = (frames[i] - knots.back().time) / fps;
+        int worst = 0;
+        double worst_ratio = 0;
         for (int j = 0; j < 7; ++j) {
           const Joint& joint = model.joints()[model.q_joints()[robot.arm_q[s][j]]];
           const double limit = joint.limits.velocity > 0 ? joint.limits.velocity : 3.0;
           const double ratio = 1.875 * std::abs(qa[j] - knots.back().value[j]) / T / limit;
-          m.peak_speed_ratio = std::max(m.peak_speed_ratio, ratio);
-          if (ratio > 1.0) {
-            return fail(std::string(s == 0 ? "left" : "right") + " waypoint " + std::to_string(i) +
-                        ": " + joint.name + " at " + ToString(ratio) +
-                        " x its velocity limit (dq " + ToString(qa[j] - knots.back().value[j]) +
-                        " rad in " + ToString(T) + " s)");
-          }
+          if (ratio > worst_ratio) worst = j, worst_ratio = ratio;
+        }
+        m.peak_speed_ratio = std::max(m.peak_speed_ratio, worst_ratio);
+        if (worst_ratio > 1.0) {
+          if (speed_ratio) *speed_ratio = worst_ratio;
+          const Joint& joint = model.joints()[model.q_joints()[robot.arm_q[s][worst]]];
+          return fail(std::string(s == 0 ? "left" : "right") + " waypoint " + std::to_string(i) +
+                      ": " + joint.name + " at " + ToString(worst_ratio) +
+                      " x its velocity limit (dq " +
+                      ToString(qa[worst] - knots.back().value[worst]) + " rad in " + ToString(T) +
+                      " s)");
         }
       }
       knots.push_back({static_cast<double>(frames[i]), qa});

@@ -159,10 +159,17 @@ struct EpisodeMotion {
 
 /// Solves and samples a plan at `fps` (see the file comment). Returns nullopt when a waypoint
 /// stays further than `max_position_error` from its target or a segment exceeds a joint's
-/// velocity limit (the caller draws another plan).
+/// velocity limit (the caller draws another plan, or slows this one down: StretchPlan). When it
+/// fails on a velocity limit, `speed_ratio` (if given) gets that segment's peak speed / limit
+/// (> 1); otherwise 0.
 std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan& plan, double fps,
                                          double max_position_error = 1e-3,
-                                         std::string* failure = nullptr);
+                                         std::string* failure = nullptr,
+                                         double* speed_ratio = nullptr);
+
+/// The same plan `factor` (>= 1) times slower: every key, event and the duration scaled in time,
+/// poses unchanged (so the same waypoints give the same joint angles).
+TaskPlan StretchPlan(const TaskPlan& plan, double factor);
 
 nlohmann::json PlanToJson(const TaskPlan& plan);
 

@@ -518,6 +518,62 @@ TEST(SynthMotion, TheSameHandPoseGetsTheSameJointsWhateverThePath) {
   }
 }
 
+TEST(SynthMotion, APlanTooFastIsSlowedDownNotDropped) {
+  // The handover template of seed 5, episode 12 (100 episodes, 64x64, 15 fps) has no draw in 20
+  // within every joint's velocity limit; the generator slows the closest one down instead of
+  // failing, and the stretched plan keeps the waypoint poses (so the same joints).
+  const RobotModel model = LoadRobot("builtin");
+  const synth::RobotSetup setup = synth::MakeRobotSetup(model, 64, 64);
+  KinematicsData data(model);
+  ForwardKinematics(model, setup.home, &data);
+  synth::TaskPlan plan;
+  plan.name = "swing";
+  const Eigen::Vector3d p0 = data.world_from_link[setup.end_link[0]].translation();
+  synth::ArmKey a, b;
+  a.time = 0.5;
+  a.position = p0 + Eigen::Vector3d(0.12, -0.05, -0.1);
+  b.time = 0.7;  // far in 0.2 s: beyond the velocity limits
+  b.position = p0 + Eigen::Vector3d(0.05, -0.25, 0.05);
+  b.tilt = 0.5;
+  plan.arm[0] = {a, b};
+  plan.duration = 1.5;
+  std::string why;
+  double ratio = -1;
+  EXPECT_FALSE(synth::SolveMotion(setup, plan, 15.0, 1e-3, &why, &ratio));
+  ASSERT_GT(ratio, 1.0) << why;
+  EXPECT_NE(why.find("velocity limit"), std::string::npos) << why;
+  // One segment: the worst joint's ratio is the factor it needs.
+  const synth::TaskPlan slow = synth::StretchPlan(plan, ratio * 1.05);
+  EXPECT_NEAR(slow.duration, plan.duration * ratio * 1.05, 1e-12);
+  EXPECT_NEAR(slow.arm[0][1].time, 0.7 * ratio * 1.05, 1e-12);
+  double ratio_slow = -1;
+  const std::optional<synth::EpisodeMotion> m =
+      synth::SolveMotion(setup, slow, 15.0, 1e-3, &why, &ratio_slow);
+  ASSERT_TRUE(m) << why;
+  EXPECT_EQ(ratio_slow, 0.0);
+  EXPECT_LE(m->peak_speed_ratio, 1.0);
+  EXPECT_GT(m->peak_speed_ratio, 0.9);
+  // The same IK targets, so the same joints at the waypoints as a slow plan drawn that way.
+  synth::TaskPlan by_hand = plan;
+  by_hand.arm[0][0].time = slow.arm[0][0].time;
+  by_hand.arm[0][1].time = slow.arm[0][1].time;
+  by_hand.duration = slow.duration;
+  const std::optional<synth::EpisodeMotion> h = synth::SolveMotion(setup, by_hand, 15.0);
+  ASSERT_TRUE(h);
+  const int f = m->waypoints[1].frame;
+  EXPECT_LT((ArmQ(setup, *m, 0, f) - ArmQ(setup, *h, 0, f)).cwiseAbs().maxCoeff(), 1e-12);
+
+  // The episode that used to throw "no feasible plan".
+  SynthOptions o;
+  o.out = TempDir("slowed").string();
+  o.episodes = 100;
+  o.seed = 5;
+  o.width = o.height = 64;
+  SynthGenerator gen(o);
+  const SynthEpisode e = gen.Generate(12);
+  EXPECT_GT(e.frames.size(), 0u);
+}
+
 TEST(SynthMotion, WaypointsWithNearlyTheSamePoseInEpisodesGetNearlyTheSameJoints) {
   // Over the plans of every template: waypoints of one arm whose targets lie within 2 mm and
   // 0.02 rad of each other (returns to a pose, idle rests) have joints within 0.05 rad.
