@@ -731,6 +731,21 @@ int main(int argc, char** argv) {
         }
       }
     }
+    const fs::path curves = fs::path(root) / "figures" / "loss_curves.png";
+    if (fs::exists(curves)) {
+      md << "\n## Loss curves (`idm curves` over the seed-0 runs)\n\n"
+         << "Train loss (Smooth-L1 on normalised actions, averaged over quarter epochs) and the loss "
+            "on the validation episodes carved from the training split after every epoch, per "
+            "method; the ring marks each run's lowest validation loss. The eval split is not "
+            "looked at during training.\n\n";
+      if (!figures.empty() && fs::exists(fs::path(figures) / "loss_curves.png")) {
+        const fs::path rel =
+            fs::relative(fs::path(figures) / "loss_curves.png", fs::path(out).parent_path());
+        md << "![loss_curves](" << rel.generic_string() << ")\n\n";
+      } else {
+        md << "File: `" << curves.generic_string() << "`\n\n";
+      }
+    }
     if (!notes.empty()) {
       std::ifstream in(notes);
       if (!in) ThrowInputError(notes, "--notes", "a readable markdown file", "cannot open");

@@ -13,6 +13,7 @@
 #   idm geomerr  3D end-effector errors and swept-volume IoU of every model
 #   idm smooth   smoothness (SPARC, LDLJ, jitter) of predicted vs ground-truth trajectories
 #   idm figures  the paper's figures over all models
+#   idm curves   train and validation loss of the seed-0 runs (loss_curves.png)
 #   reproduce_results  assembles RESULTS.md (bench/reproduce_results.cpp)
 #
 # Usage:
@@ -221,6 +222,12 @@ if [[ ! -f $FIG/index.json ]]; then
   for m in "${MODELS[@]}"; do evals+=("$OUT/runs/seed-0/$m/eval-masks"); done
   log "figures"
   timed figures all "$IDM" figures --eval "${evals[@]}" --data "$DATA" --out "$FIG" --formats png
+fi
+if [[ ! -f $FIG/loss_curves.png ]]; then
+  runs=()
+  for m in "${MODELS[@]}"; do runs+=("$OUT/runs/seed-0/$m/train"); done
+  log "loss curves"
+  timed figures curves "$IDM" curves --run "${runs[@]}" --out "$FIG" --formats png
 fi
 
 T_END=$(date +%s)

@@ -268,4 +268,24 @@ FigureFiles WriteFigure(const FigureSpec& spec, const std::string& dir,
   return files;
 }
 
+std::vector<std::string> ParseFormats(const std::string& list) {
+  std::vector<std::string> formats;
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item != "png" && item != "pdf" && item != "svg") {
+      ThrowInputError("--formats", "", "a comma list of png, pdf, svg", "'" + item + "'");
+    }
+    formats.push_back(item);
+  }
+  if (formats.empty()) ThrowInputError("--formats", "", "a comma list of png, pdf, svg", "nothing");
+  return formats;
+}
+
+std::string PaletteColour(size_t i) {
+  static const char* const kPalette[] = {"#4477aa", "#ee6677", "#228833", "#ccbb44",
+                                         "#66ccee", "#aa3377", "#bbbbbb"};
+  return std::string("'") + kPalette[i % 7] + "'";
+}
+
 }  // namespace idm::viz

@@ -86,4 +86,12 @@ std::string RunGnuplot(const std::string& dir, const std::vector<std::string>& a
 /// The gnuplot executable used (options.gnuplot, $IDM_GNUPLOT, or "gnuplot").
 std::string GnuplotExecutable(const PlotOptions& options = {});
 
+/// The formats of a comma list ("png,pdf,svg"); throws InputError("--formats", ...) for an
+/// item other than png, pdf or svg, or an empty list.
+std::vector<std::string> ParseFormats(const std::string& list);
+
+/// Colour i (cycling) of a colour-blind safe palette (Paul Tol's "bright", 7 colours) as a
+/// quoted gnuplot string, e.g. '#4477aa'.
+std::string PaletteColour(size_t i);
+
 }  // namespace idm::viz

@@ -6,7 +6,7 @@ idm_add_library(NAME cli
     cmd_occupancy.cpp cmd_smooth.cpp
     cmd_orient.cpp cmd_geomerr.cpp
     cmd_train.cpp cmd_pretrain.cpp cmd_eval.cpp cmd_annotate.cpp
-    cmd_figures.cpp
+    cmd_figures.cpp cmd_curves.cpp
     cmd_report.cpp
   PUBLIC_DEPS idm::libidm idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})

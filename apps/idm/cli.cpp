@@ -33,6 +33,7 @@ const std::vector<Command>& Commands() {
       {"geomerr", "3D errors: end effector, link origins, Hausdorff, swept-volume IoU", RunGeomerr},
       {"figures", "paper figures (PNG/PDF/SVG + data + gnuplot script) from idm eval folders",
        RunFigures},
+      {"curves", "train and validation loss of runs against epochs, as one figure", RunCurves},
       {"report", "static HTML failure-case browser: metrics, figures, worst heavy cases",
        RunReport},
   };

@@ -58,6 +58,7 @@ int RunDatasetCheck(int argc, char** argv);
 int RunRender(int argc, char** argv);
 int RunOccupancy(int argc, char** argv);
 int RunSmooth(int argc, char** argv);
+int RunCurves(int argc, char** argv);
 int RunOrient(int argc, char** argv);
 int RunGeomerr(int argc, char** argv);
 int RunFigures(int argc, char** argv);

@@ -46,10 +46,7 @@ using viz::FigureFiles;
 using viz::FigureSpec;
 using viz::GnuplotQuote;
 
-// Colour-blind safe palette (Paul Tol's "bright").
-const char* const kPalette[] = {"#4477aa", "#ee6677", "#228833", "#ccbb44",
-                                "#66ccee", "#aa3377", "#bbbbbb"};
-std::string Colour(size_t i) { return std::string("'") + kPalette[i % 7] + "'"; }
+std::string Colour(size_t i) { return viz::PaletteColour(i); }
 
 std::string Fmt(const char* format, double v) {
   char buf[64];
@@ -1161,20 +1158,7 @@ int RunFigures(int argc, char** argv) {
   return RunApp(app, argc, argv, [&] {
     Context ctx;
     ctx.out = out;
-    ctx.plot.formats.clear();
-    {
-      std::stringstream ss(formats);
-      std::string item;
-      while (std::getline(ss, item, ',')) {
-        if (item != "png" && item != "pdf" && item != "svg") {
-          ThrowInputError("--formats", "", "a comma list of png, pdf, svg", "'" + item + "'");
-        }
-        ctx.plot.formats.push_back(item);
-      }
-      if (ctx.plot.formats.empty()) {
-        ThrowInputError("--formats", "", "a comma list of png, pdf, svg", "nothing");
-      }
-    }
+    ctx.plot.formats = viz::ParseFormats(formats);
     // Fail early on a missing gnuplot, before any long part.
     viz::RunGnuplot(".", {"-e", "exit"}, "gnuplot", ctx.plot);
 
