@@ -322,34 +322,11 @@ SynthEpisode SynthGenerator::Generate(int index) {
 
   // Plan + motion (another draw when IK misses or a segment is too fast).
   const synth::TableSpec table = synth::RandomTable(&scene_rng);
-  synth::TaskPlan plan;
-  std::optional<synth::EpisodeMotion> motion;
-  std::vector<std::string> failures;
-  std::optional<synth::TaskPlan> slowest;  // the draw that only missed a velocity limit, by least
-  double slowest_ratio = 0;
-  for (int attempt = 0; attempt < 20 && !motion; ++attempt) {
-    plan = synth::PlanTask(template_id, setup, table, &task_rng);
-    std::string why;
-    double ratio = 0;
-    motion = synth::SolveMotion(setup, plan, o.fps, 1e-3, &why, &ratio);
-    if (!motion) failures.push_back(why);
-    if (!motion && ratio > 0 && (!slowest || ratio < slowest_ratio)) {
-      slowest = plan;
-      slowest_ratio = ratio;
-    }
-  }
-  // Every draw too fast somewhere: the draw closest to its limits, slowed down until each segment
-  // is within them (a later segment can be the next to exceed, so a few rounds).
-  for (int round = 0; round < 6 && !motion && slowest; ++round) {
-    plan = synth::StretchPlan(*slowest, slowest_ratio * 1.05);
-    std::string why;
-    double ratio = 0;
-    motion = synth::SolveMotion(setup, plan, o.fps, 1e-3, &why, &ratio);
-    if (!motion) failures.push_back(why + " (slowed down)");
-    if (ratio <= 0) break;
-    slowest = plan;
-    slowest_ratio = ratio;
-  }
+  synth::PlannedEpisode planned = synth::PlanEpisode(template_id, setup, table, &task_rng, o.fps);
+  const synth::TaskPlan& plan = planned.plan;
+  const std::optional<synth::EpisodeMotion>& motion = planned.motion;
+  const std::vector<std::string>& failures = planned.failures;
+  const double slowdown = planned.slowdown;
   if (!motion) {
     throw InternalError("synth: no feasible plan for episode " + std::to_string(index) +
                         " (template " + plan.name + "): " + failures.back());
@@ -467,6 +444,7 @@ SynthEpisode SynthGenerator::Generate(int index) {
   meta["plan"] = synth::PlanToJson(plan);
   meta["plan_attempts"] = static_cast<int>(failures.size()) + 1;
   meta["plan_failures"] = failures;  // why each earlier draw was refused (IK miss, speed)
+  if (slowdown > 1) meta["plan_slowdown"] = slowdown;  // only then: older bytes stay the same
   nlohmann::json wps = nlohmann::json::array();
   for (const auto& w : motion->waypoints) {
     const Eigen::Vector3d p = w.target.translation();

@@ -1127,6 +1127,39 @@ std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan
   return m;
 }
 
+PlannedEpisode PlanEpisode(int template_id, const RobotSetup& setup, const TableSpec& table,
+                           Rng* task_rng, double fps, int draws) {
+  PlannedEpisode out;
+  std::optional<TaskPlan> slowest;  // the draw that only missed a velocity limit, by least
+  double slowest_ratio = 0;
+  for (int attempt = 0; attempt < draws && !out.motion; ++attempt) {
+    out.plan = PlanTask(template_id, setup, table, task_rng);
+    std::string why;
+    double ratio = 0;
+    out.motion = SolveMotion(setup, out.plan, fps, 1e-3, &why, &ratio);
+    if (!out.motion) out.failures.push_back(why);
+    if (!out.motion && ratio > 0 && (!slowest || ratio < slowest_ratio)) {
+      slowest = out.plan;
+      slowest_ratio = ratio;
+    }
+  }
+  // Every draw too fast somewhere: the draw closest to its limits, slowed down until each segment
+  // is within them (a later segment can be the next to exceed, so a few rounds).
+  for (int round = 0; round < 6 && !out.motion && slowest; ++round) {
+    const double factor = slowest_ratio * 1.05;
+    out.plan = StretchPlan(*slowest, factor);
+    out.slowdown *= factor;
+    std::string why;
+    double ratio = 0;
+    out.motion = SolveMotion(setup, out.plan, fps, 1e-3, &why, &ratio);
+    if (!out.motion) out.failures.push_back(why + " (slowed down)");
+    if (ratio <= 0) break;
+    slowest = out.plan;
+    slowest_ratio = ratio;
+  }
+  return out;
+}
+
 nlohmann::json PlanToJson(const TaskPlan& plan) {
   nlohmann::json j;
   j["template_id"] = plan.template_id;

@@ -171,6 +171,18 @@ std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan
 /// poses unchanged (so the same waypoints give the same joint angles).
 TaskPlan StretchPlan(const TaskPlan& plan, double factor);
 
+/// The plan and motion of one episode: up to `draws` plans of the template from `task_rng` until
+/// one solves; when none does and some failed only on a velocity limit, the one closest to its
+/// limits slowed down (StretchPlan by the worst segment's ratio x 1.05, up to six rounds).
+struct PlannedEpisode {
+  TaskPlan plan;                        ///< the plan used (the last one tried when none solved)
+  std::optional<EpisodeMotion> motion;  ///< nullopt when nothing solved
+  std::vector<std::string> failures;    ///< why each refused draw or round failed
+  double slowdown = 1;                  ///< total time stretch of `plan` (1: as drawn)
+};
+PlannedEpisode PlanEpisode(int template_id, const RobotSetup& setup, const TableSpec& table,
+                           Rng* task_rng, double fps, int draws = 20);
+
 nlohmann::json PlanToJson(const TaskPlan& plan);
 
 }  // namespace idm::synth

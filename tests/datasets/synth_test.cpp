@@ -574,6 +574,29 @@ TEST(SynthMotion, APlanTooFastIsSlowedDownNotDropped) {
   EXPECT_GT(e.frames.size(), 0u);
 }
 
+TEST(SynthMotion, EverySeedOfASweepPlansEveryEpisode) {
+  // Seeds 1-8 x 40 episodes (as `idm synth --seed S --episodes 40`, 10 tasks, 15 fps): each
+  // episode gets a motion (about one seed in eight used to stop the run with "no feasible plan"),
+  // some of them only slowed down.
+  const RobotModel model = LoadRobot("builtin");
+  const synth::RobotSetup setup = synth::MakeRobotSetup(model, 64, 64);
+  int slowed = 0;
+  for (uint64_t seed = 1; seed <= 8; ++seed) {
+    for (int index = 0; index < 40; ++index) {
+      synth::Rng scene_rng(synth::StreamSeed(seed, index, synth::kStreamScene));
+      synth::Rng task_rng(synth::StreamSeed(seed, index, synth::kStreamTask));
+      const synth::TableSpec table = synth::RandomTable(&scene_rng);
+      const int tmpl = (index % 10) % static_cast<int>(synth::TaskTemplates().size());
+      const synth::PlannedEpisode p = synth::PlanEpisode(tmpl, setup, table, &task_rng, 15.0);
+      ASSERT_TRUE(p.motion) << "seed " << seed << " episode " << index << ": "
+                            << p.failures.back();
+      EXPECT_LE(p.motion->peak_speed_ratio, 1.0);
+      if (p.slowdown > 1) ++slowed;
+    }
+  }
+  EXPECT_GT(slowed, 0);  // the case the slow-down exists for occurs in the sweep
+}
+
 TEST(SynthMotion, WaypointsWithNearlyTheSamePoseInEpisodesGetNearlyTheSameJoints) {
   // Over the plans of every template: waypoints of one arm whose targets lie within 2 mm and
   // 0.02 rad of each other (returns to a pose, idle rests) have joints within 0.05 rad.
