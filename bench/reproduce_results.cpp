@@ -43,6 +43,9 @@ namespace {
 // The constant reference predictor's folder under OUT (bench/reproduce_tables.sh): eval-masks/,
 // eval-masks_corrupted/ (idm eval --reference constant) and geomerr/.
 const char* const kConstantDir = "reference/constant";
+// The nearest-neighbour oracle's eval (idm eval --reference nearest --encoder: the action of the
+// training frame nearest in encoder feature space), Table 1's second reference row.
+const char* const kNearestDir = "reference/nearest";
 const char* const kConstantLabel = "*Constant (mean training pose)*";
 
 const std::vector<std::string> kMethods = {"resnet", "anypos", "vidar", "stableidm"};
@@ -398,6 +401,11 @@ int main(int argc, char** argv) {
       }
       return st;
     };
+    std::optional<EvalMetrics> nearest;
+    {
+      const fs::path nm = fs::path(root) / kNearestDir / "eval-masks" / "metrics.json";
+      if (fs::exists(nm)) nearest = MetricsFromJson(ReadJsonFile(nm.string()), nm.string());
+    }
     auto na_cell = [](const Stat& st) { return st.n() == 0 ? std::string("n/a") : Cell(st); };
     auto ours_table1 = [&]() {
       md << "| Method";
@@ -408,18 +416,23 @@ int main(int argc, char** argv) {
       md << " |\n|---";
       for (int k = 0; k < 12; ++k) md << "|---:";
       md << "|\n";
-      if (constant) {
-        md << "| " << kConstantLabel;
+      auto reference_row = [&](const std::string& label, const EvalMetrics& r, bool ratio) {
+        md << "| " << label;
         for (const Bucket& b : buckets) {
-          const SubsetMetrics& x = b.get(*constant);
+          const SubsetMetrics& x = b.get(r);
           if (x.frames == 0) {
             md << " | n/a | n/a | n/a";
           } else {
             md << " | " << Num(x.acc) << " | " << Num(x.acc_per_dim) << " | " << Num(x.l1);
+            if (ratio && constant && b.get(*constant).frames > 0 && b.get(*constant).l1 > 0) {
+              md << " (" << Num(x.l1 / b.get(*constant).l1, 2) << "× constant)";
+            }
           }
         }
         md << " |\n";
-      }
+      };
+      if (constant) reference_row(kConstantLabel, *constant, false);
+      if (nearest) reference_row("*Nearest training frame (encoder features)*", *nearest, true);
       auto row = [&](const std::string& m) {
         md << "| " << Label(m);
         for (const Bucket& b : buckets) {
@@ -466,7 +479,14 @@ int main(int argc, char** argv) {
       md << "The first row is the constant reference predictor (`idm eval --reference "
             "constant`: the mean training pose for every frame), the floor of every column; "
             "\"× constant\" is a model's distance over the constant's in the same bucket "
-            "(below 1: better than predicting the mean pose).\n\n";
+            "(below 1: better than predicting the mean pose).";
+      if (nearest) {
+        md << " The second row is the nearest-neighbour oracle (`idm eval --reference nearest "
+              "--encoder ENC`: for every eval frame, the action of the training frame whose "
+              "global encoder feature is nearest), what memorising the training set with the "
+              "same encoder gives.";
+      }
+      md << "\n\n";
     } else {
       md << "No constant reference eval under `"
          << (fs::path(root) / kConstantDir / "eval-masks").generic_string()

@@ -22,7 +22,7 @@
 #   bench/reproduce_tables.sh --quick         # smoke test of the pipeline (minutes; numbers mean
 #                                             # nothing), writes OUT/RESULTS.md only
 #   options: --out DIR (default out/reproduce-full or out/reproduce-quick), --steps N (default: none,
-#            the budget is EPOCHS passes over the training windows: full 6, quick 1; env EPOCHS),
+#            the budget is EPOCHS passes over the training windows: full 5, quick 1; env EPOCHS),
 #            --image-size N (full: 64; the model preset's input size is used when empty in quick),
 #            --seeds N (full: 3; seeds 0..N-1 for the models in --seed-models, default stableidm and
 #            resnet; seed 0 for all the others),
@@ -90,13 +90,17 @@ else
   # 90 minutes on the 2-core machine with other work on it (docs/RESULTS.md gives the time).
   # 64x64 input: the encoder idm pretrain writes, and every model's head trained for the same
   # number of epochs from its cached features (docs/RESULTS.md gives the time).
-  EPOCHS=${EPOCHS:-6}
-  PT_EPOCHS=2
+  # 300 episodes, pretrain 3 and heads 5 epochs: on a tuning dataset (seed 5, never this one)
+  # going from 100 to 300 episodes took the StableIDM head's validation loss from 0.206 to 0.080
+  # and the encoder's validation mIoU from 0.37 to 0.63 (docs/RESULTS.md), and this fits the
+  # 90-minute budget on 2 cores (AnyPos's head is the slow one).
+  EPOCHS=${EPOCHS:-5}
+  PT_EPOCHS=3
   IMAGE=${IMAGE:-64}
   PT=(--size "${IMAGE}x${IMAGE}")
   SEEDS=${SEEDS:-3}
   RESULTS=${RESULTS:-docs/RESULTS.md}
-  SYNTH=(--episodes 200)
+  SYNTH=(--episodes 300)
   PRESET=cpu
   TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 500 --log-every 10)
   EVAL=()
@@ -171,6 +175,12 @@ if [[ ! -f $REF/geomerr/summary.json ]]; then
     --pred "$REF/eval-masks/predictions.h5" --out "$REF/geomerr" "${GEOMERR[@]}"
 fi
 
+NEAR=$OUT/reference/nearest
+if [[ ! -f $NEAR/eval-masks/metrics.json ]]; then
+  log "eval reference nearest (encoder features)"
+  timed eval reference/nearest/masks "$IDM" eval --reference nearest --encoder "$ENC" \
+    --data "$DATA" --out "$NEAR/eval-masks" "${EVAL[@]}"
+fi
 has_seeds() { [[ ",$SEED_MODELS," == *",$1,"* ]]; }
 RUNS=()
 for seed in $(seq 0 $((SEEDS - 1))); do
