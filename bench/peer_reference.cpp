@@ -249,6 +249,43 @@ int RunExport(const std::string& out_dir, const ExportOptions& o) {
   module.train();
   const Stats train = Time(2, o.reps, train_step);
 
+  // (a') The head step of training from the feature cache (`idm train --encoder`): the frozen
+  // encoder's per-frame features computed once, without gradients (what the cache holds), then
+  // Head, the loss, backward, clip and AdamW over the head's parameters only (two groups).
+  const int64_t B = in.images.size(0), K = in.images.size(1);
+  idm::FrameFeatures cached;
+  {
+    torch::NoGradGuard no_grad;
+    cached = idm::ToWindow(
+        module.EncodeFrame(in.images.flatten(0, 1), in.masks.flatten(0, 1)), B, K);
+  }
+  std::vector<torch::Tensor> head_params, head_decay, head_no_decay;
+  for (const auto& p : module.named_parameters()) {
+    if (p.key().rfind("encoder.", 0) == 0 || !p.value().requires_grad()) continue;
+    head_params.push_back(p.value());
+    (p.value().dim() >= 2 ? head_decay : head_no_decay).push_back(p.value());
+  }
+  std::vector<torch::optim::OptimizerParamGroup> head_groups;
+  head_groups.emplace_back(
+      head_decay,
+      std::make_unique<torch::optim::AdamWOptions>(
+          torch::optim::AdamWOptions(train_options.lr).weight_decay(train_options.weight_decay)));
+  head_groups.emplace_back(head_no_decay,
+                           std::make_unique<torch::optim::AdamWOptions>(
+                               torch::optim::AdamWOptions(train_options.lr).weight_decay(0.0)));
+  torch::optim::AdamW head_optimizer(std::move(head_groups));
+  const auto head_step = [&] {
+    const idm::ModelOutput out = module.Head(cached);
+    const torch::Tensor loss =
+        TrainerLoss(out, in.target, valid_float, train_options.smooth_l1_beta);
+    head_optimizer.zero_grad();
+    loss.backward();
+    torch::nn::utils::clip_grad_norm_(head_params, train_options.grad_clip);
+    head_optimizer.step();
+    return loss.item<double>();
+  };
+  const Stats head = Time(2, o.reps, head_step);
+
   // (b) Streaming: StreamingIdm::PushPrepared, one frame -> the current action (encode the new
   // frame, Head over the ring of K cached features).
   module.eval();
@@ -269,10 +306,14 @@ int RunExport(const std::string& out_dir, const ExportOptions& o) {
                       {"batch", o.batch},
                       {"window", config.window},
                       {"train_step", train.ToJson()},
+                      {"head_step", head.ToJson()},
                       {"stream_push", push_stats.ToJson()}};
   idm::WriteJsonFile((root / "peer" / "cpp_timing.json").string(), j);
-  std::printf("cpp threads=%d train_step median %.2f ms, stream_push median %.3f ms\n",
-              torch::get_num_threads(), j["train_step"]["median_ms"].get<double>(),
+  std::printf(
+      "cpp threads=%d train_step median %.2f ms, head_step median %.2f ms, stream_push median "
+      "%.3f ms\n",
+      torch::get_num_threads(), j["train_step"]["median_ms"].get<double>(),
+      j["head_step"]["median_ms"].get<double>(),
               j["stream_push"]["median_ms"].get<double>());
   return 0;
 }

@@ -18,6 +18,7 @@
 #include "datasets/synth_tasks.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
+#include "geometry/output_lock.h"
 #include "geometry/io.h"
 #include "geometry/kinematics.h"
 #include "viz/renderer.h"
@@ -512,6 +513,7 @@ SynthSummary RunSynth(const SynthOptions& options,
                       now);
     }
   }
+  const OutputLock lock(options.out, "idm synth");  // one job per dataset folder
   // Loads the robot and creates the renderer: a bad URDF fails before anything is written.
   SynthGenerator generator(options);
   fs::create_directories(options.out);

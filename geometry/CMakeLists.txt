@@ -7,6 +7,7 @@ find_library(IDM_CONSOLE_BRIDGE_LIB console_bridge REQUIRED)
 idm_add_library(NAME geometry
   SRCS
     error.cpp
+    output_lock.cpp
     mesh.cpp
     mesh_simplify.cpp
     robot_model.cpp

@@ -75,6 +75,9 @@ LoadedRun LoadRun(const std::string& run_dir, const std::string& device) {
     ThrowInputError(run_dir, "checkpoint.json",
                     "a checkpoint (train at least checkpoint_every steps)", "missing");
   }
+  // model.json edited under the weights (image size, window, ...) is refused even when the
+  // weight shapes happen to fit.
+  CheckModelConfigMatches(latest->model_config, ModelConfigToJson(config).dump(), model_path);
   run.model = MakeModel(config, model_path);
   LoadWeights(latest->dir, *run.model.module);
   run.model.module->to(torch::Device(run.device));

@@ -3,6 +3,8 @@
 #include <cstring>
 #include <iostream>
 
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
 
 #include "geometry/error.h"
@@ -83,6 +85,9 @@ int Dispatch(const std::string& program, const std::string& description,
 }
 
 int Main(int argc, char** argv) {
+  // Warnings and errors of every library go to stderr (spdlog's default logger writes to
+  // stdout, where they mixed with a command's results).
+  spdlog::set_default_logger(spdlog::stderr_color_mt("idm"));
   return Dispatch("idm", "idm: StableIDM Toolkit, visual inverse dynamics for truncated robot arms",
                   Commands(), argc, argv);
 }

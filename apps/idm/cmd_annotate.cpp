@@ -6,6 +6,7 @@
 
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
+#include "geometry/error.h"
 #include "libidm/annotate/annotate.h"
 
 namespace idm::cli {
@@ -24,7 +25,18 @@ int RunAnnotate(int argc, char** argv) {
   app.add_option("--shard", shard,
                  "i/N: this job's share (episode k goes to shard k % N), e.g. "
                  "$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Validator(
+          [](std::string& text) {
+            int i = 0, n = 0;
+            try {
+              ParseShard(text, &i, &n);
+            } catch (const InputError&) {
+              return std::string("expected i/N with 0 <= i < N (e.g. 3/10), found '" + text + "'");
+            }
+            return std::string();
+          },
+          "i/N"));
   app.add_option("--masks", o.masks, "mask folder name")->capture_default_str();
   app.add_option("--camera", o.camera_name, "camera name (<name>_color.mp4)")
       ->capture_default_str();

@@ -13,15 +13,32 @@ the compute limit. Writes OUT/suite.json and prints the markdown tables.
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 
+STEPS = ("train_step", "head_step", "stream_push")
 PEER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "stableidm_peer.py")
 
 
-def run(cmd):
-    print("+ " + " ".join(cmd), flush=True)
-    out = subprocess.run(cmd, check=True, stdout=subprocess.PIPE, text=True).stdout
+def pinned(threads):
+    """Environment and command prefix that hold a process to `threads` cores: OpenBLAS's own
+    pool (libopenblas0-pthread ignores torch.set_num_threads), OpenMP and MKL sized to it, and
+    the process bound to cores 0..threads-1 (taskset), so "1 thread" is one core on both sides."""
+    env = dict(os.environ)
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = str(threads)
+    prefix = []
+    if shutil.which("taskset") and threads <= (os.cpu_count() or 1):
+        prefix = ["taskset", "-c", f"0-{threads - 1}" if threads > 1 else "0"]
+    return env, prefix
+
+
+def run(cmd, threads=None):
+    env, prefix = pinned(threads) if threads else (None, [])
+    print("+ " + " ".join(prefix + cmd), flush=True)
+    out = subprocess.run(prefix + cmd, check=True, stdout=subprocess.PIPE, text=True,
+                         env=env).stdout
     sys.stdout.write(out)
     return out
 
@@ -65,18 +82,23 @@ def main():
                  "python_depthwise": ([py, PEER, "--run", d, "--time", "--line-conv", "depthwise"]
                                       + common, "python_timing_depthwise.json")}
         # Rounds interleave the sides, so that a change of the machine's load hits all of them.
+        rounds = {}
         for _ in range(args.rounds):
             for side, (cmd, name) in sides.items():
-                run(cmd)
+                run(cmd, t)
                 timing = read(os.path.join(d, "peer", name))
-                for step in ("train_step", "stream_push"):
+                for step in STEPS:
                     row.setdefault(side, {}).setdefault(step, []).extend(timing[step]["all_ms"])
+                    rounds.setdefault(side, {}).setdefault(step, []).append(
+                        timing[step]["median_ms"])
         for side in sides:
             row[side] = {step: summary(ms) for step, ms in row[side].items()}
+            for step in STEPS:
+                row[side][step]["round_medians_ms"] = rounds[side][step]
         row["sgemm_cpp"] = json.loads(run([args.exe, "--sgemm", str(args.sgemm_n),
-                                           "--threads", str(t)]))
+                                           "--threads", str(t)], t))
         row["sgemm_python"] = json.loads(run([py, PEER, "--sgemm", str(args.sgemm_n),
-                                              "--threads", str(t)]))
+                                              "--threads", str(t)], t))
         row["load_end"] = uptime()
         suite["rows"][str(t)] = row
     last = os.path.join(args.out, f"threads{args.threads[-1]}")
@@ -90,17 +112,25 @@ def main():
     med = lambda r, k: r[k]["median_ms"]  # noqa: E731
     print(f"\nload average (1/5/15 min): before {suite['load_before']}, "
           f"after {suite['load_after']}\n")
-    print("median (min) of the pooled reps; ratio of medians (of mins)\n")
-    print("| step | threads | C++ ms | Python ms | C++ / Python | Python depthwise ms "
-          "| C++ / Python depthwise |")
+    print("median (min) of the pooled reps; Python / C++: how many times faster C++ is, the "
+          "ratio of the pooled medians [lowest - highest of the per-round ratios]\n")
+    print("| step | threads | C++ ms | Python ms | Python / C++ | Python depthwise ms "
+          "| Python depthwise / C++ |")
     print("|---|---|---|---|---|---|---|")
     mn = lambda r, k: r[k]["min_ms"]  # noqa: E731
-    for step in ("train_step", "stream_push"):
+
+    def spread(r, side, step):
+        ratios = [p / c for p, c in zip(r[side][step]["round_medians_ms"],
+                                        r["cpp"][step]["round_medians_ms"])]
+        return f"[{min(ratios):.2f} - {max(ratios):.2f}]"
+
+    for step in STEPS:
         for t, r in suite["rows"].items():
             c, p, q = med(r["cpp"], step), med(r["python"], step), med(r["python_depthwise"], step)
             c0, p0, q0 = mn(r["cpp"], step), mn(r["python"], step), mn(r["python_depthwise"], step)
             print(f"| {step} | {t} | {c:.2f} ({c0:.2f}) | {p:.2f} ({p0:.2f}) | "
-                  f"{c / p:.2f} ({c0 / p0:.2f}) | {q:.2f} ({q0:.2f}) | {c / q:.2f} ({c0 / q0:.2f}) |")
+                  f"{p / c:.2f} {spread(r, 'python', step)} | {q:.2f} ({q0:.2f}) | "
+                  f"{q / c:.2f} {spread(r, 'python_depthwise', step)} |")
     fl = suite["flops"]
     # The limit uses the better of the two SGEMM measurements (same library, same machine).
     print("\n(min ms: the least contended rep)\n")

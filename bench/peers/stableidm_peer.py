@@ -462,6 +462,34 @@ def train_step(model, optimizer, inp, opts):
     return loss.item()
 
 
+def head_step_setup(model, inp, opts):
+    """The head step of training from the feature cache: the frozen encoder's features of the
+    clip batch computed once without gradients (what the cache holds); AdamW (two groups) over
+    the head's parameters only. Returns (step function, head parameters)."""
+    b, k = inp["images"].shape[0], inp["images"].shape[1]
+    with torch.no_grad():
+        grid, global_, mask = model.encode_frame(flat(inp["images"]), flat(inp["masks"]))
+    cached = (unflat(grid, b, k), unflat(global_, b, k), unflat(mask, b, k))
+    named = [(n, p) for n, p in model.named_parameters()
+             if p.requires_grad and not n.startswith("encoder.")]
+    params = [p for _, p in named]
+    optimizer = torch.optim.AdamW(
+        [{"params": [p for p in params if p.dim() >= 2], "weight_decay": opts["weight_decay"]},
+         {"params": [p for p in params if p.dim() < 2], "weight_decay": 0.0}], lr=opts["lr"])
+
+    def step():
+        actions, _ = model.head(*cached)
+        loss = trainer_loss(actions, inp["target"], inp["valid_float"], opts["smooth_l1_beta"])
+        optimizer.zero_grad()
+        loss.backward()
+        if opts["grad_clip"] > 0:
+            nn.utils.clip_grad_norm_(params, opts["grad_clip"])
+        optimizer.step()
+        return loss.item()
+
+    return step, params
+
+
 def load_inputs(run_dir):
     inp = read_archive(os.path.join(run_dir, "peer", "input.pt"))
     inp["valid_float"] = inp["valid"].to(torch.float32)
@@ -588,6 +616,8 @@ def time_peer(run_dir, reps, stream_reps):
     model.train()
     optimizer = make_optimizer(model, opts)
     train = timed(2, reps, lambda: train_step(model, optimizer, inp, opts))
+    step, _ = head_step_setup(model, inp, opts)
+    head = timed(2, reps, step)
     model.eval()
     stream = StreamingIdm(model, mean, std)
     frames = inp["stream_rgb"].shape[0]
@@ -602,13 +632,14 @@ def time_peer(run_dir, reps, stream_reps):
     result = {"side": "python", "line_conv": LineExtractor.line_conv_mode,
               "stream": StreamingIdm.mode,
               "threads": torch.get_num_threads(), "torch": torch.__version__,
-              "train_step": train, "stream_push": push_stats}
+              "train_step": train, "head_step": head, "stream_push": push_stats}
     name = "python_timing.json" if LineExtractor.line_conv_mode == "shifted" else \
         f"python_timing_{LineExtractor.line_conv_mode}.json"
     with open(os.path.join(run_dir, "peer", name), "w") as f:
         json.dump(result, f, indent=2)
     print(f"python threads={result['threads']} line_conv={LineExtractor.line_conv_mode} "
           f"train_step median {train['median_ms']:.2f} ms, "
+          f"head_step median {head['median_ms']:.2f} ms, "
           f"stream_push median {push_stats['median_ms']:.3f} ms")
     return 0
 

@@ -18,6 +18,7 @@
 #include "datasets/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
+#include "geometry/output_lock.h"
 #include "geometry/io.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
@@ -253,17 +254,27 @@ void AnnotateOptions::Check() const {
     ThrowInputError(src, "shard", "0 <= i < N",
                     std::to_string(shard) + "/" + std::to_string(num_shards));
   }
-  if (fs::exists(input) && fs::exists(out) && fs::equivalent(input, out)) {
-    ThrowInputError(src, "out", "a folder other than the input", out);
-  }
+  CheckOutputApartFromInputs(out, {input}, src, "out");
   if (batch < 1) ThrowInputError(src, "batch", ">= 1", std::to_string(batch));
   GripperRawMapping{gripper_raw_open, gripper_raw_closed}.Check("--gripper-raw");
 }
 
 void ParseShard(const std::string& text, int* shard, int* num_shards, const std::string& flag) {
+  // Strict: two decimal integers that fit an int, nothing else (sscanf's %d wrapped
+  // 4294967297 to 1 and accepted signs and spaces).
   int i = -1, n = -1;
-  char rest = 0;
-  if (std::sscanf(text.c_str(), "%d/%d%c", &i, &n, &rest) != 2 || n < 1 || i < 0 || i >= n) {
+  const size_t slash = text.find('/');
+  auto whole_int = [](const std::string& part, int* v) {
+    if (part.empty() || part.size() > 10) return false;
+    for (char c : part)
+      if (c < '0' || c > '9') return false;
+    const long long x = std::stoll(part);
+    if (x > std::numeric_limits<int>::max()) return false;
+    *v = static_cast<int>(x);
+    return true;
+  };
+  if (slash == std::string::npos || !whole_int(text.substr(0, slash), &i) ||
+      !whole_int(text.substr(slash + 1), &n) || n < 1 || i >= n) {
     ThrowInputError(flag, "shard", "i/N with 0 <= i < N (e.g. 3/10)", "'" + text + "'");
   }
   *shard = i;
@@ -273,6 +284,11 @@ void ParseShard(const std::string& text, int* shard, int* num_shards, const std:
 AnnotateResult Annotate(const AnnotateOptions& o,
                         const std::function<void(int64_t, int64_t)>& progress) {
   o.Check();
+  // Shards of one corpus write into the same folder at once: each shard locks its own part.
+  const std::string shard_name = ShardName(o.shard, o.num_shards);
+  const OutputLock lock(o.out, "idm annotate --shard " + std::to_string(o.shard) + "/" +
+                                   std::to_string(o.num_shards),
+                        std::string(OutputLock::kFileName) + "." + shard_name);
   if (o.threads > 0) torch::set_num_threads(o.threads);
   const LoadedRun run = LoadRun(o.run, o.device);
   DatasetOptions dopts;

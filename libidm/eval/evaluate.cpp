@@ -13,6 +13,7 @@
 #include "datasets/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
+#include "geometry/output_lock.h"
 #include "geometry/io.h"
 #include "libidm/eval/eval_output.h"
 #include "libidm/infer/predictor.h"
@@ -25,6 +26,7 @@ void EvalOptions::Check() const {
   if (run.empty()) ThrowInputError("eval options", "run", "a run folder", "empty");
   if (data.empty()) ThrowInputError("eval options", "data", "a dataset folder", "empty");
   if (out.empty()) ThrowInputError("eval options", "out", "an output folder", "empty");
+  CheckOutputApartFromInputs(out, {data}, "eval options", "out");
   if (batch < 1) ThrowInputError("eval options", "batch", ">= 1", std::to_string(batch));
   if (workers < 1) ThrowInputError("eval options", "workers", ">= 1", std::to_string(workers));
   metrics.Check();
@@ -32,6 +34,7 @@ void EvalOptions::Check() const {
 
 EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int64_t)>& progress) {
   o.Check();
+  const OutputLock lock(o.out, "idm eval");
   if (o.threads > 0) torch::set_num_threads(o.threads);
   const LoadedRun run = LoadRun(o.run, o.device);
   const ModelConfig& c = run.model.config;

@@ -13,6 +13,7 @@
 #include "datasets/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
+#include "geometry/output_lock.h"
 #include "geometry/io.h"
 #include "libidm/train/feature_store.h"
 
@@ -23,6 +24,7 @@ void NearestReferenceOptions::Check() const {
   if (encoder.empty()) ThrowInputError("nearest reference", "encoder", "an ENCODER.pt", "empty");
   if (data.empty()) ThrowInputError("nearest reference", "data", "a dataset folder", "empty");
   if (out.empty()) ThrowInputError("nearest reference", "out", "an output folder", "empty");
+  CheckOutputApartFromInputs(out, {data}, "nearest reference", "out");
   if (workers < 1) ThrowInputError("nearest reference", "workers", ">= 1", ToString(workers));
   if (image_width < 0 || image_height < 0 || (image_width == 0) != (image_height == 0)) {
     ThrowInputError("nearest reference", "image size", "both 0 or both >= 8 px",
@@ -72,6 +74,7 @@ torch::Tensor AllGlobals(const Split& s) {
 NearestReferenceResult EvaluateNearestReference(
     const NearestReferenceOptions& o, const std::function<void(int64_t, int64_t)>& progress) {
   o.Check();
+  const OutputLock lock(o.out, "idm eval --reference nearest");
   if (o.threads > 0) torch::set_num_threads(o.threads);
   int width = o.image_width, height = o.image_height;
   const EncoderInfo info =

@@ -10,6 +10,7 @@
 #include "datasets/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
+#include "geometry/output_lock.h"
 #include "libidm/eval/eval_output.h"
 
 namespace idm {
@@ -18,6 +19,7 @@ void ReferenceOptions::Check() const {
   const std::string src = "reference options";
   if (data.empty()) ThrowInputError(src, "data", "a dataset folder", "empty");
   if (out.empty()) ThrowInputError(src, "out", "an output folder", "empty");
+  CheckOutputApartFromInputs(out, {data}, src, "out");
   if (workers < 1) ThrowInputError(src, "workers", ">= 1", std::to_string(workers));
   metrics.Check();
 }
@@ -80,6 +82,7 @@ Predictions ConstantPredictions(const std::vector<CachedEpisode>& episodes,
 EvalResult EvaluateConstantReference(const ReferenceOptions& o,
                                      const std::function<void(int64_t, int64_t)>& progress) {
   o.Check();
+  const OutputLock lock(o.out, "idm eval --reference constant");
   WindowOptions wo;
   wo.use_masks = true;  // occupancy from the masks when the dataset stores none, as idm eval
   wo.workers = o.workers;

@@ -27,6 +27,7 @@
 #include "datasets/window_dataset.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
+#include "geometry/output_lock.h"
 #include "geometry/io.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/pretrain/pretrain_net.h"
@@ -479,6 +480,7 @@ void PretrainOptions::Check() const {
   const std::string src = "pretrain options";
   if (data.empty()) ThrowInputError(src, "--data", "a dataset root", "an empty text");
   if (out.empty()) ThrowInputError(src, "--out", "an output .pt path", "an empty text");
+  CheckOutputApartFromInputs(out + ".work", {data}, src, "--out");
   if (split.empty() || split == "eval") {
     ThrowInputError(src, "split", "a training split (never the eval split)", "'" + split + "'");
   }
@@ -536,6 +538,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
         o.out, "--out", "a new output (or --resume to continue this run)",
         has_work ? "a work folder " + result.work_dir + " of an earlier run" : "an existing file");
   }
+  const OutputLock lock(result.work_dir, "idm pretrain");  // one job per encoder
   json saved;
   if (has_work) {
     saved = ReadJsonFile(run_json);

@@ -60,11 +60,33 @@ std::optional<CheckpointPointer> LatestCheckpoint(const std::string& run_dir) {
         "an idm-checkpoint of format version " + std::to_string(kCheckpointFormatVersion),
         state.value("format", std::string("?")) + " version " + std::to_string(version));
   }
+  if (state.contains("model")) p.model_config = state["model"].dump();
   return p;
 }
 
+void CheckModelConfigMatches(const std::string& recorded, const std::string& now_config,
+                             const std::string& source) {
+  if (recorded.empty()) return;
+  const nlohmann::json was = nlohmann::json::parse(recorded).flatten();
+  const nlohmann::json now = nlohmann::json::parse(now_config).flatten();
+  for (const auto& [key, value] : was.items()) {
+    if (!now.contains(key) || now[key] != value) {
+      ThrowInputError(source, key,
+                      "the value the checkpoint's weights were trained with (" + value.dump() +
+                          ")",
+                      now.contains(key) ? now[key].dump() : "missing");
+    }
+  }
+  for (const auto& [key, value] : now.items()) {
+    if (!was.contains(key)) {
+      ThrowInputError(source, key, "no such field (the checkpoint's config has none)",
+                      value.dump());
+    }
+  }
+}
+
 void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& module,
-                    torch::optim::Optimizer* optimizer, int keep) {
+                    torch::optim::Optimizer* optimizer, int keep, const std::string& model_config) {
   const fs::path root(run_dir);
   const fs::path dir = root / "checkpoints" / StepDirName(step);
   fs::remove_all(dir);  // a partial folder from a killed attempt at the same step
@@ -92,10 +114,12 @@ void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& mod
     }
     SaveArchive(rng, (dir / "rng.pt").string());
   }
-  WriteJsonFile((dir / "state.json").string(), {{"format", "idm-checkpoint"},
-                                                {"version", kCheckpointFormatVersion},
-                                                {"step", step},
-                                                {"training_state", optimizer != nullptr}});
+  nlohmann::json state = {{"format", "idm-checkpoint"},
+                          {"version", kCheckpointFormatVersion},
+                          {"step", step},
+                          {"training_state", optimizer != nullptr}};
+  if (!model_config.empty()) state["model"] = nlohmann::json::parse(model_config);
+  WriteJsonFile((dir / "state.json").string(), state);
   WriteJsonFile((root / "checkpoint.json").string(),
                 {{"step", step}, {"dir", "checkpoints/" + StepDirName(step)}});
   // Retention: the newest `keep` folders.

@@ -11,6 +11,9 @@ namespace idm {
 struct CheckpointPointer {
   int step = 0;
   std::string dir;  ///< absolute path of the checkpoint folder
+  /// The model config the weights were trained with (state.json "model", compact JSON; "" for
+  /// checkpoints written before it was recorded).
+  std::string model_config;
 };
 
 /// The latest complete checkpoint of a run (RUN/checkpoint.json), or nullopt when there is none.
@@ -19,8 +22,18 @@ std::optional<CheckpointPointer> LatestCheckpoint(const std::string& run_dir);
 
 /// Writes RUN/checkpoints/step-NNNNNNNN/ (weights, optimizer, RNG, state.json) and then replaces
 /// RUN/checkpoint.json atomically; removes all but the newest `keep` checkpoint folders.
+/// `model_config` (compact JSON, "" = none) is recorded in state.json, so a model.json edited
+/// under the weights is found (CheckModelConfigMatches).
 void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& module,
-                    torch::optim::Optimizer* optimizer, int keep = 2);
+                    torch::optim::Optimizer* optimizer, int keep = 2,
+                    const std::string& model_config = "");
+
+/// Throws InputError(source, FIELD, "the value the checkpoint's weights were trained with
+/// (...)", now) for the first field (JSON pointer, e.g. /image_width) where the config a
+/// checkpoint recorded differs from `now_config` (both compact JSON). Nothing when `recorded`
+/// is empty (an older checkpoint).
+void CheckModelConfigMatches(const std::string& recorded, const std::string& now_config,
+                             const std::string& source);
 
 /// Copies the weights (parameters and buffers) of `dir`/weights.pt into `module`, checking that
 /// every name exists with the same shape and that the file has no other entries. Throws

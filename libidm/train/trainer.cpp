@@ -20,6 +20,7 @@
 #include "datasets/parallel_for.h"
 #include "datasets/window_dataset.h"
 #include "geometry/error.h"
+#include "geometry/output_lock.h"
 #include "geometry/io.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/model_factory.h"
@@ -149,6 +150,8 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   const std::string log_path = (root / "log.jsonl").string();
   const std::string complete_path = (root / "COMPLETE").string();
 
+  CheckOutputApartFromInputs(run_dir, {options.data}, run_dir, "out");
+  const OutputLock lock(run_dir, "idm train");  // one job per run folder
   TrainResult result;
   result.run_dir = run_dir;
   result.last_val_loss = result.best_val_loss = std::nan("");
@@ -490,7 +493,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       log << json({{"step", done}, {"epoch", epoch}, {"val_loss", v}}).dump() << "\n" << std::flush;
     }
     if (done % options.checkpoint_every == 0 || done == opt.steps) {
-      SaveCheckpoint(run_dir, done, module, &optimizer);
+      SaveCheckpoint(run_dir, done, module, &optimizer, 2, ModelConfigToJson(model_config).dump());
       if (cb.after_checkpoint && !cb.after_checkpoint(done)) {
         result.steps_done = done;
         return result;

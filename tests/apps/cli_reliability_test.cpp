@@ -23,6 +23,7 @@
 
 #include "datasets/hdf5_util.h"
 #include "datasets/predictions.h"
+#include "geometry/output_lock.h"
 #include "tests/apps/cli_util.h"
 #include "tests/common/temp_dir.h"
 
@@ -619,13 +620,35 @@ TEST_F(CliReliability, CheckpointOfAnotherModel) {
   ASSERT_EQ(r.code, 0) << r.out;
   fs::copy_file(Tmp("resnet") + "/model.json", run + "/model.json",
                 fs::copy_options::overwrite_existing);
-  r = ExpectEvalFails(run, Data(), Tmp("eval"), {"weights.pt", "expected "});
-  // The same model with other layer sizes: named parameter and both shapes.
+  // The checkpoint records the config its weights were trained with (state.json "model"): the
+  // first field that differs is named.
+  r = ExpectEvalFails(run, Data(), Tmp("eval"), {"model.json", "trained with", "resnet"});
+  // The same model with other layer sizes: the field and both values.
   const std::string run2 = CopyRun("run2");
   nlohmann::json m = nlohmann::json::parse(std::ifstream(run2 + "/model.json"));
+  const int hidden = m["head_hidden"].get<int>();
   m["head_hidden"] = 24;
   WriteAll(run2 + "/model.json", m.dump(2));
-  r = ExpectEvalFails(run2, Data(), Tmp("eval2"), {"weights.pt", "24"});
+  r = ExpectEvalFails(run2, Data(), Tmp("eval2"),
+                      {"model.json: /head_hidden", "(" + std::to_string(hidden) + ")", "24"});
+  // An edit the weight shapes survive (issue 18: image size, window) is refused as well.
+  for (const std::string field : {"image_width", "window"}) {
+    const std::string run3 = CopyRun("run3_" + field);
+    nlohmann::json c = nlohmann::json::parse(std::ifstream(run3 + "/model.json"));
+    c[field] = c[field].get<int>() * 2;
+    WriteAll(run3 + "/model.json", c.dump(2));
+    ExpectEvalFails(run3, Data(), Tmp("eval3_" + field), {"model.json: /" + field, "trained with"});
+  }
+  // A checkpoint written before configs were recorded still loads.
+  const std::string run4 = CopyRun("run4");
+  const nlohmann::json pointer = nlohmann::json::parse(std::ifstream(run4 + "/checkpoint.json"));
+  const std::string state_path = run4 + "/" + pointer["dir"].get<std::string>() + "/state.json";
+  nlohmann::json state = nlohmann::json::parse(std::ifstream(state_path));
+  ASSERT_TRUE(state.contains("model")) << state.dump();
+  state.erase("model");
+  WriteAll(state_path, state.dump(2));
+  r = Idm(EvalCmd(run4, Data(), Tmp("eval4")));
+  EXPECT_EQ(r.code, 0) << r.out;
 }
 
 TEST_F(CliReliability, TrainConfigsWithUnknownOrMistypedFields) {
@@ -922,4 +945,113 @@ TEST(CliSoak, AnnotateFinishesTheGoodEpisodesAndListsTheBadOnes) {
   }
 }
 
+// ---------------------------------------------------------------------------------------------
+// One job per output folder (issue 18, item 1): a folder another job is writing is refused at
+// once with the holder named, and nothing in it changes.
+
+TEST_F(CliReliability, ASecondJobIntoABusyOutputFolderIsRefused) {
+  auto expect_refused = [&](const std::string& cmd, const std::string& out) {
+    const std::map<std::string, std::string> before = SnapshotTree(out);
+    const CmdResult r = Idm(cmd);
+    EXPECT_EQ(r.code, 1) << cmd << "\n" << r.out;
+    EXPECT_TRUE(Contains(r.out, "in use by the test's job (pid")) << cmd << "\n" << r.out;
+    EXPECT_TRUE(Contains(r.out, out)) << r.out;
+    EXPECT_EQ(SnapshotTree(out), before) << cmd;
+  };
+  const std::string run = Tmp("busy_run");
+  {
+    idm::OutputLock held(run, "the test's job");
+    expect_refused("train --data " + Data() +
+                       " --preset tiny --steps 2 --batch-size 2 --split '' --threads 1 "
+                       "--workers 1 --device cpu --out " + run,
+                   run);
+  }
+  // Released: the same command runs.
+  const CmdResult ok = Idm("train --data " + Data() +
+                           " --preset tiny --steps 2 --batch-size 2 --split '' --threads 1 "
+                           "--workers 1 --device cpu --out " + run);
+  EXPECT_EQ(ok.code, 0) << ok.out;
+  EXPECT_FALSE(fs::exists(run + "/" + idm::OutputLock::kFileName));
+  {
+    const std::string out = Tmp("busy_synth");
+    idm::OutputLock held(out, "the test's job");
+    expect_refused("synth --out " + out + " --episodes 1 --size 32x32", out);
+  }
+  {
+    const std::string out = Tmp("busy_eval");
+    idm::OutputLock held(out, "the test's job");
+    expect_refused(EvalCmd(Run(), Data(), out), out);
+    expect_refused("eval --reference constant --data " + Data() + " --split '' --out " + out, out);
+  }
+  {
+    const std::string enc = Tmp("busy_enc/encoder.pt");
+    idm::OutputLock held(enc + ".work", "the test's job");
+    expect_refused("pretrain --data " + Data() + " --out " + enc +
+                       " --size 32x32 --epochs 1 --channels 8 --threads 1 --workers 1",
+                   enc + ".work");
+    EXPECT_FALSE(fs::exists(enc));
+  }
+  {
+    // Shards of one corpus share the folder: only the same shard is refused.
+    const std::string out = Tmp("busy_annotate");
+    idm::OutputLock held(out, "the test's job", ".idm.lock.shard-0000-of-0002");
+    expect_refused(AnnotateCmd(Run(), Data(), out) + " --shard 0/2", out);
+    const CmdResult other = Idm(AnnotateCmd(Run(), Data(), out) + " --shard 1/2");
+    EXPECT_EQ(other.code, 0) << other.out;
+  }
+}
+
+TEST_F(CliReliability, ShardsAreParsedStrictly) {
+  for (const std::string bad : {"0/4294967297", "4294967297/2", "-1/2", "1/2x", "1/0", "2/2",
+                                "+1/2", "1//2", "1", "a/b"}) {
+    const std::string out = Tmp("shard_" + std::to_string(std::hash<std::string>()(bad)));
+    const CmdResult r = Idm(AnnotateCmd(Run(), Data(), out) + " --shard '" + bad + "'");
+    EXPECT_EQ(r.code, 2) << bad << "\n" << r.out;  // a usage error
+    EXPECT_TRUE(Contains(r.out, "--shard")) << r.out;
+    EXPECT_TRUE(Contains(r.out, "i/N")) << r.out;
+    EXPECT_FALSE(fs::exists(out)) << bad;
+  }
+}
+
+TEST_F(CliReliability, WarningsGoToStderrNotStdout) {
+  // An incomplete run evaluates with a warning: on stderr, so stdout holds only the results.
+  const std::string run = CopyRun();
+  fs::remove(run + "/COMPLETE");
+  const std::string out = Tmp("eval"), stdout_file = Tmp("stdout.txt"),
+                    stderr_file = Tmp("stderr.txt");
+  const std::string cmd = std::string(IDM_EXE) + " " + EvalCmd(run, Data(), out) + " > " +
+                          stdout_file + " 2> " + stderr_file;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadAll(stderr_file);
+  EXPECT_TRUE(Contains(ReadAll(stderr_file), "is not complete")) << ReadAll(stderr_file);
+  EXPECT_FALSE(Contains(ReadAll(stdout_file), "is not complete")) << ReadAll(stdout_file);
+  EXPECT_TRUE(Contains(ReadAll(stdout_file), "metrics.json")) << ReadAll(stdout_file);
+}
+
+TEST_F(CliReliability, OutputsInsideAnInputDatasetAreRefused) {
+  // Issue 18, item 7: outputs inside the input (or holding it), through ".." and symlinks too;
+  // nothing in the dataset changes.
+  const std::string data = CopyData();
+  fs::create_directory_symlink(data, Tmp("data_link"));
+  const std::map<std::string, std::string> before = SnapshotTree(data);
+  const std::string train = " --preset tiny --steps 1 --batch-size 1 --split '' --threads 1 "
+                            "--workers 1 --device cpu";
+  const std::vector<std::string> cmds = {
+      AnnotateCmd(Run(), data, data + "/observations"),
+      AnnotateCmd(Run(), data, Tmp("data_link") + "/labelled"),
+      "train --data " + data + " --out " + data + train,
+      "train --data " + data + " --out " + data + "/../data/run" + train,
+      "train --data " + data + " --out " + Tmp("") + train,  // holds the dataset
+      EvalCmd(Run(), data, data + "/eval"),
+      "eval --reference constant --data " + data + " --split '' --out " + data + "/ref",
+      "pretrain --data " + data + " --out " + data + "/enc.pt --size 32x32 --epochs 1",
+  };
+  for (const std::string& cmd : cmds) {
+    const CmdResult r = Idm(cmd);
+    EXPECT_EQ(r.code, 1) << cmd << "\n" << r.out;
+    EXPECT_TRUE(Contains(r.out, "an output folder outside the input")) << cmd << "\n" << r.out;
+  }
+  EXPECT_EQ(SnapshotTree(data), before);
+}
+
 }  // namespace
+

@@ -95,4 +95,11 @@ inline std::string ReadAll(const std::string& path) {
   return ss.str();
 }
 
+/// Every regular file under `dir` with its bytes (to assert that a refused job changed nothing).
+inline std::map<std::string, std::string> SnapshotTree(const std::string& dir) {
+  std::map<std::string, std::string> out;
+  for (const std::string& rel : FilesUnder(dir)) out[rel] = ReadAll(dir + "/" + rel);
+  return out;
+}
+
 }  // namespace idm::testing
