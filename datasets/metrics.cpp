@@ -9,6 +9,7 @@
 
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
+#include "geometry/file_hash.h"
 
 namespace idm {
 namespace {
@@ -276,6 +277,24 @@ std::string MetricsTable(const EvalMetrics& m) {
     s += buf;
   }
   return s;
+}
+
+void CheckEvalPair(const nlohmann::json& metrics, const std::string& metrics_path,
+                   const std::string& predictions_path) {
+  if (!metrics.is_object() || !metrics.contains("predictions_file")) return;
+  const nlohmann::json& rec = metrics["predictions_file"];
+  if (!rec.is_object() || !rec.contains("hash") || !rec["hash"].is_string()) {
+    ThrowInputError(metrics_path, "predictions_file", "{\"name\", \"hash\", \"bytes\"}",
+                    rec.dump());
+  }
+  const std::string want = rec["hash"].get<std::string>();
+  const std::string have = HashFile(predictions_path, "predictions.h5");
+  if (have != want) {
+    ThrowInputError(metrics_path, "predictions_file.hash",
+                    "the predictions file these metrics were computed from (hash " + want +
+                        "); rerun idm eval into this folder",
+                    predictions_path + " with hash " + have);
+  }
 }
 
 }  // namespace idm

@@ -89,6 +89,14 @@ nlohmann::json MetricsToJson(const EvalMetrics& metrics,
 /// stay empty). Throws InputError(source, field, ...) for a bad file.
 EvalMetrics MetricsFromJson(const nlohmann::json& j, const std::string& source);
 
+/// An eval folder's metrics.json and predictions.h5 belong together: metrics.json records the
+/// content hash of the predictions file it was computed from ("predictions_file", written by
+/// idm eval), and this throws InputError(metrics_path, "predictions_file.hash", ...) when
+/// `predictions_path` is another file (e.g. an eval killed between its two renames left new
+/// predictions beside old metrics). metrics.json without the record (older evals): nothing.
+void CheckEvalPair(const nlohmann::json& metrics, const std::string& metrics_path,
+                   const std::string& predictions_path);
+
 /// "n/a" for an empty subset, else `value` with printf `format`.
 std::string FormatMetric(const MetricValues& subset, double value, const char* format = "%.3f");
 

@@ -8,6 +8,7 @@ idm_add_library(NAME geometry
   SRCS
     error.cpp
     output_lock.cpp
+    file_hash.cpp
     mesh.cpp
     mesh_simplify.cpp
     robot_model.cpp

@@ -105,6 +105,20 @@ fs::path Resolved(const std::string& p) {
 
 }  // namespace
 
+int RemoveTemporaries(const std::string& folder) {
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) return 0;
+  int removed = 0;
+  for (const auto& e : fs::directory_iterator(folder, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() > 1 && name[0] == '.' && name.find(".tmp.") != std::string::npos &&
+        e.is_regular_file(ec)) {
+      if (fs::remove(e.path(), ec)) ++removed;
+    }
+  }
+  return removed;
+}
+
 void CheckOutputApartFromInputs(const std::string& out, const std::vector<std::string>& inputs,
                                 const std::string& source, const std::string& field) {
   const fs::path o = Resolved(out);

@@ -39,6 +39,11 @@ class OutputLock {
   int fd_ = -1;
 };
 
+/// Removes the temporaries of atomic writes (geometry/io.h: ".NAME.tmp.PID.N") that a killed job
+/// left directly in `folder` (not below it). Only while holding the folder's OutputLock: another
+/// job's temporaries are then not there. Returns how many were removed.
+int RemoveTemporaries(const std::string& folder);
+
 /// Refuses an output folder that lies inside one of `inputs` or holds one of them (symbolic
 /// links and ".." resolved; paths that do not exist yet compared by their absolute, normalised
 /// form): InputError(source, field, "an output folder outside <input> (and not holding it)",

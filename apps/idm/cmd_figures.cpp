@@ -87,7 +87,9 @@ EvalInput LoadEval(const std::string& dir) {
   if (!fs::is_regular_file(in.pred_path, ec)) {
     ThrowInputError(in.pred_path, "", "predictions.h5 written by idm eval", "no such file");
   }
-  in.metrics = MetricsFromJson(ReadJsonFile(in.metrics_path), in.metrics_path);
+  const nlohmann::json metrics = ReadJsonFile(in.metrics_path);
+  CheckEvalPair(metrics, in.metrics_path, in.pred_path);
+  in.metrics = MetricsFromJson(metrics, in.metrics_path);
   in.preds = ReadPredictions(in.pred_path);
   return in;
 }

@@ -242,7 +242,9 @@ int RunReport(int argc, char** argv) {
       const std::string metrics_path = (fs::path(dir) / "metrics.json").string();
       std::error_code ec;
       if (fs::exists(metrics_path, ec)) {
-        m.metrics = MetricsFromJson(ReadJsonFile(metrics_path), metrics_path);
+        const nlohmann::json metrics = ReadJsonFile(metrics_path);
+        CheckEvalPair(metrics, metrics_path, m.pred_path);
+        m.metrics = MetricsFromJson(metrics, metrics_path);
       } else {
         m.metrics = ComputeMetrics(m.preds);
         notes.push_back(dir +

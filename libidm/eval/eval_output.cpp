@@ -9,7 +9,9 @@
 
 #include "datasets/window_dataset.h"
 #include "geometry/error.h"
+#include "geometry/file_hash.h"
 #include "geometry/io.h"
+#include "geometry/output_lock.h"
 
 namespace idm {
 namespace fs = std::filesystem;
@@ -45,11 +47,18 @@ void WriteEvalOutputs(const std::string& out, const Predictions& p, const EvalMe
   fs::create_directories(out);
   const std::string pred_path = (fs::path(out) / "predictions.h5").string();
   const std::string json_path = (fs::path(out) / "metrics.json").string();
+  RemoveTemporaries(out);  // of a killed earlier eval (the caller holds the folder's lock)
   WritePredictions(pred_path, p);
   nlohmann::json j = MetricsToJson(metrics, p.action_names);
   if (extra.is_object()) {
     for (const auto& [key, value] : extra.items()) j[key] = value;
   }
+  // The two files commit together: metrics.json names the predictions file it was computed
+  // from by content, and readers refuse a pair that does not match (CheckEvalPair), e.g. the
+  // new predictions beside the old metrics of an eval killed between its two renames.
+  j["predictions_file"] = {{"name", "predictions.h5"},
+                           {"hash", HashFile(pred_path, "predictions")},
+                           {"bytes", static_cast<int64_t>(fs::file_size(pred_path))}};
   WriteJsonFile(json_path, j);
   if (predictions_path) *predictions_path = pred_path;
   if (metrics_path) *metrics_path = json_path;

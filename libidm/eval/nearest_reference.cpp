@@ -13,8 +13,9 @@
 #include "datasets/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
-#include "geometry/output_lock.h"
 #include "geometry/io.h"
+#include "geometry/output_lock.h"
+#include "libidm/eval/eval_output.h"
 #include "libidm/train/feature_store.h"
 
 namespace idm {
@@ -148,11 +149,7 @@ NearestReferenceResult EvaluateNearestReference(
   res.episodes = p.NumEpisodes();
   res.reference_frames = M;
   res.metrics = ComputeMetrics(p, o.metrics);
-  fs::create_directories(o.out);
-  res.predictions_path = (fs::path(o.out) / "predictions.h5").string();
-  res.metrics_path = (fs::path(o.out) / "metrics.json").string();
-  WritePredictions(res.predictions_path, p);
-  nlohmann::json j = MetricsToJson(res.metrics, p.action_names);
+  nlohmann::json j;
   j["reference"] = "nearest";
   j["distance"] = "L2 on the encoder's global feature";
   j["encoder"] = o.encoder;
@@ -167,7 +164,7 @@ NearestReferenceResult EvaluateNearestReference(
   j["episodes"] = res.episodes;
   j["frames_per_s"] = res.frames / std::max(res.seconds, 1e-9);
   j["feature_cache"] = eval.cache->stats().dir;
-  WriteJsonFile(res.metrics_path, j);
+  WriteEvalOutputs(o.out, p, res.metrics, j, &res.predictions_path, &res.metrics_path);
   return res;
 }
 

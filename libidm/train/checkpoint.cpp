@@ -69,6 +69,13 @@ void CheckModelConfigMatches(const std::string& recorded, const std::string& now
   if (recorded.empty()) return;
   const nlohmann::json was = nlohmann::json::parse(recorded).flatten();
   const nlohmann::json now = nlohmann::json::parse(now_config).flatten();
+  // Another model altogether is the most telling difference: named first.
+  if (was.contains("/model") && now.contains("/model") && was["/model"] != now["/model"]) {
+    ThrowInputError(source, "/model",
+                    "the model the checkpoint's weights were trained as (" +
+                        was["/model"].dump() + ")",
+                    now["/model"].dump());
+  }
   for (const auto& [key, value] : was.items()) {
     if (!now.contains(key) || now[key] != value) {
       ThrowInputError(source, key,

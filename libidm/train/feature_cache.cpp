@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geometry/error.h"
+#include "geometry/file_hash.h"
 #include "geometry/io.h"
 #include "libidm/models/baselines.h"
 #include "libidm/models/encoders.h"
@@ -33,36 +34,6 @@ constexpr char kMagic[8] = {'I', 'D', 'M', 'F', 'E', 'A', 'T', '1'};
 constexpr int64_t kHeaderWords = 6;  // frames, C, h, w, Cg, dtype (0 = float32)
 constexpr int64_t kHeaderBytes = 8 + kHeaderWords * 8;
 
-// FNV-1a, two 64-bit lanes with different offset bases: a 128-bit content key.
-struct Fnv128 {
-  uint64_t a = 0xcbf29ce484222325ull, b = 0x84222325cbf29ce4ull;
-  void Add(const void* data, size_t n) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (size_t i = 0; i < n; ++i) {
-      a = (a ^ p[i]) * 0x100000001b3ull;
-      b = (b ^ p[i]) * 0x100000001b3ull;
-      b ^= b >> 29;
-    }
-  }
-  std::string Hex() const {
-    char buf[33];
-    std::snprintf(buf, sizeof(buf), "%016" PRIx64 "%016" PRIx64, a, b);
-    return buf;
-  }
-};
-
-std::string HashFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) ThrowInputError(path, "encoder.path", "a readable TorchScript file", "cannot open");
-  Fnv128 h;
-  std::vector<char> buf(1 << 20);
-  while (in) {
-    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-    h.Add(buf.data(), static_cast<size_t>(in.gcount()));
-  }
-  return h.Hex();
-}
-
 std::string Absolute(const std::string& p) {
   std::error_code ec;
   const fs::path c = fs::weakly_canonical(fs::absolute(p), ec);
@@ -73,7 +44,7 @@ json KeyInputs(const FeatureCacheSpec& s, const std::vector<const CachedEpisode*
   json eps = json::array();
   for (const CachedEpisode* e : episodes) eps.push_back({e->task, e->episode, e->frames});
   return {{"format", kFeatureCacheFormatVersion},
-          {"encoder_hash", HashFile(s.encoder_path)},
+          {"encoder_hash", HashFile(s.encoder_path, "encoder.path")},
           {"data", Absolute(s.data)},
           {"masks", s.masks},
           {"variant", s.variant},
@@ -368,7 +339,7 @@ static void WriteEntry(const std::string& path, const FrameFeatures& f) {
 std::unique_ptr<FeatureCache> FeatureCache::OpenIfComplete(
     const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes) {
   const json inputs = KeyInputs(spec, episodes);
-  Fnv128 h;
+  ContentHash h;
   const std::string text = inputs.dump();
   h.Add(text.data(), text.size());
   const std::string key = h.Hex();
@@ -403,7 +374,7 @@ FeatureCache FeatureCache::Ensure(const FeatureCacheSpec& spec,
                                   const std::function<void(int64_t, int64_t)>& progress) {
   if (auto done = OpenIfComplete(spec, episodes)) return std::move(*done);
   const json inputs = KeyInputs(spec, episodes);
-  Fnv128 h;
+  ContentHash h;
   const std::string text = inputs.dump();
   h.Add(text.data(), text.size());
   const std::string key = h.Hex();

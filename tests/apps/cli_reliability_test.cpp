@@ -35,6 +35,7 @@ using idm::testing::FilesUnder;
 using idm::testing::Idm;
 using idm::testing::IsTempName;
 using idm::testing::ReadAll;
+using idm::testing::SnapshotTree;
 using idm::testing::TempDir;
 
 // ---------------------------------------------------------------------------------------------
@@ -622,7 +623,8 @@ TEST_F(CliReliability, CheckpointOfAnotherModel) {
                 fs::copy_options::overwrite_existing);
   // The checkpoint records the config its weights were trained with (state.json "model"): the
   // first field that differs is named.
-  r = ExpectEvalFails(run, Data(), Tmp("eval"), {"model.json", "trained with", "resnet"});
+  r = ExpectEvalFails(run, Data(), Tmp("eval"),
+                      {"model.json: /model", "trained as (\"stableidm\")", "resnet"});
   // The same model with other layer sizes: the field and both values.
   const std::string run2 = CopyRun("run2");
   nlohmann::json m = nlohmann::json::parse(std::ifstream(run2 + "/model.json"));
@@ -632,7 +634,7 @@ TEST_F(CliReliability, CheckpointOfAnotherModel) {
   r = ExpectEvalFails(run2, Data(), Tmp("eval2"),
                       {"model.json: /head_hidden", "(" + std::to_string(hidden) + ")", "24"});
   // An edit the weight shapes survive (issue 18: image size, window) is refused as well.
-  for (const std::string field : {"image_width", "window"}) {
+  for (const std::string& field : {"image_width", "window"}) {
     const std::string run3 = CopyRun("run3_" + field);
     nlohmann::json c = nlohmann::json::parse(std::ifstream(run3 + "/model.json"));
     c[field] = c[field].get<int>() * 2;
@@ -1002,7 +1004,7 @@ TEST_F(CliReliability, ASecondJobIntoABusyOutputFolderIsRefused) {
 }
 
 TEST_F(CliReliability, ShardsAreParsedStrictly) {
-  for (const std::string bad : {"0/4294967297", "4294967297/2", "-1/2", "1/2x", "1/0", "2/2",
+  for (const std::string& bad : {"0/4294967297", "4294967297/2", "-1/2", "1/2x", "1/0", "2/2",
                                 "+1/2", "1//2", "1", "a/b"}) {
     const std::string out = Tmp("shard_" + std::to_string(std::hash<std::string>()(bad)));
     const CmdResult r = Idm(AnnotateCmd(Run(), Data(), out) + " --shard '" + bad + "'");
@@ -1051,6 +1053,35 @@ TEST_F(CliReliability, OutputsInsideAnInputDatasetAreRefused) {
     EXPECT_TRUE(Contains(r.out, "an output folder outside the input")) << cmd << "\n" << r.out;
   }
   EXPECT_EQ(SnapshotTree(data), before);
+}
+
+TEST_F(CliReliability, AnEvalsTwoFilesCommitTogether) {
+  // Issue 18, item 5: a kill between the two renames of idm eval leaves the new predictions
+  // beside the old metrics; the readers refuse that pair, and the next eval into the folder
+  // removes the temporaries a killed one left.
+  const std::string a = Tmp("eval_a"), b = Tmp("eval_b");
+  ASSERT_EQ(Idm(EvalCmd(Run(), Data(), a)).code, 0);
+  ASSERT_EQ(Idm("eval --reference constant --data " + Data() + " --split '' --out " + b).code, 0);
+  const nlohmann::json m = nlohmann::json::parse(std::ifstream(a + "/metrics.json"));
+  ASSERT_TRUE(m.contains("predictions_file")) << m.dump();
+  fs::copy_file(b + "/predictions.h5", a + "/predictions.h5", fs::copy_options::overwrite_existing);
+  for (const std::string& cmd :
+       {"figures --eval " + a + " --data " + Data() + " --out " + Tmp("figures") +
+            " --formats png --gallery 0",
+        "report --eval " + a + " --data " + Data() + " --out " + Tmp("report")}) {
+    const CmdResult r = Idm(cmd);
+    EXPECT_EQ(r.code, 1) << cmd << "\n" << r.out;
+    EXPECT_TRUE(Contains(r.out, "metrics.json: predictions_file.hash")) << r.out;
+    EXPECT_TRUE(Contains(r.out, "rerun idm eval")) << r.out;
+  }
+  // A rerun of the eval into the folder makes a matching pair and removes stale temporaries.
+  std::ofstream(a + "/.predictions.h5.tmp.99999.0") << "half";
+  std::ofstream(a + "/.metrics.json.tmp.99999.1") << "half";
+  fs::remove(a + "/metrics.json");
+  ASSERT_EQ(Idm(EvalCmd(Run(), Data(), a)).code, 0);
+  for (const std::string& rel : FilesUnder(a)) EXPECT_FALSE(IsTempName(rel)) << rel;
+  const CmdResult r = Idm("report --eval " + a + " --data " + Data() + " --out " + Tmp("report2"));
+  EXPECT_EQ(r.code, 0) << r.out;
 }
 
 }  // namespace
