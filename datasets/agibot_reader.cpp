@@ -265,8 +265,10 @@ Episode ReadProprioImpl(const std::string& path, Problems& pr) {
   if (f->HasDataset("idm/fps")) {
     std::vector<double> v;
     if (pr.Try(path, [&] { v = f->ReadDouble("idm/fps"); })) {
-      if (v.size() != 1 || !(v[0] > 0) || !std::isfinite(v[0])) {
-        pr.Add(path, "idm/fps", -1, "one positive number", std::to_string(v.size()) + " values");
+      // A plausible frame rate: 1e-300 passed "positive" and failed later without a file name.
+      if (v.size() != 1 || !std::isfinite(v[0]) || v[0] < 0.01 || v[0] > 10000) {
+        pr.Add(path, "idm/fps", -1, "one frame rate in [0.01, 10000] Hz",
+               v.size() != 1 ? std::to_string(v.size()) + " values" : ToString(v[0]));
       } else {
         ep.fps = v[0];
         have_fps = true;

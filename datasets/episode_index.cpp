@@ -58,7 +58,11 @@ std::string Quote(const std::string& s) {
 }  // namespace
 
 EpisodeIndex LoadEpisodeIndex(const std::string& path) {
-  std::istringstream in(ReadTextFile(path));
+  std::string text = ReadTextFile(path);
+  // A UTF-8 byte order mark (spreadsheet exports write one) is not part of the first column's
+  // name; it used to make the header "not have" episode_id although it printed as if it did.
+  if (text.rfind("\xEF\xBB\xBF", 0) == 0) text.erase(0, 3);
+  std::istringstream in(text);
   EpisodeIndex index;
   index.source = path;
   std::string line;

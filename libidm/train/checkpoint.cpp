@@ -64,32 +64,34 @@ std::optional<CheckpointPointer> LatestCheckpoint(const std::string& run_dir) {
   return p;
 }
 
+void CheckJsonMatches(const nlohmann::json& recorded, const nlohmann::json& now,
+                      const std::string& source, const std::string& expected) {
+  const nlohmann::json was = recorded.flatten();
+  const nlohmann::json is = now.flatten();
+  for (const auto& [key, value] : was.items()) {
+    if (!is.contains(key) || is[key] != value) {
+      ThrowInputError(source, key, expected + " (" + value.dump() + ")",
+                      is.contains(key) ? is[key].dump() : "missing");
+    }
+  }
+  for (const auto& [key, value] : is.items()) {
+    if (!was.contains(key)) ThrowInputError(source, key, expected + " (none)", value.dump());
+  }
+}
+
 void CheckModelConfigMatches(const std::string& recorded, const std::string& now_config,
                              const std::string& source) {
   if (recorded.empty()) return;
-  const nlohmann::json was = nlohmann::json::parse(recorded).flatten();
-  const nlohmann::json now = nlohmann::json::parse(now_config).flatten();
+  const nlohmann::json was = nlohmann::json::parse(recorded);
+  const nlohmann::json now = nlohmann::json::parse(now_config);
   // Another model altogether is the most telling difference: named first.
-  if (was.contains("/model") && now.contains("/model") && was["/model"] != now["/model"]) {
+  if (was.contains("model") && now.contains("model") && was["model"] != now["model"]) {
     ThrowInputError(source, "/model",
-                    "the model the checkpoint's weights were trained as (" +
-                        was["/model"].dump() + ")",
-                    now["/model"].dump());
+                    "the model the checkpoint's weights were trained as (" + was["model"].dump() +
+                        ")",
+                    now["model"].dump());
   }
-  for (const auto& [key, value] : was.items()) {
-    if (!now.contains(key) || now[key] != value) {
-      ThrowInputError(source, key,
-                      "the value the checkpoint's weights were trained with (" + value.dump() +
-                          ")",
-                      now.contains(key) ? now[key].dump() : "missing");
-    }
-  }
-  for (const auto& [key, value] : now.items()) {
-    if (!was.contains(key)) {
-      ThrowInputError(source, key, "no such field (the checkpoint's config has none)",
-                      value.dump());
-    }
-  }
+  CheckJsonMatches(was, now, source, "the value the checkpoint's weights were trained with");
 }
 
 void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& module,
@@ -178,10 +180,21 @@ void LoadWeights(const std::string& dir, torch::nn::Module& module) {
 void LoadTrainingState(const std::string& dir, torch::optim::Optimizer& optimizer) {
   const std::string opt_path = (fs::path(dir) / "optimizer.pt").string();
   const std::string rng_path = (fs::path(dir) / "rng.pt").string();
+  // Each file on its own, so a message names the one that is missing or bad.
+  for (const std::string& p : {opt_path, rng_path}) {
+    if (!fs::is_regular_file(p)) {
+      ThrowInputError(p, "", "a file of the checkpoint (resume needs the optimizer and RNG state)",
+                      "missing");
+    }
+  }
   try {
     torch::serialize::InputArchive opt;
     opt.load_from(opt_path);
     optimizer.load(opt);
+  } catch (const c10::Error& e) {
+    ThrowInputError(opt_path, "", "the optimizer state of a checkpoint", e.what_without_backtrace());
+  }
+  try {
     torch::serialize::InputArchive rng;
     rng.load_from(rng_path);
     torch::Tensor state;
@@ -190,8 +203,7 @@ void LoadTrainingState(const std::string& dir, torch::optim::Optimizer& optimize
     std::lock_guard<std::mutex> lock(gen.mutex());
     gen.set_state(state);
   } catch (const c10::Error& e) {
-    ThrowInputError(opt_path, "", "the optimizer and RNG state of a checkpoint",
-                    e.what_without_backtrace());
+    ThrowInputError(rng_path, "", "the RNG state of a checkpoint", e.what_without_backtrace());
   }
 }
 

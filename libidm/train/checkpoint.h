@@ -5,6 +5,7 @@
 #include <string>
 
 #include <torch/torch.h>
+#include <nlohmann/json.hpp>
 
 namespace idm {
 
@@ -32,6 +33,11 @@ void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& mod
 /// (...)", now) for the first field (JSON pointer, e.g. /image_width) where the config a
 /// checkpoint recorded differs from `now_config` (both compact JSON). Nothing when `recorded`
 /// is empty (an older checkpoint).
+/// Throws InputError(source, FIELD, expected + " (recorded value)", now's value) for the first
+/// field (JSON pointer) where `now` differs from `recorded`, or that only one of them has.
+void CheckJsonMatches(const nlohmann::json& recorded, const nlohmann::json& now,
+                      const std::string& source, const std::string& expected);
+
 void CheckModelConfigMatches(const std::string& recorded, const std::string& now_config,
                              const std::string& source);
 

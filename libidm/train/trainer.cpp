@@ -164,12 +164,16 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   if (has_run) {
     const ModelConfig saved = ModelConfigFromJson(ReadJsonFile(model_path), model_path);
     if (saved != model_config) {
+      CheckJsonMatches(ModelConfigToJson(saved), ModelConfigToJson(model_config), model_path,
+                       "--resume with the model config this run was started with");
       ThrowInputError(model_path, "model", "the model config of this run",
                       "another config: " + ModelConfigToJson(model_config).dump());
     }
     const json saved_json = ReadJsonFile(train_path);
     const TrainOptions saved_train = TrainOptionsFromJson(saved_json.at("options"), train_path);
     if (ComparableOptions(saved_train) != ComparableOptions(options)) {
+      CheckJsonMatches(ComparableOptions(saved_train), ComparableOptions(options), train_path,
+                       "--resume with the training options this run was started with");
       ThrowInputError(train_path, "options", "the training options of this run",
                       "other options: " + ComparableOptions(options).dump());
     }

@@ -1084,5 +1084,60 @@ TEST_F(CliReliability, AnEvalsTwoFilesCommitTogether) {
   EXPECT_EQ(r.code, 0) << r.out;
 }
 
+TEST_F(CliReliability, ResumeNamesTheFieldAndTheFileThatDiffer) {
+  // --resume with another option names that option and both values (it used to print the whole
+  // options JSON); a deleted rng.pt is named as rng.pt (it used to be reported as optimizer.pt).
+  const std::string run = Tmp("run");
+  const std::string train = "train --data " + Data() +
+                            " --preset tiny --steps 4 --checkpoint-every 2 --batch-size 2 "
+                            "--split '' --threads 1 --workers 1 --device cpu --out " + run;
+  ASSERT_EQ(Idm(train).code, 0);
+  CmdResult r = Idm(train + " --resume --lr 0.5");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(Contains(r.out, "train.json: /lr")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "(0.001)")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "found 0.5")) << r.out;
+  EXPECT_FALSE(Contains(r.out, "weight_decay")) << r.out;  // not the whole options
+  // Back to the checkpoint of step 2, without its RNG state.
+  fs::remove(run + "/COMPLETE");
+  WriteAll(run + "/checkpoint.json", R"({"step": 2, "dir": "checkpoints/step-00000002"})");
+  ASSERT_TRUE(fs::exists(run + "/checkpoints/step-00000002/rng.pt"));
+  fs::remove(run + "/checkpoints/step-00000002/rng.pt");
+  r = Idm(train + " --resume");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(Contains(r.out, "step-00000002/rng.pt")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "missing")) << r.out;
+  EXPECT_FALSE(Contains(r.out, "optimizer.pt")) << r.out;
+}
+
+TEST_F(CliReliability, ImplausibleFrameRatesAreNamedWithTheirValue) {
+  // NaN used to be reported as "found 1 values"; 1e-300 passed the check and failed later
+  // without a file name.
+  for (const double fps : {std::numeric_limits<double>::quiet_NaN(), 1e-300, 1e6}) {
+    const std::string data = CopyData("fps_" + std::to_string(std::fpclassify(fps)) +
+                                      (fps > 1 ? "_big" : ""));
+    const std::string h5 = Proprio(data, 1);
+    H5Map m = ReadProprioKeys(h5);
+    m["idm/fps"] = {{1}, {fps}, false};
+    WriteProprioKeys(h5, m);
+    const CmdResult r = Idm("dataset check " + data);
+    EXPECT_EQ(r.code, 1) << r.out;
+    EXPECT_TRUE(Contains(r.out, h5 + ": idm/fps")) << r.out;
+    EXPECT_TRUE(Contains(r.out, "expected one frame rate in [0.01, 10000] Hz")) << r.out;
+    EXPECT_FALSE(Contains(r.out, "1 values")) << r.out;
+  }
+}
+
+TEST_F(CliReliability, AByteOrderMarkInTheEpisodeIndexIsAccepted) {
+  // Spreadsheet exports start episodes.csv with a UTF-8 BOM; it used to give "expected an
+  // 'episode_id' column, found columns 'episode_id,...'".
+  const std::string data = CopyData();
+  const std::string csv = data + "/episodes.csv";
+  WriteAll(csv, "\xEF\xBB\xBF" + ReadAll(csv));
+  const CmdResult r = Idm("dataset check " + data);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(Contains(r.out, "3 episodes checked, 0 with problems")) << r.out;
+}
+
 }  // namespace
 
