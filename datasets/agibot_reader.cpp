@@ -386,8 +386,11 @@ MaskSource FindMasks(const std::string& dir, Problems& pr) {
     }
     h5::DatasetInfo info;
     if (!pr.Try(src.path, [&] { info = src.file->Info(agibot::kMaskKey); })) return src;
-    if (!info.numeric || info.shape.size() != 3) {
-      pr.Add(src.path, agibot::kMaskKey, -1, "a dataset [T, H, W] uint8",
+    // uint8 only: HDF5 would convert a float or wider mask silently (float masks in [0, 1]
+    // truncated to an empty mask, wide link ids clipped to 255).
+    if (!info.numeric || info.shape.size() != 3 || info.dtype != "uint8") {
+      pr.Add(src.path, agibot::kMaskKey, -1,
+             "a dataset [T, H, W] uint8 (link index + 1 per pixel, 0 = background)",
              info.dtype + " " + h5::ShapeString(info.shape));
       return src;
     }

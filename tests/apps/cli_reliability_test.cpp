@@ -1139,5 +1139,33 @@ TEST_F(CliReliability, AByteOrderMarkInTheEpisodeIndexIsAccepted) {
   EXPECT_TRUE(Contains(r.out, "3 episodes checked, 0 with problems")) << r.out;
 }
 
+TEST_F(CliReliability, MasksOfAnotherTypeAreRefused) {
+  // Issue 18, item 4: a float32 mask used to become silently empty (check: 0 problems,
+  // occupancy 0 everywhere); any dtype but uint8 is now a problem naming the file and dtype.
+  for (const auto& [name, type] : std::vector<std::pair<std::string, idm::h5::Type>>{
+           {"float32", idm::h5::Type::kFloat32}, {"float64", idm::h5::Type::kFloat64},
+           {"int64", idm::h5::Type::kInt64}}) {
+    const std::string data = CopyData("data_" + name);
+    const std::string masks = MaskFile(data, 1);
+    const int64_t T = MaskFrames(masks);
+    const int64_t n = T * 32 * 32;
+    std::vector<double> d(static_cast<size_t>(n), 0.6);
+    std::vector<float> f(d.begin(), d.end());
+    std::vector<int64_t> i(static_cast<size_t>(n), 3);
+    idm::h5::File h = idm::h5::File::Create(masks);
+    const void* p = type == idm::h5::Type::kFloat32   ? static_cast<const void*>(f.data())
+                    : type == idm::h5::Type::kFloat64 ? static_cast<const void*>(d.data())
+                                                      : static_cast<const void*>(i.data());
+    h.Write("mask", {T, 32, 32}, type, p);
+    h.Close();
+    const CmdResult r = Idm("dataset check " + data);
+    EXPECT_EQ(r.code, 1) << name << "\n" << r.out;
+    EXPECT_TRUE(Contains(r.out, masks + ": mask")) << r.out;
+    EXPECT_TRUE(Contains(r.out, "uint8")) << r.out;
+    EXPECT_TRUE(Contains(r.out, name + " [" + std::to_string(T) + ", 32, 32]")) << r.out;
+    ExpectEvalFails(Run(), data, Tmp("eval_" + name), {masks, name});
+  }
+}
+
 }  // namespace
 
