@@ -394,6 +394,10 @@ MaskSource FindMasks(const std::string& dir, Problems& pr) {
              info.dtype + " " + h5::ShapeString(info.shape));
       return src;
     }
+    // Every frame is read (and held) one by one: bound the whole declared stack as well.
+    if (!pr.Try(src.path, [&] { h5::CheckDeclaredSize(info, 1, src.path, agibot::kMaskKey); })) {
+      return src;
+    }
     src.kind = MaskSource::kH5;
     src.count = static_cast<int>(info.shape[0]);
     src.height = static_cast<int>(info.shape[1]);

@@ -1,5 +1,7 @@
 #include "datasets/hdf5_util.h"
 
+#include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -223,7 +225,27 @@ DatasetInfo File::Info(const std::string& key) const {
   info.dtype = ClassName(type.get());
   const H5T_class_t cls = H5Tget_class(type.get());
   info.numeric = cls == H5T_INTEGER || cls == H5T_FLOAT;
+  info.stored_bytes = static_cast<int64_t>(H5Dget_storage_size(ds.get()));
   return info;
+}
+
+void CheckDeclaredSize(const DatasetInfo& info, int64_t element_bytes, const std::string& path,
+                       const std::string& key) {
+  // In long double: a declared shape such as (2^40, 2^40) overflows int64.
+  long double declared = static_cast<long double>(element_bytes);
+  for (int64_t d : info.shape) declared *= static_cast<long double>(d);
+  const long double allowed =
+      std::max(static_cast<long double>(kAlwaysAllowedBytes),
+               static_cast<long double>(kMaxExpansion) * static_cast<long double>(info.stored_bytes));
+  if (declared > allowed) {
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), "%.4Lg", declared);
+    ThrowInputError(path, key,
+                    "a dataset no larger than its file can hold (at most " +
+                        std::to_string(kMaxExpansion) + "x its stored bytes)",
+                    "declared " + ShapeString(info.shape) + " (" + buf + " bytes to read) with " +
+                        std::to_string(info.stored_bytes) + " bytes stored");
+  }
 }
 
 template <typename T>
@@ -232,6 +254,7 @@ std::vector<T> File::Read(const std::string& key, int64_t mem_type) const {
   if (!info.numeric) {
     ThrowInputError(path_, key, "a numeric (integer or float) dataset", info.dtype);
   }
+  CheckDeclaredSize(info, static_cast<int64_t>(sizeof(T)), path_, key);
   std::vector<T> out(static_cast<size_t>(info.NumElements()));
   if (out.empty()) return out;
   Handle ds(H5Dopen2(id_, key.c_str(), H5P_DEFAULT));
@@ -402,6 +425,7 @@ std::vector<std::string> File::ReadStrings(const std::string& key) const {
   if (info.shape.size() > 1) {
     ThrowInputError(path_, key, "a scalar or 1-D string dataset", ShapeString(info.shape));
   }
+  CheckDeclaredSize(info, static_cast<int64_t>(sizeof(char*)), path_, key);
   const size_t n = static_cast<size_t>(info.NumElements());
   std::vector<std::string> out;
   if (n == 0) return out;

@@ -20,9 +20,22 @@ enum class Type { kFloat64, kFloat32, kInt64, kUint8 };
 struct DatasetInfo {
   std::vector<int64_t> shape;  ///< empty for a scalar dataset
   std::string dtype;
-  bool numeric = false;  ///< integer or float class
+  bool numeric = false;      ///< integer or float class
+  int64_t stored_bytes = 0;  ///< bytes the file holds for it (H5Dget_storage_size)
   int64_t NumElements() const;
 };
+
+/// A declared size is trusted only as far as the file can hold it: a dataset may declare up to
+/// kMaxExpansion times its stored bytes (deflate's limit is about 1032x), or kAlwaysAllowedBytes
+/// whatever it stores. A 40 KB file declaring 10^7 rows (chunked, nothing written) would
+/// otherwise make a reader allocate gigabytes.
+inline constexpr int64_t kMaxExpansion = 4096;
+inline constexpr int64_t kAlwaysAllowedBytes = int64_t{64} << 20;
+/// Throws InputError(path, key, "a dataset no larger than its file can hold ...", "declared
+/// SHAPE (N bytes) with S bytes stored") when reading all of `info` as elements of
+/// `element_bytes` would pass that bound.
+void CheckDeclaredSize(const DatasetInfo& info, int64_t element_bytes, const std::string& path,
+                       const std::string& key);
 
 /// Formats a shape as "[1990, 14]".
 std::string ShapeString(const std::vector<int64_t>& shape);

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <set>
+#include <utility>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -177,11 +179,31 @@ void ModelConfig::Check(const std::string& source) const {
           "'" + model + "'");
   Require(Contains(PresetNames(), preset), source, "preset", "one of " + Joined(PresetNames()),
           "'" + preset + "'");
-  Require(image_height >= 8 && image_width >= 8, source, "image_height", "image sides >= 8 px",
-          ToString(image_height) + "x" + ToString(image_width));
-  Require(window >= 1, source, "window", "K >= 1", ToString(window));
-  Require(action_dim >= 1, source, "action_dim", ">= 1", ToString(action_dim));
-  Require(head_hidden >= 1, source, "head_hidden", ">= 1", ToString(head_hidden));
+  // Upper bounds too: a model.json of 100000 x 100000 px (or a width of 10^9) used to end in a
+  // bare std::bad_alloc; these are far above any preset (paper: 518 px, 1536 channels).
+  Require(image_height >= 8 && image_width >= 8 && image_height <= 4096 && image_width <= 4096,
+          source, image_height < 8 || image_height > 4096 ? "image_height" : "image_width",
+          "image sides of 8..4096 px", ToString(image_height) + "x" + ToString(image_width));
+  Require(window >= 1 && window <= 1024, source, "window", "K of 1..1024", ToString(window));
+  Require(action_dim >= 1 && action_dim <= 1024, source, "action_dim", "1..1024",
+          ToString(action_dim));
+  Require(head_hidden >= 1 && head_hidden <= 65536, source, "head_hidden", "1..65536",
+          ToString(head_hidden));
+  for (const auto& [field, value] :
+       std::vector<std::pair<const char*, int>>{{"encoder.width", encoder.width},
+                                                {"encoder.channels", encoder.channels},
+                                                {"encoder.global_channels", encoder.global_channels},
+                                                {"dfa.angles", dfa.angles},
+                                                {"dfa.channels_per_direction", dfa.channels_per_direction},
+                                                {"dfa.kernel_size", dfa.kernel_size},
+                                                {"fusion.hidden", fusion.hidden},
+                                                {"tcn.hidden", tcn.hidden},
+                                                {"tcn.kernel_size", tcn.kernel_size},
+                                                {"baseline.anypos_channels", baseline.anypos_channels},
+                                                {"baseline.anypos_profile", baseline.anypos_profile},
+                                                {"baseline.vidar_unet_width", baseline.vidar_unet_width}}) {
+    Require(value <= 65536, source, field, "at most 65536", ToString(value));
+  }
   const std::vector<std::string> types = {"small_cnn", "resnet", "torchscript"};
   Require(Contains(types, encoder.type), source, "encoder.type", "one of " + Joined(types),
           "'" + encoder.type + "'");

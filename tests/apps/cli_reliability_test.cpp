@@ -1167,5 +1167,65 @@ TEST_F(CliReliability, MasksOfAnotherTypeAreRefused) {
   }
 }
 
+TEST_F(CliReliability, DeclaredSizesAreBoundedByWhatTheFileHolds) {
+  // Issue 18, item 2: a small proprio_stats.h5 whose joint dataset declares 10^7 rows (chunked,
+  // nothing written) made `dataset check` allocate 2.4 GB and die with a bare bad_alloc; now it
+  // is a problem of that episode, naming the file, the key and both sizes, and the check goes on.
+  const std::string data = CopyData();
+  const std::string h5 = Proprio(data, 1);
+  {
+    // Every dataset declares 10^7 rows (chunked, no chunk written), as in the report.
+    idm::h5::File f = idm::h5::File::Create(h5);
+    idm::h5::File::WriteOptions rows, joints, grippers;
+    rows.chunk = {4096};
+    joints.chunk = {1024, 14};
+    grippers.chunk = {1024, 2};
+    const int64_t T = 10000000;
+    f.Write("timestamp", {T}, idm::h5::Type::kInt64, nullptr, rows);
+    f.Write("state/joint/position", {T, 14}, idm::h5::Type::kFloat64, nullptr, joints);
+    f.Write("action/joint/position", {T, 14}, idm::h5::Type::kFloat64, nullptr, joints);
+    f.Write("state/effector/position", {T, 2}, idm::h5::Type::kFloat64, nullptr, grippers);
+    f.Write("action/effector/position", {T, 2}, idm::h5::Type::kFloat64, nullptr, grippers);
+    f.Close();
+  }
+  ASSERT_LT(fs::file_size(h5), 200000u);
+  const CmdResult r = Idm("dataset check " + data);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(Contains(r.out, h5 + ": timestamp")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "declared [10000000]")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "bytes stored")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "3 episodes checked, 1 with problems")) << r.out;
+  EXPECT_FALSE(Contains(r.out, "bad_alloc")) << r.out;
+  // The same bound for a mask stack.
+  const std::string data2 = CopyData("data2");
+  {
+    idm::h5::File f = idm::h5::File::Create(MaskFile(data2, 2));
+    idm::h5::File::WriteOptions chunked;
+    chunked.chunk = {1, 32, 32};
+    f.Write("mask", {100000000, 32, 32}, idm::h5::Type::kUint8, nullptr, chunked);
+    f.Close();
+  }
+  const CmdResult r2 = Idm("dataset check " + data2);
+  EXPECT_EQ(r2.code, 1) << r2.out;
+  EXPECT_TRUE(Contains(r2.out, MaskFile(data2, 2) + ": mask")) << r2.out;
+  EXPECT_TRUE(Contains(r2.out, "declared [100000000, 32, 32]")) << r2.out;
+}
+
+TEST_F(CliReliability, ImplausibleModelSizesAreRefusedByField) {
+  // A model.json asking for a 100000 x 100000 image (or a 10^9-wide layer) ended in a bare
+  // std::bad_alloc naming no file.
+  for (const auto& [field, value] : std::vector<std::pair<std::string, int>>{
+           {"image_width", 100000}, {"head_hidden", 1000000000}}) {
+    const std::string run = CopyRun("run_" + field);
+    nlohmann::json c = nlohmann::json::parse(std::ifstream(run + "/model.json"));
+    c[field] = value;
+    WriteAll(run + "/model.json", c.dump(2));
+    const CmdResult r = Idm(EvalCmd(run, Data(), Tmp("eval_" + field)));
+    EXPECT_EQ(r.code, 1) << r.out;
+    EXPECT_TRUE(Contains(r.out, run + "/model.json: " + field)) << r.out;
+    EXPECT_FALSE(Contains(r.out, "bad_alloc")) << r.out;
+  }
+}
+
 }  // namespace
 
