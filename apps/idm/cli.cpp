@@ -92,6 +92,18 @@ int Main(int argc, char** argv) {
                   Commands(), argc, argv);
 }
 
+bool IsUsageError(const InputError& e) {
+  auto starts = [](const std::string& s, const char* p) { return s.rfind(p, 0) == 0; };
+  auto ends = [](const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  // A flag's value named as the "file" (ParseSize("--size"), ParseShard), or a flag of the
+  // command line / of a command's options struct (SynthOptions::Check: "synth options",
+  // "--episodes"). A flag naming a file that is missing or bad stays an input error (exit 1).
+  if (starts(e.file(), "--")) return true;
+  return starts(e.field(), "--") && (e.file() == "command line" || ends(e.file(), " options"));
+}
+
 int RunApp(CLI::App& app, int argc, char** argv, const std::function<int()>& body) {
   try {
     app.parse(argc, argv);
@@ -109,7 +121,7 @@ int RunApp(CLI::App& app, int argc, char** argv, const std::function<int()>& bod
     return body();
   } catch (const InputError& e) {
     std::cerr << "error: " << e.what() << "\n";
-    return kExitFailure;
+    return IsUsageError(e) ? kExitUsage : kExitFailure;
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
     return kExitFailure;

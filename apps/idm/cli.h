@@ -13,6 +13,10 @@ namespace CLI {
 class App;
 }
 
+namespace idm {
+class InputError;
+}
+
 namespace idm::cli {
 
 inline constexpr int kExitOk = 0;
@@ -37,9 +41,15 @@ int Main(int argc, char** argv);
 int Dispatch(const std::string& program, const std::string& description,
              const std::vector<Command>& table, int argc, char** argv);
 
-/// Parses argv with `app` and runs `body`; maps --help to 0, parse errors to 2 (with a hint to
-/// --help), idm::InputError and other exceptions to 1 with "error: <message>" on stderr.
+/// Parses argv with `app` and runs `body`; maps --help to 0, parse errors and bad flag values
+/// (IsUsageError) to 2 (parse errors with a hint to --help), other idm::InputError and
+/// exceptions to 1, with "error: <message>" on stderr.
 int RunApp(CLI::App& app, int argc, char** argv, const std::function<int()>& body);
+
+/// Whether an InputError is about a flag's value (exit 2) rather than about input data or files
+/// (exit 1): its file is a flag ("--size"), or its field is a flag and its source the command
+/// line or a command's options ("synth options").
+bool IsUsageError(const InputError& e);
 
 // Commands (cmd_*.cpp).
 int RunRobot(int argc, char** argv);

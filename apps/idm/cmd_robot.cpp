@@ -19,6 +19,16 @@
 #include "viz/renderer.h"
 
 namespace idm::cli {
+namespace {
+// --q: a bad value is a usage error naming the flag (exit 2), not an input error.
+Eigen::VectorXd PoseFlag(const RobotModel& model, const std::string& pose) {
+  try {
+    return ParseConfiguration(model, pose);
+  } catch (const InputError& e) {
+    ThrowInputError("--q", e.field(), e.expected(), e.found());
+  }
+}
+}  // namespace
 
 int RunRobotInfo(int argc, char** argv) {
   CLI::App app("Print a robot's links, joints, DOF, action mapping, meshes and bounding box",
@@ -33,7 +43,7 @@ int RunRobotInfo(int argc, char** argv) {
   return RunApp(app, argc, argv, [&] {
     const RobotModel model = flags.Load();
     KinematicsData data(model);
-    ForwardKinematics(model, ParseConfiguration(model, pose), &data);
+    ForwardKinematics(model, PoseFlag(model, pose), &data);
     const Eigen::AlignedBox3d box = PosedBounds(model, data);
 
     nlohmann::json j;
@@ -187,7 +197,7 @@ int RunRobotRender(int argc, char** argv) {
       pose = std::find(names.begin(), names.end(), "home") != names.end() ? "home" : "zero";
     }
     KinematicsData data(model);
-    ForwardKinematics(model, ParseConfiguration(model, pose), &data);
+    ForwardKinematics(model, PoseFlag(model, pose), &data);
     const Camera camera = MakeCamera(camera_spec, model, data, width, height);
     viz::OffscreenRenderer renderer;
     viz::RenderScene scene;

@@ -57,12 +57,22 @@ TEST(Cli, BadInputExitsWithOneAndNamesTheProblem) {
   CmdResult r = Idm("robot info --robot /nonexistent/robot.urdf");
   EXPECT_EQ(r.code, 1);
   EXPECT_TRUE(Contains(r.out, "/nonexistent/robot.urdf")) << r.out;
-  r = Idm("robot render --out /tmp/x.png --size 64by64");
-  EXPECT_EQ(r.code, 1);
+}
+
+TEST(Cli, BadFlagValuesAreUsageErrors) {
+  // Issue 18: a bad value of a flag exits 2 (usage), as a missing flag does; bad input data 1.
+  CmdResult r = Idm("robot render --out /tmp/x.png --size 64by64");
+  EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_TRUE(Contains(r.out, "--size")) << r.out;
   r = Idm("robot render --out /tmp/x.png --q nope");
-  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_TRUE(Contains(r.out, "nope")) << r.out;
+  r = Idm("synth --out /tmp/idm_cli_test_never --episodes 0");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(Contains(r.out, "--episodes")) << r.out;
+  EXPECT_FALSE(std::filesystem::exists("/tmp/idm_cli_test_never"));
+  r = Idm("train --data /tmp --out /tmp/x --steps 4294967297");  // CLI11 range check
+  EXPECT_EQ(r.code, 2) << r.out;
 }
 
 TEST(Cli, RobotInfoBuiltin) {

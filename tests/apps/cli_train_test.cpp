@@ -114,16 +114,17 @@ TEST(CliTrain, UserErrors) {
   e = Idm("eval --data " + dir.path() + " --out " + dir.path());
   EXPECT_TRUE(Contains(e.out, "--run or --reference")) << e.out;
   CmdResult r = Idm("train --data " + dir.path() + " --model nosuch --out " + dir.path() + "/r");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
   EXPECT_TRUE(Contains(r.out, "stableidm-no-dfa")) << r.out;  // lists the known names
   r = Idm("train --data " + dir.path() + "/missing --out " + dir.path() + "/r --steps 1");
   EXPECT_EQ(r.code, 1) << r.out;
-  r = Idm("eval --run " + dir.path() + "/none --data " + dir.path() + " --out " + dir.path() +
+  idm::testing::TempDir out("cli_train_err_out");  // an output inside the data is refused first
+  r = Idm("eval --run " + dir.path() + "/none --data " + dir.path() + " --out " + out.path() +
           "/e");
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, "model.json")) << r.out;
   r = Idm("annotate --run x --input y --out z --shard 2/2");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value is a usage error
   EXPECT_TRUE(Contains(r.out, "i/N")) << r.out;
   r = Idm("train --steps 3");  // missing required flags
   EXPECT_EQ(r.code, 2) << r.out;
