@@ -32,6 +32,7 @@
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "geometry/output_lock.h"
 #include "geometry/smoothness.h"
 #include "viz/overlay.h"
 #include "viz/plots.h"
@@ -1161,6 +1162,9 @@ int RunFigures(int argc, char** argv) {
     Context ctx;
     ctx.out = out;
     ctx.plot.formats = viz::ParseFormats(formats);
+    // One figures job per folder; the temporaries a killed one left are removed.
+    const OutputLock lock(out, "idm figures");
+    RemoveTemporaries(out);
     // Fail early on a missing gnuplot, before any long part.
     viz::RunGnuplot(".", {"-e", "exit"}, "gnuplot", ctx.plot);
 
