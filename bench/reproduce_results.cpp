@@ -123,7 +123,8 @@ struct Run {
   SubsetMetrics clean_severe_light, clean_severe_heavy;  // clean masks, the same frames
   json geomerr, smooth;
   double final_loss = std::nan("");
-  int steps = 0;
+  double val_loss = std::nan(""), best_val_loss = std::nan("");
+  int steps = 0, best_val_step = 0;
 };
 
 json ReadJson(const fs::path& p) {
@@ -171,16 +172,29 @@ Run LoadRun(const fs::path& dir, const std::string& model, int seed) {
   LoadSevere(&r, clean_dir, bad_dir);
   r.geomerr = ReadJson(dir / "geomerr" / "summary.json");
   r.smooth = ReadJson(dir / "smooth" / "summary.json");
-  // The last log line of the run: its step and loss.
-  std::ifstream log(dir / "train" / "log.jsonl");
-  std::string line, last;
-  while (std::getline(log, line))
-    if (!line.empty()) last = line;
-  if (!last.empty()) {
-    const json j = json::parse(last, nullptr, false);
-    if (j.is_object() && j.contains("loss")) {
-      r.final_loss = j["loss"].get<double>();
-      r.steps = j.value("step", 0);
+  // The run's COMPLETE record (steps, final train loss, validation loss), else the last step
+  // line of its log (validation lines have no "loss").
+  const fs::path complete = dir / "train" / "COMPLETE";
+  const json c = fs::exists(complete) ? json::parse(std::ifstream(complete), nullptr, false) : json();
+  if (c.is_object() && c.contains("steps")) {
+    r.steps = c.value("steps", 0);
+    if (c.contains("final_loss") && c["final_loss"].is_number()) r.final_loss = c["final_loss"];
+    if (c.contains("last_val_loss") && c["last_val_loss"].is_number()) {
+      r.val_loss = c["last_val_loss"];
+    }
+    if (c.contains("best_val_loss") && c["best_val_loss"].is_number()) {
+      r.best_val_loss = c["best_val_loss"];
+      r.best_val_step = c.value("best_val_step", 0);
+    }
+  } else {
+    std::ifstream log(dir / "train" / "log.jsonl");
+    std::string line;
+    while (std::getline(log, line)) {
+      const json j = json::parse(line, nullptr, false);
+      if (j.is_object() && j.contains("loss") && j.contains("step")) {
+        r.final_loss = j["loss"].get<double>();
+        r.steps = j["step"].get<int>();
+      }
     }
   }
   return r;
@@ -623,14 +637,20 @@ int main(int argc, char** argv) {
     }
 
     // --- Training ----------------------------------------------------------------------------
-    md << "\n## Training runs\n\n| Model | seed | steps | final loss | train wall min |\n"
-       << "|---|---:|---:|---:|---:|\n";
+    md << "\n## Training runs\n\nFinal train loss and the loss on the validation episodes "
+          "(carved from the training split) at the end and at its lowest (Smooth-L1 on "
+          "normalised actions).\n\n| Model | seed | steps | final train loss | validation "
+          "loss | lowest validation loss (step) | train wall min |\n"
+       << "|---|---:|---:|---:|---:|---:|---:|\n";
     for (const std::string& m : order) {
       for (const Run& r : runs.at(m)) {
         const std::string label = "seed-" + std::to_string(r.seed) + "/" + m;
         md << "| " << Label(m) << " | " << r.seed << " | " << r.steps << " | "
-           << Num(r.final_loss, 4) << " | "
-           << (train_s.count(label) ? Num(train_s.at(label) / 60.0, 1) : "–") << " |\n";
+           << Num(r.final_loss, 4) << " | " << Num(r.val_loss, 4) << " | "
+           << (std::isfinite(r.best_val_loss)
+                   ? Num(r.best_val_loss, 4) + " (" + std::to_string(r.best_val_step) + ")"
+                   : std::string("–"))
+           << " | " << (train_s.count(label) ? Num(train_s.at(label) / 60.0, 1) : "–") << " |\n";
       }
     }
 

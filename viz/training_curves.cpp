@@ -133,15 +133,28 @@ FigureSpec TrainingCurvesFigure(const std::vector<TrainingCurve>& curves, const 
     if (val.rows.empty()) val.rows.push_back({Nan(), Nan(), Nan()});  // keeps the block indices
     f.blocks.push_back(train);
     f.blocks.push_back(val);
-    const std::string colour = PaletteColour(i), title = GnuplotQuote(c.label);
+    // The palette has 7 colours: runs 8-14 repeat them dashed.
+    const std::string colour = PaletteColour(i) + " dt " + std::to_string(1 + (i / 7) % 4),
+                      title = GnuplotQuote(c.label);
+    // gnuplot clips a key to its panel: the first half of the runs is keyed beside the top
+    // panel, the second half beside the bottom one.
+    const bool top_key = i < (curves.size() + 1) / 2;
     plot_train << (i ? ", \\\n     ''" : "datafile") << " index " << 2 * i
-               << " using 1:2 with lines lw 1.2 lc rgb " << colour << " title " << title;
+               << " using 1:2 with lines lw 1.2 lc rgb " << colour
+               << (top_key ? " title " + title : std::string(" notitle"));
     plot_val << (i ? ", \\\n     ''" : "datafile") << " index " << 2 * i + 1
-             << " using 1:2 with linespoints pt 7 ps 0.35 lw 1 lc rgb " << colour << " notitle"
+             << " using 1:2 with linespoints pt 7 ps 0.35 lw 1 lc rgb " << colour
+             << (top_key ? std::string(" notitle") : " title " + title)
              << ", \\\n     '' index " << 2 * i + 1 << " using 1:3 with points pt 6 ps 0.9 lc rgb "
              << colour << " notitle";
   }
-  f.height_in = 3.2;
+  // The key to the right of the panels, one run per line: labels such as
+  // "stableidm-no-refinement" do not fit above a column-wide plot.
+  size_t longest_label = 0;
+  for (const TrainingCurve& c : curves) longest_label = std::max(longest_label, c.label.size());
+  const double key_in = 0.45 + 0.07 * static_cast<double>(longest_label);
+  f.width_in = 2.9 + key_in;
+  f.height_in = 3.0;
   std::ostringstream s;
   double x_max = 0;
   for (const DataBlock& b : f.blocks)
@@ -150,16 +163,19 @@ FigureSpec TrainingCurvesFigure(const std::vector<TrainingCurve>& curves, const 
   for (const TrainingCurve& c : curves) {
     x_max = std::max(x_max, c.train.back().step / (epochs ? c.steps_per_epoch : 1.0));
   }
-  s << "set multiplot layout 2,1 margins 0.22, 0.97, 0.16, 0.86 spacing 0, 0.05\n"
+  const double right = 1.0 - key_in / f.width_in;
+  s << "set multiplot layout 2,1 margins " << 0.62 / f.width_in << ", " << right
+    << ", 0.16, 0.97 spacing 0, 0.05\n"
     << "set grid lw 0.5 lc rgb '#dddddd'\n"
     << "set logscale y\n"
     << "set xrange [0:" << x_max << "]\n"
-    << "set key at screen 0.5, screen 0.995 center top horizontal maxcols 4 samplen 1.5 "
-       "font smallfont\n"
+    << "set key at screen " << right + 0.02 << ", screen 0.97 left top vertical Left reverse "
+       "samplen 1.5 font smallfont\n"
     << "set format x ''\n"
     << "set ylabel 'train loss' offset 1.5,0\n"
     << "plot " << plot_train.str() << "\n"
-    << "unset key\n"
+    << "set key at screen " << right + 0.02 << ", screen 0.555 left top vertical Left reverse "
+       "samplen 1.5 font smallfont\n"
     << "set format x '%g'\n"
     << "set xlabel " << GnuplotQuote(epochs ? "epoch" : "step") << " offset 0,0.5\n"
     << "set ylabel 'validation loss' offset 1.5,0\n"
