@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The learning check behind docs/RESULTS.md "Learning check": the default path on the default
+# The learning check of the fifth session (docs/BENCHMARKS.md "The default path end to end"): the default path
 # benchmark, for StableIDM and the ResNet baseline, with the constant and nearest-neighbour
 # reference rows and a second synth variant (another scene seed, stronger light and camera
 # jitter) to check that the ordering of the methods holds. About 8 minutes on 2 cores.

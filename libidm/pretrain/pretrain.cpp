@@ -480,7 +480,7 @@ void PretrainOptions::Check() const {
   const std::string src = "pretrain options";
   if (data.empty()) ThrowInputError(src, "--data", "a dataset root", "an empty text");
   if (out.empty()) ThrowInputError(src, "--out", "an output .pt path", "an empty text");
-  CheckOutputApartFromInputs(out + ".work", {data}, src, "--out");
+  CheckOutputApartFromInputs(out + ".work", {data}, "pretrain", "out");
   if (split.empty() || split == "eval") {
     ThrowInputError(src, "split", "a training split (never the eval split)", "'" + split + "'");
   }

@@ -221,7 +221,7 @@ TEST(CliSmooth, CsvTrajectoriesWithAndWithoutHeader) {
   EXPECT_EQ(r.code, 1);
   EXPECT_TRUE(Contains(r.out, "--fs")) << r.out;
   r = Idm("smooth --out " + (dir / "oe"));
-  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.code, 2);  // neither --csv nor --pred: a usage error
   r = Idm("smooth --csv " + (dir / "a.csv") + " --fs 50 --jitter-cutoff 30 --out " + (dir / "of"));
   EXPECT_EQ(r.code, 1);
   EXPECT_TRUE(Contains(r.out, "Nyquist") || Contains(r.out, "fs/2")) << r.out;

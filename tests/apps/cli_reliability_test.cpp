@@ -751,7 +751,11 @@ TEST_F(CliReliability, EpisodeIdsInPredictionsCannotEscape) {
   const std::string pred = eval + "/predictions.h5";
   fs::create_directories(eval);
   idm::WritePredictions(pred, p);
-  fs::copy_file(Root() + "/eval/metrics.json", eval + "/metrics.json");
+  // The metrics of an older eval (no predictions_file record), so the readers get as far as the
+  // episode ids instead of refusing the pair (AnEvalsTwoFilesCommitTogether covers that).
+  nlohmann::json metrics = nlohmann::json::parse(std::ifstream(Root() + "/eval/metrics.json"));
+  metrics.erase("predictions_file");
+  WriteAll(eval + "/metrics.json", metrics.dump(2));
   const std::string want = pred + ": episodes/id[0]: expected a path that stays inside";
   for (const std::string& cmd :
        {"smooth --pred " + pred + " --out " + Tmp("smooth") + " --fs 15",

@@ -180,23 +180,23 @@ TEST(CliRender, BadInputNamesTheProblem) {
   r = RunIdm(base + " --episode " + d.episode + " --task nope");
   EXPECT_EQ(r.code, 1) << r.out;
   r = RunIdm(base + " --episode " + d.episode + " --frames 5:2");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
   EXPECT_TRUE(Contains(r.out, "--frames")) << r.out;
   EXPECT_TRUE(Contains(r.out, "A >= B")) << r.out;
   r = RunIdm(base + " --episode " + d.episode + " --frames x:3");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
   EXPECT_TRUE(Contains(r.out, "not a non-negative integer")) << r.out;
   r = RunIdm(base + " --episode " + d.episode + " --frames 100000:");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
   EXPECT_TRUE(Contains(r.out, "past the episode's last frame")) << r.out;
   r = RunIdm(base + " --episode " + d.episode + " --frames 100000:100005");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
   EXPECT_TRUE(Contains(r.out, "frames with predictions")) << r.out;
   r = RunIdm(base + " --episode " + d.episode + " --colormap nope");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
   EXPECT_TRUE(Contains(r.out, "viridis")) << r.out;
   r = RunIdm(base + " --episode " + d.episode + " --export-meshes 1 --mesh-formats obj");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
   r = RunIdm("render --data " + d.root + " --pred /nonexistent/p.h5 --episode 1 --out " +
              out.path());
   EXPECT_EQ(r.code, 1) << r.out;
