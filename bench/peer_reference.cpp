@@ -256,8 +256,8 @@ int RunExport(const std::string& out_dir, const ExportOptions& o) {
   idm::FrameFeatures cached;
   {
     torch::NoGradGuard no_grad;
-    cached = idm::ToWindow(
-        module.EncodeFrame(in.images.flatten(0, 1), in.masks.flatten(0, 1)), B, K);
+    cached =
+        idm::ToWindow(module.EncodeFrame(in.images.flatten(0, 1), in.masks.flatten(0, 1)), B, K);
   }
   std::vector<torch::Tensor> head_params, head_decay, head_no_decay;
   for (const auto& p : module.named_parameters()) {
@@ -313,8 +313,7 @@ int RunExport(const std::string& out_dir, const ExportOptions& o) {
       "cpp threads=%d train_step median %.2f ms, head_step median %.2f ms, stream_push median "
       "%.3f ms\n",
       torch::get_num_threads(), j["train_step"]["median_ms"].get<double>(),
-      j["head_step"]["median_ms"].get<double>(),
-              j["stream_push"]["median_ms"].get<double>());
+      j["head_step"]["median_ms"].get<double>(), j["stream_push"]["median_ms"].get<double>());
   return 0;
 }
 

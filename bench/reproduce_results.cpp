@@ -175,7 +175,8 @@ Run LoadRun(const fs::path& dir, const std::string& model, int seed) {
   // The run's COMPLETE record (steps, final train loss, validation loss), else the last step
   // line of its log (validation lines have no "loss").
   const fs::path complete = dir / "train" / "COMPLETE";
-  const json c = fs::exists(complete) ? json::parse(std::ifstream(complete), nullptr, false) : json();
+  const json c =
+      fs::exists(complete) ? json::parse(std::ifstream(complete), nullptr, false) : json();
   if (c.is_object() && c.contains("steps")) {
     r.steps = c.value("steps", 0);
     if (c.contains("final_loss") && c["final_loss"].is_number()) r.final_loss = c["final_loss"];
@@ -774,7 +775,8 @@ int main(int argc, char** argv) {
     const fs::path curves = fs::path(root) / "figures" / "loss_curves.png";
     if (fs::exists(curves)) {
       md << "\n## Loss curves (`idm curves` over the seed-0 runs)\n\n"
-         << "Train loss (Smooth-L1 on normalised actions, averaged over quarter epochs) and the loss "
+         << "Train loss (Smooth-L1 on normalised actions, averaged over quarter epochs) and the "
+            "loss "
             "on the validation episodes carved from the training split after every epoch, per "
             "method; the ring marks each run's lowest validation loss. The eval split is not "
             "looked at during training.\n\n";

@@ -234,9 +234,9 @@ void CheckDeclaredSize(const DatasetInfo& info, int64_t element_bytes, const std
   // In long double: a declared shape such as (2^40, 2^40) overflows int64.
   long double declared = static_cast<long double>(element_bytes);
   for (int64_t d : info.shape) declared *= static_cast<long double>(d);
-  const long double allowed =
-      std::max(static_cast<long double>(kAlwaysAllowedBytes),
-               static_cast<long double>(kMaxExpansion) * static_cast<long double>(info.stored_bytes));
+  const long double allowed = std::max(
+      static_cast<long double>(kAlwaysAllowedBytes),
+      static_cast<long double>(kMaxExpansion) * static_cast<long double>(info.stored_bytes));
   if (declared > allowed) {
     char buf[64];
     std::snprintf(buf, sizeof(buf), "%.4Lg", declared);

@@ -18,9 +18,9 @@
 #include "datasets/synth_tasks.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
-#include "geometry/output_lock.h"
 #include "geometry/io.h"
 #include "geometry/kinematics.h"
+#include "geometry/output_lock.h"
 #include "viz/renderer.h"
 
 namespace idm {

@@ -961,11 +961,10 @@ std::optional<EpisodeMotion> SolveMotion(const RobotSetup& robot, const TaskPlan
         if (worst_ratio > 1.0) {
           if (speed_ratio) *speed_ratio = worst_ratio;
           const Joint& joint = model.joints()[model.q_joints()[robot.arm_q[s][worst]]];
-          return fail(std::string(s == 0 ? "left" : "right") + " waypoint " + std::to_string(i) +
-                      ": " + joint.name + " at " + ToString(worst_ratio) +
-                      " x its velocity limit (dq " +
-                      ToString(qa[worst] - knots.back().value[worst]) + " rad in " + ToString(T) +
-                      " s)");
+          return fail(
+              std::string(s == 0 ? "left" : "right") + " waypoint " + std::to_string(i) + ": " +
+              joint.name + " at " + ToString(worst_ratio) + " x its velocity limit (dq " +
+              ToString(qa[worst] - knots.back().value[worst]) + " rad in " + ToString(T) + " s)");
         }
       }
       knots.push_back({static_cast<double>(frames[i]), qa});

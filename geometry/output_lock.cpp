@@ -48,18 +48,20 @@ OutputLock::OutputLock(const std::string& folder, const std::string& job, const 
       const std::string holder = ReadHolder(fd);
       ::close(fd);
       if (err == EWOULDBLOCK) {
-        ThrowInputError(folder, "lock", "a folder no other job is writing",
-                        "in use by " + holder +
-                            "; wait for it to end or use another output folder");
+        ThrowInputError(
+            folder, "lock", "a folder no other job is writing",
+            "in use by " + holder + "; wait for it to end or use another output folder");
       }
       ThrowInputError(path_, "lock", "a lock that can be taken", std::strerror(err));
     }
     // The holder before us may have released it and unlinked the file after we opened it: then
     // we hold a lock on a file nobody else will open. Take the one at the path instead.
-    struct stat by_fd {}, by_path {};
+    struct stat by_fd {
+    }, by_path{};
     if (::fstat(fd, &by_fd) == 0 && ::stat(path_.c_str(), &by_path) == 0 &&
         by_fd.st_ino == by_path.st_ino && by_fd.st_dev == by_path.st_dev) {
-      const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+      const std::time_t now =
+          std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
       char when[32];
       std::strftime(when, sizeof(when), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
       const std::string text =

@@ -40,7 +40,8 @@ TrainingCurve ReadTrainingCurve(const std::string& run_or_log, const std::string
     const fs::path run = path.parent_path();
     c.label = run.filename().string();
     // A run folder named "train" (the reproduction's RUN/train) is labelled by its parent.
-    if (c.label == "train" && run.has_parent_path()) c.label = run.parent_path().filename().string();
+    if (c.label == "train" && run.has_parent_path())
+      c.label = run.parent_path().filename().string();
   }
   std::ifstream in(path);
   if (!in) throw InputError(c.log, "", "a training log (idm train's log.jsonl)", "cannot open");
@@ -144,9 +145,8 @@ FigureSpec TrainingCurvesFigure(const std::vector<TrainingCurve>& curves, const 
                << (top_key ? " title " + title : std::string(" notitle"));
     plot_val << (i ? ", \\\n     ''" : "datafile") << " index " << 2 * i + 1
              << " using 1:2 with linespoints pt 7 ps 0.35 lw 1 lc rgb " << colour
-             << (top_key ? std::string(" notitle") : " title " + title)
-             << ", \\\n     '' index " << 2 * i + 1 << " using 1:3 with points pt 6 ps 0.9 lc rgb "
-             << colour << " notitle";
+             << (top_key ? std::string(" notitle") : " title " + title) << ", \\\n     '' index "
+             << 2 * i + 1 << " using 1:3 with points pt 6 ps 0.9 lc rgb " << colour << " notitle";
   }
   // The key to the right of the panels, one run per line: labels such as
   // "stableidm-no-refinement" do not fit above a column-wide plot.
@@ -169,12 +169,14 @@ FigureSpec TrainingCurvesFigure(const std::vector<TrainingCurve>& curves, const 
     << "set grid lw 0.5 lc rgb '#dddddd'\n"
     << "set logscale y\n"
     << "set xrange [0:" << x_max << "]\n"
-    << "set key at screen " << right + 0.02 << ", screen 0.97 left top vertical Left reverse "
+    << "set key at screen " << right + 0.02
+    << ", screen 0.97 left top vertical Left reverse "
        "samplen 1.5 font smallfont\n"
     << "set format x ''\n"
     << "set ylabel 'train loss' offset 1.5,0\n"
     << "plot " << plot_train.str() << "\n"
-    << "set key at screen " << right + 0.02 << ", screen 0.555 left top vertical Left reverse "
+    << "set key at screen " << right + 0.02
+    << ", screen 0.555 left top vertical Left reverse "
        "samplen 1.5 font smallfont\n"
     << "set format x '%g'\n"
     << "set xlabel " << GnuplotQuote(epochs ? "epoch" : "step") << " offset 0,0.5\n"

@@ -21,13 +21,13 @@ struct CurvePoint {
 };
 
 struct TrainingCurve {
-  std::string label;                  ///< legend entry (the run folder's name by default)
-  std::string log;                    ///< the log.jsonl read
-  double steps_per_epoch = 0;         ///< 0 when unknown (no validation line)
-  std::vector<CurvePoint> train;      ///< per step line: the loss logged at that step
-  std::vector<CurvePoint> val;        ///< per validation line
-  double best_val = 0;                ///< lowest validation loss (NaN when none)
-  double best_val_step = 0;           ///< where it was reached
+  std::string label;              ///< legend entry (the run folder's name by default)
+  std::string log;                ///< the log.jsonl read
+  double steps_per_epoch = 0;     ///< 0 when unknown (no validation line)
+  std::vector<CurvePoint> train;  ///< per step line: the loss logged at that step
+  std::vector<CurvePoint> val;    ///< per validation line
+  double best_val = 0;            ///< lowest validation loss (NaN when none)
+  double best_val_step = 0;       ///< where it was reached
 };
 
 /// Reads RUN/log.jsonl (or a log.jsonl path). Throws InputError naming the file, the line and the

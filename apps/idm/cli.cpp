@@ -95,7 +95,8 @@ int Main(int argc, char** argv) {
 bool IsUsageError(const InputError& e) {
   auto starts = [](const std::string& s, const char* p) { return s.rfind(p, 0) == 0; };
   auto ends = [](const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+    return s.size() >= suffix.size() &&
+           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
   };
   // A flag's value named as the "file" (ParseSize("--size"), ParseShard), or a flag of the
   // command line / of a command's options struct (SynthOptions::Check: "synth options",

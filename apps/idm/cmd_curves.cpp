@@ -34,7 +34,8 @@ int RunCurves(int argc, char** argv) {
   app.add_option("--formats", formats, "comma list of png, pdf, svg")->capture_default_str();
   return RunApp(app, argc, argv, [&] {
     if (!labels.empty() && labels.size() != runs.size()) {
-      ThrowInputError("command line", "--label", std::to_string(runs.size()) + " labels (one per --run)",
+      ThrowInputError("command line", "--label",
+                      std::to_string(runs.size()) + " labels (one per --run)",
                       std::to_string(labels.size()));
     }
     std::vector<viz::TrainingCurve> curves;
@@ -43,7 +44,8 @@ int RunCurves(int argc, char** argv) {
     }
     viz::PlotOptions plot;
     plot.formats = viz::ParseFormats(formats);
-    const viz::FigureFiles f = viz::WriteFigure(viz::TrainingCurvesFigure(curves, name, bin), out, plot);
+    const viz::FigureFiles f =
+        viz::WriteFigure(viz::TrainingCurvesFigure(curves, name, bin), out, plot);
     std::cout << std::fixed << std::setprecision(4);
     for (const viz::TrainingCurve& c : curves) {
       std::cout << "  " << c.label << ": " << c.train.size() << " step lines, final train loss "

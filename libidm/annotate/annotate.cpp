@@ -18,8 +18,8 @@
 #include "datasets/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "geometry/error.h"
-#include "geometry/output_lock.h"
 #include "geometry/io.h"
+#include "geometry/output_lock.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
 
@@ -286,9 +286,9 @@ AnnotateResult Annotate(const AnnotateOptions& o,
   o.Check();
   // Shards of one corpus write into the same folder at once: each shard locks its own part.
   const std::string shard_name = ShardName(o.shard, o.num_shards);
-  const OutputLock lock(o.out, "idm annotate --shard " + std::to_string(o.shard) + "/" +
-                                   std::to_string(o.num_shards),
-                        std::string(OutputLock::kFileName) + "." + shard_name);
+  const OutputLock lock(
+      o.out, "idm annotate --shard " + std::to_string(o.shard) + "/" + std::to_string(o.num_shards),
+      std::string(OutputLock::kFileName) + "." + shard_name);
   if (o.threads > 0) torch::set_num_threads(o.threads);
   const LoadedRun run = LoadRun(o.run, o.device);
   DatasetOptions dopts;

@@ -189,19 +189,19 @@ void ModelConfig::Check(const std::string& source) const {
           ToString(action_dim));
   Require(head_hidden >= 1 && head_hidden <= 65536, source, "head_hidden", "1..65536",
           ToString(head_hidden));
-  for (const auto& [field, value] :
-       std::vector<std::pair<const char*, int>>{{"encoder.width", encoder.width},
-                                                {"encoder.channels", encoder.channels},
-                                                {"encoder.global_channels", encoder.global_channels},
-                                                {"dfa.angles", dfa.angles},
-                                                {"dfa.channels_per_direction", dfa.channels_per_direction},
-                                                {"dfa.kernel_size", dfa.kernel_size},
-                                                {"fusion.hidden", fusion.hidden},
-                                                {"tcn.hidden", tcn.hidden},
-                                                {"tcn.kernel_size", tcn.kernel_size},
-                                                {"baseline.anypos_channels", baseline.anypos_channels},
-                                                {"baseline.anypos_profile", baseline.anypos_profile},
-                                                {"baseline.vidar_unet_width", baseline.vidar_unet_width}}) {
+  for (const auto& [field, value] : std::vector<std::pair<const char*, int>>{
+           {"encoder.width", encoder.width},
+           {"encoder.channels", encoder.channels},
+           {"encoder.global_channels", encoder.global_channels},
+           {"dfa.angles", dfa.angles},
+           {"dfa.channels_per_direction", dfa.channels_per_direction},
+           {"dfa.kernel_size", dfa.kernel_size},
+           {"fusion.hidden", fusion.hidden},
+           {"tcn.hidden", tcn.hidden},
+           {"tcn.kernel_size", tcn.kernel_size},
+           {"baseline.anypos_channels", baseline.anypos_channels},
+           {"baseline.anypos_profile", baseline.anypos_profile},
+           {"baseline.vidar_unet_width", baseline.vidar_unet_width}}) {
     Require(value <= 65536, source, field, "at most 65536", ToString(value));
   }
   const std::vector<std::string> types = {"small_cnn", "resnet", "torchscript"};

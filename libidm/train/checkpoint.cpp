@@ -86,10 +86,10 @@ void CheckModelConfigMatches(const std::string& recorded, const std::string& now
   const nlohmann::json now = nlohmann::json::parse(now_config);
   // Another model altogether is the most telling difference: named first.
   if (was.contains("model") && now.contains("model") && was["model"] != now["model"]) {
-    ThrowInputError(source, "/model",
-                    "the model the checkpoint's weights were trained as (" + was["model"].dump() +
-                        ")",
-                    now["model"].dump());
+    ThrowInputError(
+        source, "/model",
+        "the model the checkpoint's weights were trained as (" + was["model"].dump() + ")",
+        now["model"].dump());
   }
   CheckJsonMatches(was, now, source, "the value the checkpoint's weights were trained with");
 }
@@ -192,7 +192,8 @@ void LoadTrainingState(const std::string& dir, torch::optim::Optimizer& optimize
     opt.load_from(opt_path);
     optimizer.load(opt);
   } catch (const c10::Error& e) {
-    ThrowInputError(opt_path, "", "the optimizer state of a checkpoint", e.what_without_backtrace());
+    ThrowInputError(opt_path, "", "the optimizer state of a checkpoint",
+                    e.what_without_backtrace());
   }
   try {
     torch::serialize::InputArchive rng;

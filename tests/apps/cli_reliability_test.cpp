@@ -969,13 +969,15 @@ TEST_F(CliReliability, ASecondJobIntoABusyOutputFolderIsRefused) {
     idm::OutputLock held(run, "the test's job");
     expect_refused("train --data " + Data() +
                        " --preset tiny --steps 2 --batch-size 2 --split '' --threads 1 "
-                       "--workers 1 --device cpu --out " + run,
+                       "--workers 1 --device cpu --out " +
+                       run,
                    run);
   }
   // Released: the same command runs.
   const CmdResult ok = Idm("train --data " + Data() +
                            " --preset tiny --steps 2 --batch-size 2 --split '' --threads 1 "
-                           "--workers 1 --device cpu --out " + run);
+                           "--workers 1 --device cpu --out " +
+                           run);
   EXPECT_EQ(ok.code, 0) << ok.out;
   EXPECT_FALSE(fs::exists(run + "/" + idm::OutputLock::kFileName));
   {
@@ -1008,8 +1010,8 @@ TEST_F(CliReliability, ASecondJobIntoABusyOutputFolderIsRefused) {
 }
 
 TEST_F(CliReliability, ShardsAreParsedStrictly) {
-  for (const std::string& bad : {"0/4294967297", "4294967297/2", "-1/2", "1/2x", "1/0", "2/2",
-                                "+1/2", "1//2", "1", "a/b"}) {
+  for (const std::string& bad :
+       {"0/4294967297", "4294967297/2", "-1/2", "1/2x", "1/0", "2/2", "+1/2", "1//2", "1", "a/b"}) {
     const std::string out = Tmp("shard_" + std::to_string(std::hash<std::string>()(bad)));
     const CmdResult r = Idm(AnnotateCmd(Run(), Data(), out) + " --shard '" + bad + "'");
     EXPECT_EQ(r.code, 2) << bad << "\n" << r.out;  // a usage error
@@ -1039,8 +1041,9 @@ TEST_F(CliReliability, OutputsInsideAnInputDatasetAreRefused) {
   const std::string data = CopyData();
   fs::create_directory_symlink(data, Tmp("data_link"));
   const std::map<std::string, std::string> before = SnapshotTree(data);
-  const std::string train = " --preset tiny --steps 1 --batch-size 1 --split '' --threads 1 "
-                            "--workers 1 --device cpu";
+  const std::string train =
+      " --preset tiny --steps 1 --batch-size 1 --split '' --threads 1 "
+      "--workers 1 --device cpu";
   const std::vector<std::string> cmds = {
       AnnotateCmd(Run(), data, data + "/observations"),
       AnnotateCmd(Run(), data, Tmp("data_link") + "/labelled"),
@@ -1094,7 +1097,8 @@ TEST_F(CliReliability, ResumeNamesTheFieldAndTheFileThatDiffer) {
   const std::string run = Tmp("run");
   const std::string train = "train --data " + Data() +
                             " --preset tiny --steps 4 --checkpoint-every 2 --batch-size 2 "
-                            "--split '' --threads 1 --workers 1 --device cpu --out " + run;
+                            "--split '' --threads 1 --workers 1 --device cpu --out " +
+                            run;
   ASSERT_EQ(Idm(train).code, 0);
   CmdResult r = Idm(train + " --resume --lr 0.5");
   EXPECT_EQ(r.code, 1) << r.out;
@@ -1118,8 +1122,8 @@ TEST_F(CliReliability, ImplausibleFrameRatesAreNamedWithTheirValue) {
   // NaN used to be reported as "found 1 values"; 1e-300 passed the check and failed later
   // without a file name.
   for (const double fps : {std::numeric_limits<double>::quiet_NaN(), 1e-300, 1e6}) {
-    const std::string data = CopyData("fps_" + std::to_string(std::fpclassify(fps)) +
-                                      (fps > 1 ? "_big" : ""));
+    const std::string data =
+        CopyData("fps_" + std::to_string(std::fpclassify(fps)) + (fps > 1 ? "_big" : ""));
     const std::string h5 = Proprio(data, 1);
     H5Map m = ReadProprioKeys(h5);
     m["idm/fps"] = {{1}, {fps}, false};
@@ -1146,9 +1150,10 @@ TEST_F(CliReliability, AByteOrderMarkInTheEpisodeIndexIsAccepted) {
 TEST_F(CliReliability, MasksOfAnotherTypeAreRefused) {
   // Issue 18, item 4: a float32 mask used to become silently empty (check: 0 problems,
   // occupancy 0 everywhere); any dtype but uint8 is now a problem naming the file and dtype.
-  for (const auto& [name, type] : std::vector<std::pair<std::string, idm::h5::Type>>{
-           {"float32", idm::h5::Type::kFloat32}, {"float64", idm::h5::Type::kFloat64},
-           {"int64", idm::h5::Type::kInt64}}) {
+  for (const auto& [name, type] :
+       std::vector<std::pair<std::string, idm::h5::Type>>{{"float32", idm::h5::Type::kFloat32},
+                                                          {"float64", idm::h5::Type::kFloat64},
+                                                          {"int64", idm::h5::Type::kInt64}}) {
     const std::string data = CopyData("data_" + name);
     const std::string masks = MaskFile(data, 1);
     const int64_t T = MaskFrames(masks);
@@ -1232,4 +1237,3 @@ TEST_F(CliReliability, ImplausibleModelSizesAreRefusedByField) {
 }
 
 }  // namespace
-

@@ -114,7 +114,7 @@ TEST(CliTrain, UserErrors) {
   e = Idm("eval --data " + dir.path() + " --out " + dir.path());
   EXPECT_TRUE(Contains(e.out, "--run or --reference")) << e.out;
   CmdResult r = Idm("train --data " + dir.path() + " --model nosuch --out " + dir.path() + "/r");
-  EXPECT_EQ(r.code, 2) << r.out;  // a bad flag value
+  EXPECT_EQ(r.code, 2) << r.out;                              // a bad flag value
   EXPECT_TRUE(Contains(r.out, "stableidm-no-dfa")) << r.out;  // lists the known names
   r = Idm("train --data " + dir.path() + "/missing --out " + dir.path() + "/r --steps 1");
   EXPECT_EQ(r.code, 1) << r.out;

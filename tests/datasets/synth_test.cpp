@@ -588,8 +588,7 @@ TEST(SynthMotion, EverySeedOfASweepPlansEveryEpisode) {
       const synth::TableSpec table = synth::RandomTable(&scene_rng);
       const int tmpl = (index % 10) % static_cast<int>(synth::TaskTemplates().size());
       const synth::PlannedEpisode p = synth::PlanEpisode(tmpl, setup, table, &task_rng, 15.0);
-      ASSERT_TRUE(p.motion) << "seed " << seed << " episode " << index << ": "
-                            << p.failures.back();
+      ASSERT_TRUE(p.motion) << "seed " << seed << " episode " << index << ": " << p.failures.back();
       EXPECT_LE(p.motion->peak_speed_ratio, 1.0);
       if (p.slowdown > 1) ++slowed;
     }

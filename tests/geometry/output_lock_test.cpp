@@ -39,7 +39,7 @@ TEST(OutputLock, ASecondLockOnTheFolderFailsNamingTheHolder) {
   { OutputLock shard(out, "idm annotate --shard 1/2", ".idm.lock.shard-0001-of-0002"); }
   first.reset();
   EXPECT_FALSE(fs::exists(fs::path(out) / OutputLock::kFileName));  // removed on release
-  OutputLock again(out, "idm train");                                // and free again
+  OutputLock again(out, "idm train");                               // and free again
 }
 
 TEST(OutputLock, AKilledHolderLeavesNoStaleLock) {
@@ -110,4 +110,3 @@ TEST(OutputApartFromInputs, RefusesOutputsInsideOrAroundAnInput) {
 }
 
 }  // namespace
-

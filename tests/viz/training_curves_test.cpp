@@ -37,7 +37,8 @@ fs::path WriteLog(const fs::path& run, bool with_val = true) {
 
 TEST(TrainingCurves, ReadsStepAndValidationLinesAndTheEpochs) {
   idm::testing::TempDir dir("curves_read");
-  const TrainingCurve c = idm::viz::ReadTrainingCurve(WriteLog(fs::path(dir.path()) / "stableidm").string());
+  const TrainingCurve c =
+      idm::viz::ReadTrainingCurve(WriteLog(fs::path(dir.path()) / "stableidm").string());
   EXPECT_EQ(c.label, "stableidm");
   ASSERT_EQ(c.train.size(), 30u);
   EXPECT_DOUBLE_EQ(c.train[0].step, 10);
@@ -47,9 +48,12 @@ TEST(TrainingCurves, ReadsStepAndValidationLinesAndTheEpochs) {
   EXPECT_DOUBLE_EQ(c.best_val, 0.4);
   EXPECT_DOUBLE_EQ(c.best_val_step, 200);
   // RUN/train is labelled by RUN, a label given wins.
-  const TrainingCurve t = idm::viz::ReadTrainingCurve(WriteLog(fs::path(dir.path()) / "resnet" / "train").string());
+  const TrainingCurve t =
+      idm::viz::ReadTrainingCurve(WriteLog(fs::path(dir.path()) / "resnet" / "train").string());
   EXPECT_EQ(t.label, "resnet");
-  EXPECT_EQ(idm::viz::ReadTrainingCurve((fs::path(dir.path()) / "resnet" / "train" / "log.jsonl").string(), "R").label,
+  EXPECT_EQ(idm::viz::ReadTrainingCurve(
+                (fs::path(dir.path()) / "resnet" / "train" / "log.jsonl").string(), "R")
+                .label,
             "R");
 }
 
@@ -76,17 +80,19 @@ TEST(TrainingCurves, FigureHasATrainAndAValidationBlockPerRunAndDraws) {
   EXPECT_NEAR(f.blocks[0].rows[0][0], 0.25, 1e-12);  // steps 10..40: mean 25 = epoch 0.25
   ASSERT_EQ(f.blocks[1].rows.size(), 3u);
   EXPECT_DOUBLE_EQ(f.blocks[1].rows[1][0], 2.0);
-  EXPECT_DOUBLE_EQ(f.blocks[1].rows[1][2], 0.4);     // the best one is marked
+  EXPECT_DOUBLE_EQ(f.blocks[1].rows[1][2], 0.4);  // the best one is marked
   EXPECT_TRUE(std::isnan(f.blocks[1].rows[0][2]));
   EXPECT_NE(f.body.find("set xlabel 'epoch' offset"), std::string::npos);
   idm::viz::PlotOptions plot;
   plot.formats = {"png"};
-  const idm::viz::FigureFiles files = idm::viz::WriteFigure(f, (fs::path(dir.path()) / "fig").string(), plot);
+  const idm::viz::FigureFiles files =
+      idm::viz::WriteFigure(f, (fs::path(dir.path()) / "fig").string(), plot);
   const cv::Mat png = cv::imread((fs::path(dir.path()) / "fig" / files.png).string());
   ASSERT_FALSE(png.empty());
   EXPECT_GT(png.cols, 500);
   // A run without validation lines: the figure falls back to steps.
-  curves.push_back(idm::viz::ReadTrainingCurve(WriteLog(fs::path(dir.path()) / "c", false).string()));
+  curves.push_back(
+      idm::viz::ReadTrainingCurve(WriteLog(fs::path(dir.path()) / "c", false).string()));
   EXPECT_EQ(curves.back().steps_per_epoch, 0);
   EXPECT_NE(idm::viz::TrainingCurvesFigure(curves).body.find("set xlabel 'step' offset"),
             std::string::npos);
@@ -94,7 +100,8 @@ TEST(TrainingCurves, FigureHasATrainAndAValidationBlockPerRunAndDraws) {
 
 TEST(TrainingCurves, BadLogsNameTheFileLineAndField) {
   idm::testing::TempDir dir("curves_bad");
-  EXPECT_THROW(idm::viz::ReadTrainingCurve((fs::path(dir.path()) / "missing").string()), idm::InputError);
+  EXPECT_THROW(idm::viz::ReadTrainingCurve((fs::path(dir.path()) / "missing").string()),
+               idm::InputError);
   auto write = [&](const std::string& name, const std::string& text) {
     fs::create_directories(fs::path(dir.path()) / name);
     std::ofstream(fs::path(dir.path()) / name / "log.jsonl") << text;
