@@ -42,6 +42,7 @@
 #include "libidm/models/model_factory.h"
 #include "libidm/run.h"
 #include "libidm/train/checkpoint.h"
+#include "libidm/train/optimizer.h"
 #include "libidm/train/trainer.h"
 
 namespace {
@@ -223,19 +224,9 @@ int RunExport(const std::string& out_dir, const ExportOptions& o) {
   // (a) One optimiser step exactly as libidm/train/trainer.cpp takes it: two AdamW groups (decay on
   // weights of rank >= 2), forward over the clip batch, masked Smooth-L1, backward, global-norm
   // clip, step. The constant learning rate stands in for the schedule (one float per step).
-  std::vector<torch::Tensor> decay, no_decay;
-  for (const auto& p : module.parameters()) {
-    if (p.requires_grad()) (p.dim() >= 2 ? decay : no_decay).push_back(p);
-  }
-  std::vector<torch::optim::OptimizerParamGroup> groups;
-  groups.emplace_back(
-      decay,
-      std::make_unique<torch::optim::AdamWOptions>(
-          torch::optim::AdamWOptions(train_options.lr).weight_decay(train_options.weight_decay)));
-  groups.emplace_back(no_decay,
-                      std::make_unique<torch::optim::AdamWOptions>(
-                          torch::optim::AdamWOptions(train_options.lr).weight_decay(0.0)));
-  torch::optim::AdamW optimizer(std::move(groups));
+  const auto optimizer_owner =
+      idm::MakeTrainerOptimizer(module.parameters(), train_options.lr, train_options.weight_decay);
+  torch::optim::AdamW& optimizer = *optimizer_owner;
   const auto train_step = [&] {
     const idm::ModelOutput out = module.Forward(in.images, in.masks);
     const torch::Tensor loss =
@@ -259,21 +250,14 @@ int RunExport(const std::string& out_dir, const ExportOptions& o) {
     cached =
         idm::ToWindow(module.EncodeFrame(in.images.flatten(0, 1), in.masks.flatten(0, 1)), B, K);
   }
-  std::vector<torch::Tensor> head_params, head_decay, head_no_decay;
+  std::vector<torch::Tensor> head_params;
   for (const auto& p : module.named_parameters()) {
     if (p.key().rfind("encoder.", 0) == 0 || !p.value().requires_grad()) continue;
     head_params.push_back(p.value());
-    (p.value().dim() >= 2 ? head_decay : head_no_decay).push_back(p.value());
   }
-  std::vector<torch::optim::OptimizerParamGroup> head_groups;
-  head_groups.emplace_back(
-      head_decay,
-      std::make_unique<torch::optim::AdamWOptions>(
-          torch::optim::AdamWOptions(train_options.lr).weight_decay(train_options.weight_decay)));
-  head_groups.emplace_back(head_no_decay,
-                           std::make_unique<torch::optim::AdamWOptions>(
-                               torch::optim::AdamWOptions(train_options.lr).weight_decay(0.0)));
-  torch::optim::AdamW head_optimizer(std::move(head_groups));
+  const auto head_optimizer_owner =
+      idm::MakeTrainerOptimizer(head_params, train_options.lr, train_options.weight_decay);
+  torch::optim::AdamW& head_optimizer = *head_optimizer_owner;
   const auto head_step = [&] {
     const idm::ModelOutput out = module.Head(cached);
     const torch::Tensor loss =

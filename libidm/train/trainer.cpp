@@ -28,6 +28,7 @@
 #include "libidm/torch_runtime.h"
 #include "libidm/train/checkpoint.h"
 #include "libidm/train/feature_store.h"
+#include "libidm/train/optimizer.h"
 
 namespace idm {
 namespace fs = std::filesystem;
@@ -321,18 +322,9 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   module.to(device);
   module.train();
 
-  std::vector<torch::Tensor> decay, no_decay;
-  for (const auto& p : module.parameters()) {
-    if (!p.requires_grad()) continue;
-    (p.dim() >= 2 ? decay : no_decay).push_back(p);
-  }
-  std::vector<torch::optim::OptimizerParamGroup> groups;
-  groups.emplace_back(
-      decay, std::make_unique<torch::optim::AdamWOptions>(
-                 torch::optim::AdamWOptions(options.lr).weight_decay(options.weight_decay)));
-  groups.emplace_back(no_decay, std::make_unique<torch::optim::AdamWOptions>(
-                                    torch::optim::AdamWOptions(options.lr).weight_decay(0.0)));
-  torch::optim::AdamW optimizer(std::move(groups));
+  const std::unique_ptr<torch::optim::AdamW> optimizer_owner =
+      MakeTrainerOptimizer(module.parameters(), options.lr, options.weight_decay);
+  torch::optim::AdamW& optimizer = *optimizer_owner;
 
   int start = 0;
   if (latest) {
