@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <set>
 
 #include <spdlog/spdlog.h>
@@ -18,6 +19,7 @@
 #include "datasets/episode.h"
 #include "datasets/episode_index.h"
 #include "datasets/hdf5_util.h"
+#include "datasets/mask_occupancy.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
 
@@ -517,10 +519,19 @@ Episode ReadEpisodeImpl(const EpisodeRef& ref, const DatasetOptions& options, bo
         const size_t before = pr.size();
         const cv::Mat m = LoadMask(masks, t, pr);
         if (pr.size() > before) break;  // one unreadable mask file says enough
+        const std::string file = masks.kind == MaskSource::kPng ? masks.pngs[t] : masks.path;
         if (m.cols != masks.width || m.rows != masks.height) {
-          pr.Add(masks.kind == MaskSource::kPng ? masks.pngs[t] : masks.path, "mask size", t,
+          pr.Add(file, "mask size", t,
                  std::to_string(masks.width) + "x" + std::to_string(masks.height) + " (as frame 0)",
                  std::to_string(m.cols) + "x" + std::to_string(m.rows));
+          break;
+        }
+        const std::optional<int> bad = LinkIdAboveCount(m, options.mask_link_count);
+        if (bad) {  // the first frame says enough: the whole episode is another robot's
+          pr.Add(file, "mask values", t,
+                 "link ids 1.." + std::to_string(options.mask_link_count) +
+                     " (the robot's links; 0 = background) or a binary mask (robot = 1 or 255)",
+                 "link id " + std::to_string(*bad));
           break;
         }
       }

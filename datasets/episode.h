@@ -108,6 +108,10 @@ struct DatasetOptions {
   double frame_count_tolerance = 0.02;  ///< |video frames - T| <= max(2, tol * T)
   std::string index_path;               ///< episodes CSV; "" = <root>/episodes.csv if present
   bool require_video = true;            ///< a missing video is an error (else: no frame checks)
+  /// CheckEpisode: the robot's link count, so that a link-ID mask holding an id above it (a mask
+  /// of another robot, or corrupt) is a problem; 0 = not checked. Binary masks (every robot pixel
+  /// 1, or every one 255) pass.
+  int mask_link_count = 0;
 };
 
 /// An episode reference: where its files are (paths whether or not the files exist, except
@@ -175,8 +179,8 @@ std::vector<cv::Mat> ReadVideo(const std::string& path);
 std::vector<cv::Mat> ReadMasks(const EpisodeRef& ref, const DatasetOptions& options = {});
 
 /// Runs every check on an episode (proprio keys/shapes/NaN, timestamps, camera, full video
-/// decode and frame count vs T, mask count and size vs frame size, mask file readability) and
-/// returns every problem found (empty = fine).
+/// decode and frame count vs T, mask count and size vs frame size, mask file readability, mask
+/// values vs options.mask_link_count) and returns every problem found (empty = fine).
 std::vector<DatasetProblem> CheckEpisode(const EpisodeRef& ref, const DatasetOptions& options = {});
 
 /// Writes proprio_stats.h5 for an episode atomically and deterministically (same Episode, same

@@ -12,6 +12,7 @@
 
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
+#include "apps/idm/robot_flags.h"
 #include "datasets/episode.h"
 #include "datasets/synth.h"
 #include "geometry/error.h"
@@ -137,8 +138,20 @@ int RunDatasetCheck(int argc, char** argv) {
   app.add_option("--frame-tolerance", tolerance,
                  "allowed relative mismatch of video frames vs proprio length")
       ->capture_default_str();
+  RobotFlags robot;
+  robot.load_meshes = false;
+  bool no_robot = false;
+  app.add_option("--robot", robot.robot,
+                 "'builtin' or a URDF: link-ID masks may hold ids up to its link count (default: "
+                 "the robot a synth dataset names, else builtin)")
+      ->capture_default_str();
+  app.add_flag("--no-robot", no_robot, "skip the check of mask link ids against a robot");
   return RunApp(app, argc, argv, [&] {
     flags.options.frame_count_tolerance = tolerance;
+    if (!no_robot) {
+      robot.UseDatasetRobot(app, flags.root);
+      flags.options.mask_link_count = static_cast<int>(robot.Load().links().size());
+    }
     const std::vector<EpisodeRef> refs = ListEpisodes(flags.root, flags.options);
     int bad_episodes = 0;
     size_t problems = 0;

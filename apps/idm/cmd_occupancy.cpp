@@ -111,15 +111,7 @@ int RunOccupancy(int argc, char** argv) {
       ->capture_default_str();
   robot.Add(app);
   return RunApp(app, argc, argv, [&] {
-    // A synth dataset names its robot; an explicit --robot wins.
-    const std::string synth_config = (fs::path(data) / "synth_config.json").string();
-    if (app.count("--robot") == 0 && fs::exists(synth_config)) {
-      const nlohmann::json c = ReadJsonFile(synth_config);
-      if (c.contains("robot") && c["robot"].is_string()) robot.robot = c["robot"];
-      if (c.contains("allow_missing_meshes") && c["allow_missing_meshes"].is_boolean()) {
-        robot.allow_missing_meshes = robot.allow_missing_meshes || c["allow_missing_meshes"];
-      }
-    }
+    robot.UseDatasetRobot(app, data);  // an explicit --robot wins
     std::optional<RobotModel> model;
     std::optional<ActionLayout> layout;
     ArmSideTable sides{};
@@ -185,6 +177,20 @@ int RunOccupancy(int argc, char** argv) {
       if (static_cast<int>(masks.size()) != ep.NumFrames()) {
         ThrowInputError(mask_dir, "mask count", std::to_string(ep.NumFrames()) + " (frames)",
                         std::to_string(masks.size()));
+      }
+      // Link ids above the robot's link count would count as robot but in neither arm: refuse
+      // them unless the user asks for binary masks.
+      if (model && mask_kind != "binary") {
+        const int links = static_cast<int>(model->links().size());
+        for (size_t t = 0; t < masks.size(); ++t) {
+          const std::optional<int> bad = LinkIdAboveCount(masks[t], links);
+          if (!bad) continue;
+          ThrowInputError(mask_dir, "mask values frame " + std::to_string(t),
+                          "link ids 1.." + std::to_string(links) + " of " + model->name() +
+                              " or a binary mask (robot = 1 or 255); pass --robot for the robot "
+                              "these masks belong to, or --mask-kind binary",
+                          "link id " + std::to_string(*bad));
+        }
       }
       MaskOccupancyOptions mo;
       mo.heavy_threshold = heavy;

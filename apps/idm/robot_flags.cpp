@@ -3,12 +3,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
+#include "geometry/io.h"
 
 namespace idm::cli {
 
@@ -22,6 +25,17 @@ void RobotFlags::Add(CLI::App& app) {
                  "simplify each mesh to at most N triangles (CGAL, cached on disk); 0 = off")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+}
+
+void RobotFlags::UseDatasetRobot(const CLI::App& app, const std::string& data_root) {
+  const std::string config = (std::filesystem::path(data_root) / "synth_config.json").string();
+  std::error_code ec;
+  if (app.count("--robot") != 0 || !std::filesystem::exists(config, ec)) return;
+  const nlohmann::json c = ReadJsonFile(config);
+  if (c.contains("robot") && c["robot"].is_string()) robot = c["robot"];
+  if (c.contains("allow_missing_meshes") && c["allow_missing_meshes"].is_boolean()) {
+    allow_missing_meshes = allow_missing_meshes || c["allow_missing_meshes"].get<bool>();
+  }
 }
 
 UrdfLoadOptions RobotFlags::Options() const {

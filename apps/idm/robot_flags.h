@@ -24,6 +24,9 @@ struct RobotFlags {
   bool load_meshes = true;
 
   void Add(CLI::App& app);
+  /// A synth dataset names its robot (DATA/synth_config.json): take it, and its
+  /// allow_missing_meshes, unless --robot was given on the command line.
+  void UseDatasetRobot(const CLI::App& app, const std::string& data_root);
   UrdfLoadOptions Options() const;
   RobotModel Load() const;
 };

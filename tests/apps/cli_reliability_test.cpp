@@ -1176,6 +1176,45 @@ TEST_F(CliReliability, MasksOfAnotherTypeAreRefused) {
   }
 }
 
+TEST_F(CliReliability, MaskLinkIdsAboveTheRobotsLinksAreFlagged) {
+  // Issue 18, item 4: link ids above the robot's link count used to count as robot pixels but in
+  // neither arm. dataset check lists the episode (file, frame, id, the robot's range); occupancy
+  // refuses it unless told the masks are binary; a binary 0/255 mask passes both.
+  const std::string data = CopyData();
+  const std::string masks = MaskFile(data, 1);
+  const int64_t T = MaskFrames(masks);
+  std::vector<uint8_t> v(static_cast<size_t>(T) * 32 * 32, 0);
+  for (size_t k = 0; k < v.size(); ++k) v[k] = k % 3 == 0 ? 200 : (k % 3 == 1 ? 5 : 0);
+  idm::h5::File h = idm::h5::File::Create(masks);
+  h.Write("mask", {T, 32, 32}, idm::h5::Type::kUint8, v.data());
+  h.Close();
+  const auto before = SnapshotTree(data);
+  CmdResult r = Idm("dataset check " + data);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(Contains(r.out, masks + ": mask values frame 0")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "link id 200")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "1 with problems")) << r.out;
+  // Without the robot check the same dataset passes (the ids are then not judged).
+  EXPECT_EQ(Idm("dataset check --no-robot " + data).code, 0);
+  const std::string out = Tmp("occ");
+  r = Idm("occupancy --data " + data + " --out " + out + " --no-geometry");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(Contains(r.out, "link id 200")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "--mask-kind binary")) << r.out;
+  EXPECT_FALSE(fs::exists(out + "/occupancy.csv"));
+  r = Idm("occupancy --data " + data + " --out " + out + " --no-geometry --mask-kind binary");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(SnapshotTree(data), before);  // the inputs were only read
+  // Binary masks (robot = 255) are not link ids: both accept them.
+  WriteMasks(masks, T, 32, 32, 255);
+  EXPECT_EQ(Idm("dataset check " + data).code, 0);
+  EXPECT_EQ(Idm("occupancy --data " + data + " --out " + Tmp("occ2") + " --no-geometry").code, 0);
+  // A robot that cannot load is named.
+  r = Idm("dataset check --robot " + Tmp("none.urdf") + " " + data);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(Contains(r.out, "none.urdf")) << r.out;
+}
+
 TEST_F(CliReliability, DeclaredSizesAreBoundedByWhatTheFileHolds) {
   // Issue 18, item 2: a small proprio_stats.h5 whose joint dataset declares 10^7 rows (chunked,
   // nothing written) made `dataset check` allocate 2.4 GB and die with a bare bad_alloc; now it

@@ -105,6 +105,29 @@ TEST(MaskOccupancy, LinkIdMasksSplitByArmAndIgnoreTheBody) {
   EXPECT_THROW(AnalyzeMask(cv::Mat::zeros(4, 4, CV_16UC1), o), InputError);
 }
 
+TEST(MaskOccupancy, LinkIdsAboveTheLinkCountAreFound) {
+  cv::Mat m(8, 8, CV_8UC1, cv::Scalar(0));
+  EXPECT_FALSE(idm::LinkIdAboveCount(m, 5));  // empty: nothing above
+  m(cv::Rect(0, 0, 4, 4)).setTo(3);
+  m(cv::Rect(4, 4, 2, 2)).setTo(5);
+  EXPECT_FALSE(idm::LinkIdAboveCount(m, 5));  // ids 3 and 5 of 5 links
+  m.at<uint8_t>(7, 7) = 9;
+  m.at<uint8_t>(7, 6) = 7;
+  ASSERT_TRUE(idm::LinkIdAboveCount(m, 5));
+  EXPECT_EQ(*idm::LinkIdAboveCount(m, 5), 9);  // the largest
+  EXPECT_FALSE(idm::LinkIdAboveCount(m, 9));
+  EXPECT_FALSE(idm::LinkIdAboveCount(m, 0));  // not checked
+  // Binary masks are not link ids, whatever the link count.
+  cv::Mat b(8, 8, CV_8UC1, cv::Scalar(0));
+  b(cv::Rect(1, 1, 3, 3)).setTo(255);
+  EXPECT_FALSE(idm::LinkIdAboveCount(b, 5));
+  b(cv::Rect(1, 1, 3, 3)).setTo(1);
+  EXPECT_FALSE(idm::LinkIdAboveCount(b, 5));
+  b.at<uint8_t>(0, 0) = 255;  // 1 and 255 mixed: id 255 is above 5 links
+  ASSERT_TRUE(idm::LinkIdAboveCount(b, 5));
+  EXPECT_EQ(*idm::LinkIdAboveCount(b, 5), 255);
+}
+
 TEST(MaskOccupancy, UnitHistogramBins) {
   UnitHistogram h(0.05);
   ASSERT_EQ(h.counts.size(), 20u);
