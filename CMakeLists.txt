@@ -50,10 +50,12 @@ endif()
 # libtorch: Debian's libtorch-dev by default; a user's own (e.g. CUDA) build through -DTorch_DIR=...
 find_package(Torch REQUIRED)
 
-# ---- Libraries (layers bottom to top: geometry -> viz -> datasets -> libidm -> apps) ----------
+# ---- Libraries (layers bottom to top: geometry -> viz -> datasets -> diagnostics -> libidm ->
+# apps) ------------------------------------------------------------------------------------------
 add_subdirectory(geometry)
 add_subdirectory(viz)
 add_subdirectory(datasets)
+add_subdirectory(diagnostics)
 add_subdirectory(libidm)
 add_subdirectory(apps)
 

@@ -30,3 +30,16 @@ idm_add_notebook(NAME nb_dfa_orientation SRCS nb_dfa_orientation.cpp)
 idm_add_notebook(NAME nb_smoothness SRCS nb_smoothness.cpp)
 idm_add_notebook(NAME nb_render SRCS nb_render.cpp)
 idm_add_notebook(NAME nb_extend_dfa SRCS nb_extend_dfa.cpp TORCH)
+
+# Every paper figure through diagnostics/figures.h; a second test checks that `idm figures` on the
+# notebook's evals writes the same .dat bytes as the notebook's builders.
+idm_add_notebook(NAME nb_figures SRCS nb_figures.cpp)
+target_link_libraries(nb_figures PRIVATE idm::diagnostics)
+if(IDM_BUILD_TESTS)
+  set_tests_properties(notebook_nb_figures PROPERTIES FIXTURES_SETUP nb_figures_out)
+  add_test(NAME notebook_nb_figures_same_as_cli
+    COMMAND bash "${PROJECT_SOURCE_DIR}/tests/diagnostics/nb_figures_vs_cli.sh" $<TARGET_FILE:idm>
+      "${CMAKE_CURRENT_BINARY_DIR}/out/nb_figures")
+  set_tests_properties(notebook_nb_figures_same_as_cli PROPERTIES
+    FIXTURES_REQUIRED nb_figures_out LABELS "notebooks;diagnostics" TIMEOUT 300)
+endif()

@@ -1,5 +1,6 @@
 add_subdirectory(geometry)
 add_subdirectory(viz)
 add_subdirectory(datasets)
+add_subdirectory(diagnostics)
 add_subdirectory(libidm)
 add_subdirectory(apps)

@@ -8,7 +8,7 @@ idm_add_library(NAME cli
     cmd_train.cpp cmd_pretrain.cpp cmd_eval.cpp cmd_annotate.cpp
     cmd_figures.cpp cmd_curves.cpp
     cmd_report.cpp
-  PUBLIC_DEPS idm::libidm idm::viz
+  PUBLIC_DEPS idm::libidm idm::diagnostics idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})
 add_executable(idm main.cpp)
 target_link_libraries(idm PRIVATE idm::cli)
