@@ -43,6 +43,7 @@ find_package(Threads REQUIRED)
 # datasets/ it fuzzes (no torch, no GL).
 if(IDM_FUZZ)
   idm_setup_fuzzing()
+  enable_testing()  # the readers' unit tests under the same sanitizers (fuzz/CMakeLists.txt)
   add_subdirectory(fuzz)
   return()
 endif()

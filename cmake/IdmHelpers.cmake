@@ -65,12 +65,19 @@ function(idm_add_library)
   _idm_target_defaults(${target})
 endfunction()
 
-# idm_add_test(NAME name SRCS a_test.cpp ... DEPS ... [LABELS ...] [TIMEOUT s])
+# idm_add_test(NAME name SRCS a_test.cpp ... DEPS ... [LABELS ...] [TIMEOUT s] [TORCH_FREE])
 # One GoogleTest executable per call, each TEST registered with CTest (gtest_discover_tests).
+# TORCH_FREE: the test links no libtorch (geometry, viz, datasets only): labelled torch_free and
+# built by the target torch_free_tests, so that the sanitizer check in CI (scripts/test.sh
+# --sanitize --torch-free) builds and runs only those.
 function(idm_add_test)
-  cmake_parse_arguments(ARG "" "NAME;TIMEOUT" "SRCS;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "TORCH_FREE" "NAME;TIMEOUT" "SRCS;DEPS;LABELS" ${ARGN})
   set(target test_${ARG_NAME})
   add_executable(${target} ${ARG_SRCS})
+  if(ARG_TORCH_FREE)
+    list(APPEND ARG_LABELS torch_free)
+    add_dependencies(torch_free_tests ${target})
+  endif()
   target_link_libraries(${target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     IDM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

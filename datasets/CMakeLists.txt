@@ -18,6 +18,7 @@ idm_add_library(NAME datasets
     synth_tasks.cpp
     synth.cpp
     mask_occupancy.cpp
+    mask_values.cpp
     geometric_truncation.cpp
     link_orientation.cpp
     predictions.cpp

@@ -19,7 +19,7 @@
 #include "datasets/episode.h"
 #include "datasets/episode_index.h"
 #include "datasets/hdf5_util.h"
-#include "datasets/mask_occupancy.h"
+#include "datasets/mask_values.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
 

@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "datasets/mask_values.h"
 #include "geometry/action_layout.h"
 #include "geometry/robot_model.h"
 
@@ -75,11 +76,6 @@ MaskOccupancy AnalyzeMask(const cv::Mat& mask, const MaskOccupancyOptions& optio
 /// Kind of an episode's masks: binary when every non-zero value of every frame is the same value
 /// (0/1 or 0/255 masks) or a value exceeds `num_links`, else link IDs.
 MaskKind DetectMaskKind(const std::vector<cv::Mat>& masks, int num_links);
-
-/// The largest value of a link-ID mask (value = link index + 1) above `link_count`, when it has
-/// one: a mask of another robot, or a corrupt one. Binary masks (every nonzero pixel 1, or every
-/// one 255) have none; `link_count` <= 0 checks nothing. `mask` is CV_8UC1.
-std::optional<int> LinkIdAboveCount(const cv::Mat& mask, int link_count);
 
 /// Histogram of values in [0, 1] in fixed bins of `bin_width` (the last bin includes 1).
 struct UnitHistogram {

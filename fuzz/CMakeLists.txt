@@ -20,7 +20,7 @@ _idm_target_defaults(idm_fuzz_geometry)
 
 set(D ${PROJECT_SOURCE_DIR}/datasets)
 add_library(idm_fuzz_datasets STATIC ${D}/episode.cpp ${D}/episode_index.cpp ${D}/agibot_reader.cpp
-  ${D}/agibot_camera.cpp ${D}/agibot_writer.cpp ${D}/hdf5_util.cpp ${D}/npy.cpp ${D}/predictions.cpp)
+  ${D}/agibot_camera.cpp ${D}/agibot_writer.cpp ${D}/hdf5_util.cpp ${D}/mask_values.cpp ${D}/npy.cpp ${D}/predictions.cpp)
 target_include_directories(idm_fuzz_datasets PUBLIC ${OpenCV_INCLUDE_DIRS}
   PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(idm_fuzz_datasets PRIVATE ${HDF5_C_DEFINITIONS})
@@ -53,13 +53,42 @@ idm_add_fuzzer(NAME fuzz_masks SRCS fuzz_masks.cpp DEPS idm_fuzz_datasets idm_fu
 idm_add_fuzzer(NAME fuzz_predictions SRCS fuzz_predictions.cpp
   DEPS idm_fuzz_datasets idm_fuzz_h5_mutator)
 idm_add_fuzzer(NAME fuzz_config SRCS fuzz_config.cpp ${PROJECT_SOURCE_DIR}/libidm/models/model_config.cpp
+  ${PROJECT_SOURCE_DIR}/libidm/models/model_registry.cpp
   ${PROJECT_SOURCE_DIR}/libidm/train/train_options.cpp DEPS idm_fuzz_geometry)
 
 # Seeds the fuzzers start from, written by the toolkit's own writers (scripts/fuzz.sh adds
 # `idm synth` output and robot URDFs when they are there).
 add_executable(fuzz_make_seeds make_seeds.cpp ${PROJECT_SOURCE_DIR}/libidm/models/model_config.cpp
+  ${PROJECT_SOURCE_DIR}/libidm/models/model_registry.cpp
   ${PROJECT_SOURCE_DIR}/libidm/train/train_options.cpp)
 target_link_libraries(fuzz_make_seeds PRIVATE idm_fuzz_datasets ${OpenCV_LIBS})
 target_link_options(fuzz_make_seeds PRIVATE -fsanitize=address,undefined)
 _idm_target_defaults(fuzz_make_seeds)
 set_target_properties(fuzz_make_seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
+
+# The file readers' unit tests, compiled against the same instrumented reader libraries and run
+# under ASan + UBSan by `scripts/fuzz.sh --reader-tests` (CI, docs/RELIABILITY.md "Sanitizers"):
+# the tests of tests/datasets and tests/geometry that need nothing beyond the readers.
+find_package(GTest)
+if(GTest_FOUND)
+  set(T ${PROJECT_SOURCE_DIR}/tests)
+  add_executable(test_readers_sanitized
+    ${T}/datasets/episode_index_test.cpp ${T}/datasets/episode_roundtrip_test.cpp
+    ${T}/datasets/episode_errors_test.cpp ${T}/datasets/agibot_samples_test.cpp
+    ${T}/datasets/npy_test.cpp ${T}/datasets/fuzz_regression_test.cpp
+    ${T}/geometry/urdf_loader_test.cpp ${T}/geometry/camera_test.cpp ${T}/geometry/error_test.cpp
+    ${T}/geometry/mesh_test.cpp)
+  target_include_directories(test_readers_sanitized PRIVATE ${PROJECT_SOURCE_DIR}
+    ${HDF5_C_INCLUDE_DIRS})
+  target_compile_definitions(test_readers_sanitized PRIVATE ${HDF5_C_DEFINITIONS}
+    IDM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" IDM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+    IDM_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  target_link_libraries(test_readers_sanitized PRIVATE idm_fuzz_datasets ${HDF5_C_LIBRARIES}
+    ${OpenCV_LIBS} GTest::gtest GTest::gtest_main)
+  _idm_target_defaults(test_readers_sanitized)
+  set_target_properties(test_readers_sanitized PROPERTIES
+    RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
+  include(GoogleTest)
+  gtest_discover_tests(test_readers_sanitized
+    PROPERTIES LABELS sanitized_readers TIMEOUT 900 DISCOVERY_TIMEOUT 120)
+endif()

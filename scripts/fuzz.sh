@@ -7,6 +7,9 @@
 #   scripts/fuzz.sh --seconds 30         # 30 s each
 #   scripts/fuzz.sh fuzz_npy fuzz_urdf   # only these
 #   FUZZ_ARGS="-seed=1" scripts/fuzz.sh  # extra libFuzzer flags for every target
+#   scripts/fuzz.sh --reader-tests       # instead: the file readers' unit tests (tests/datasets,
+#                                        # tests/geometry) built on the same instrumented readers,
+#                                        # run by CTest under ASan + UBSan (what CI runs)
 # Corpora grow in build-fuzz/corpus/<target>/ across runs. Seeds: fuzz_make_seeds (the toolkit's
 # own writers), the built-in robot's URDF and ../shared/robots URDFs, and `idm synth --episodes 1`
 # output when an idm binary is there ($IDM, else build/bin/idm).
@@ -14,12 +17,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 SECS=60
+READER_TESTS=0
 TARGETS=()
 while (($#)); do
   case "$1" in
     --seconds) SECS=$2; shift 2 ;;
     --seconds=*) SECS=${1#*=}; shift ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+    --reader-tests) READER_TESTS=1; shift ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     fuzz_*) TARGETS+=("$1"); shift ;;
     *) echo "fuzz.sh: unknown argument '$1'" >&2; exit 2 ;;
   esac
@@ -35,6 +40,14 @@ if [[ ! -f "$BUILD_DIR/CMakeCache.txt" ]]; then
   CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" "${GEN[@]}" -DIDM_FUZZ=ON \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g" \
     "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g" -DIDM_BUILD_TESTS=OFF -DIDM_BUILD_BENCH=OFF
+fi
+if ((READER_TESTS)); then
+  cmake --build "$BUILD_DIR" -j "${JOBS:-$(nproc)}" --target test_readers_sanitized
+  export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:check_initialization_order=1:strict_init_order=1}
+  export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$ROOT/scripts/sanitizers/lsan.supp:print_suppressions=0}
+  export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:suppressions=$ROOT/scripts/sanitizers/ubsan.supp}
+  cd "$BUILD_DIR"
+  exec ctest --output-on-failure -j "$(nproc)" -L sanitized_readers
 fi
 cmake --build "$BUILD_DIR" -j "${JOBS:-$(nproc)}" --target "${TARGETS[@]}" fuzz_make_seeds
 BIN=$BUILD_DIR/bin

@@ -4,14 +4,19 @@
 #   scripts/test.sh -R Urdf      # extra arguments go to ctest
 #   scripts/test.sh --sanitize   # the same under ASan + UBSan, in build-asan/ (-O1 -g, asserts on;
 #                                # docs/RELIABILITY.md, "Sanitizers")
+#   scripts/test.sh --sanitize --torch-free
+#                                # only the tests that link no libtorch (geometry, viz, datasets:
+#                                # the file readers among them), what CI runs under the sanitizers
 # Tests that need ../shared/ (real robots and AgiBot samples) skip with a message when it is absent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SANITIZE=0
-if [[ "${1:-}" == "--sanitize" ]]; then
-  SANITIZE=1
+TORCH_FREE=0
+while [[ "${1:-}" == "--sanitize" || "${1:-}" == "--torch-free" ]]; do
+  [[ "$1" == "--sanitize" ]] && SANITIZE=1
+  [[ "$1" == "--torch-free" ]] && TORCH_FREE=1
   shift
-fi
+done
 CONFIG=(-DCMAKE_BUILD_TYPE=Release)
 if ((SANITIZE)); then
   BUILD_DIR=${BUILD_DIR:-build-asan}
@@ -30,6 +35,12 @@ if command -v ninja >/dev/null; then GEN=(-G Ninja); fi
 if [[ ! -f "$BUILD_DIR/CMakeCache.txt" ]]; then
   cmake -S . -B "$BUILD_DIR" "${GEN[@]}" "${CONFIG[@]}" ${CMAKE_ARGS:-}
 fi
-cmake --build "$BUILD_DIR" -j "$(nproc)"
-cd "$BUILD_DIR"
-ctest --output-on-failure -j "$(nproc)" "$@"
+if ((TORCH_FREE)); then
+  cmake --build "$BUILD_DIR" -j "$(nproc)" --target torch_free_tests
+  cd "$BUILD_DIR"
+  ctest --output-on-failure -j "$(nproc)" -L torch_free "$@"
+else
+  cmake --build "$BUILD_DIR" -j "$(nproc)"
+  cd "$BUILD_DIR"
+  ctest --output-on-failure -j "$(nproc)" "$@"
+fi

@@ -10,6 +10,6 @@ idm_add_test(NAME geometry
     action_layout_test.cpp
     builtin_robot_test.cpp
     real_robots_test.cpp
-  DEPS idm::geometry)
-idm_add_test(NAME smoothness SRCS smoothness_test.cpp DEPS idm::geometry)
-idm_add_test(NAME mesh_compare SRCS mesh_compare_test.cpp DEPS idm::geometry)
+  DEPS idm::geometry TORCH_FREE)
+idm_add_test(NAME smoothness SRCS smoothness_test.cpp DEPS idm::geometry TORCH_FREE)
+idm_add_test(NAME mesh_compare SRCS mesh_compare_test.cpp DEPS idm::geometry TORCH_FREE)
