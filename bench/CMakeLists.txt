@@ -21,7 +21,7 @@ if(IDM_BUILD_TESTS)
 endif()
 # RESULTS.md writer of bench/reproduce_tables.sh (no torch: it reads the run folders' outputs).
 add_executable(reproduce_results reproduce_results.cpp)
-target_link_libraries(reproduce_results PRIVATE idm::datasets CLI11::CLI11)
+target_link_libraries(reproduce_results PRIVATE idm::datasets idm::model_registry CLI11::CLI11)
 set_target_properties(reproduce_results PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
 if(IDM_BUILD_TESTS)
   # Smoke test of the whole table pipeline (not of the numbers): tiny data, tiny models.

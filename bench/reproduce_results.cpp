@@ -33,6 +33,7 @@
 #include "datasets/predictions.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "libidm/models/model_registry.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -48,22 +49,18 @@ const char* const kConstantDir = "reference/constant";
 const char* const kNearestDir = "reference/nearest";
 const char* const kConstantLabel = "*Constant (mean training pose)*";
 
-const std::vector<std::string> kMethods = {"resnet", "anypos", "vidar", "stableidm"};
-const std::vector<std::string> kAblations = {"stableidm-no-refinement", "stableidm-no-dfa",
-                                             "stableidm-no-tdr", "stableidm-no-mask", "stableidm"};
+// Table 1's blocks, from the model registry (libidm/models/model_registry.h): the Method block
+// (resnet, anypos, vidar, stableidm) and the Ablation block (the four ablations, then stableidm).
+const std::vector<std::string> kMethods = Table1Methods();
+const std::vector<std::string> kAblations = Table1Ablations();
 
+// The registry's display name; the proposed model (the StableIDM-family row of the Method block,
+// the reference of the ablations) in bold.
 std::string Label(const std::string& model) {
-  static const std::map<std::string, std::string> names = {
-      {"resnet", "ResNet"},
-      {"anypos", "AnyPos"},
-      {"vidar", "Vidar"},
-      {"stableidm", "**StableIDM**"},
-      {"stableidm-no-refinement", "w/o Refinement"},
-      {"stableidm-no-dfa", "w/o DFA"},
-      {"stableidm-no-tdr", "w/o TDR"},
-      {"stableidm-no-mask", "w/o mask"}};
-  const auto it = names.find(model);
-  return it == names.end() ? model : it->second;
+  const bool proposed = FindModelFamily(model) == ModelFamily::kStableIdm &&
+                        std::find(kMethods.begin(), kMethods.end(), model) != kMethods.end();
+  const std::string name = ModelDisplayName(model);
+  return proposed ? "**" + name + "**" : name;
 }
 
 // Paper Table 1: light acc, acc-per-dim, distance, heavy acc, acc-per-dim, distance.

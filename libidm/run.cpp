@@ -9,6 +9,7 @@
 #include "geometry/error.h"
 #include "geometry/io.h"
 #include "libidm/models/idm_model.h"
+#include "libidm/models/plugins.h"
 #include "libidm/torch_runtime.h"
 #include "libidm/train/checkpoint.h"
 
@@ -60,6 +61,7 @@ LoadedRun LoadRun(const std::string& run_dir, const std::string& device) {
     ThrowInputError(run_dir, "model.json", "a run folder written by `idm train`",
                     fs::exists(root) ? "no model.json" : "missing");
   }
+  CheckRunPlugins(run_dir);  // a plugin's model or extractor: name the file it needs
   LoadedRun run;
   run.dir = run_dir;
   run.device = ResolveDevice(device);

@@ -21,6 +21,7 @@
 
 #include "libidm/eval/evaluate.h"
 #include "libidm/models/model_config.h"
+#include "libidm/models/model_registry.h"
 #include "libidm/train/trainer.h"
 #include "notebooks_cpp/notebook_util.h"
 
@@ -29,10 +30,9 @@ using namespace idm::notebook;
 
 namespace {
 
-// The row groups of the paper's table.
-const std::vector<std::string> kMethods = {"resnet", "anypos", "vidar", "stableidm"};
-const std::vector<std::string> kAblations = {"stableidm-no-refinement", "stableidm-no-dfa",
-                                             "stableidm-no-tdr", "stableidm-no-mask", "stableidm"};
+// The row groups of the paper's table, from the model registry (libidm/models/model_registry.h).
+const std::vector<std::string> kMethods = Table1Methods();
+const std::vector<std::string> kAblations = Table1Ablations();
 
 std::string Cells(const SubsetMetrics& m) {
   return Pct(m.acc) + " | " + Pct(m.acc_per_dim) + " | " + Fixed(m.l1, 3);

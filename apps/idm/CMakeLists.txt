@@ -8,10 +8,14 @@ idm_add_library(NAME cli
     cmd_train.cpp cmd_pretrain.cpp cmd_eval.cpp cmd_annotate.cpp
     cmd_figures.cpp cmd_curves.cpp
     cmd_report.cpp
+    cmd_models.cpp plugin_flags.cpp
   PUBLIC_DEPS idm::libidm idm::diagnostics idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})
 add_executable(idm main.cpp)
 target_link_libraries(idm PRIVATE idm::cli)
+# Plugins (--plugin, libidm/models/plugins.h) resolve their idm symbols against the executable:
+# -rdynamic puts them in its dynamic symbol table, so a plugin never holds a second registry.
+set_target_properties(idm PROPERTIES ENABLE_EXPORTS ON)
 # build/bin/idm, the path the README uses.
 set_target_properties(idm PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
 

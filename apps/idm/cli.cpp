@@ -21,6 +21,8 @@ const std::vector<Command>& Commands() {
       {"pretrain", "pretrain an arm-part segmentation encoder, export it as TorchScript",
        RunPretrain},
       {"eval", "evaluate a run: predictions.h5 and the paper's metrics", RunEval},
+      {"models", "list the registered models, encoders and DFA extractors (--json, --table1)",
+       RunModels},
       {"annotate", "label videos + masks with a trained run (dataset layout out; --shard i/N)",
        RunAnnotate},
       {"robot", "inspect, pose and render robot descriptions (info, render, export-builtin)",

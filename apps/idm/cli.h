@@ -62,6 +62,7 @@ int RunSynth(int argc, char** argv);
 int RunPretrain(int argc, char** argv);
 int RunTrain(int argc, char** argv);
 int RunEval(int argc, char** argv);
+int RunModels(int argc, char** argv);
 int RunAnnotate(int argc, char** argv);
 int RunDatasetInfo(int argc, char** argv);
 int RunDatasetCheck(int argc, char** argv);

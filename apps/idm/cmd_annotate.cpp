@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/plugin_flags.h"
 #include "apps/idm/progress.h"
 #include "geometry/error.h"
 #include "libidm/annotate/annotate.h"
@@ -18,6 +19,8 @@ int RunAnnotate(int argc, char** argv) {
       argv[0]);
   AnnotateOptions o;
   std::string shard = "0/1";
+  std::vector<std::string> plugins;
+  AddPluginFlag(app, &plugins);
   app.add_option("--run", o.run, "run folder of idm train")->required();
   app.add_option("--input", o.input, "input root (observations/<task>/<episode>/videos + masks)")
       ->required();
@@ -50,6 +53,7 @@ int RunAnnotate(int argc, char** argv) {
   app.add_option("--threads", o.threads, "torch threads (0 = default)")->capture_default_str();
   return RunApp(app, argc, argv, [&] {
     ParseShard(shard, &o.shard, &o.num_shards);
+    LoadPluginFlags(plugins);
     LazyProgress bar("annotate", "episodes");
     const AnnotateResult r =
         Annotate(o, [&](int64_t done, int64_t total) { bar.Update(done, total); });

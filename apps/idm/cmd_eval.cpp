@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/plugin_flags.h"
 #include "apps/idm/progress.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/eval/nearest_reference.h"
@@ -20,6 +21,8 @@ int RunEval(int argc, char** argv) {
       argv[0]);
   EvalOptions o;
   std::string reference, encoder;
+  std::vector<std::string> plugins;
+  AddPluginFlag(app, &plugins);
   auto* run_opt = app.add_option("--run", o.run, "run folder of idm train");
   auto* ref_opt =
       app.add_option("--reference", reference,
@@ -60,6 +63,7 @@ int RunEval(int argc, char** argv) {
     if (reference == "nearest" && encoder.empty()) throw CLI::RequiredError("--encoder");
   });
   return RunApp(app, argc, argv, [&] {
+    LoadPluginFlags(plugins);
     LazyProgress bar("eval", "episodes");
     const auto update = [&](int64_t done, int64_t total) { bar.Update(done, total); };
     if (reference == "nearest") {

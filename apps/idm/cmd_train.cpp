@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/plugin_flags.h"
 #include "apps/idm/progress.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
@@ -37,6 +38,8 @@ int RunTrain(int argc, char** argv) {
   CLI::App app("Train an IDM (StableIDM, an ablation or a baseline) on a dataset", argv[0]);
   std::string model = "stableidm", preset = "cpu", run, options_file, encoder;
   bool resume = false, no_augment = false, no_cache = false;
+  std::vector<std::string> plugins;
+  AddPluginFlag(app, &plugins);
   TrainOptions o;
   app.add_option("--data", o.data, "dataset root (AgiBot World layout)")->required();
   app.add_option("--model", model, "model name or model config .json (docs/MODELS.md)")
@@ -83,6 +86,7 @@ int RunTrain(int argc, char** argv) {
                "run a frozen encoder on every batch instead of training from cached features");
   app.add_flag("--resume", resume, "continue the run in --out from its last checkpoint");
   return RunApp(app, argc, argv, [&] {
+    LoadPluginFlags(plugins);  // before the model config names a plugin's model or extractor
     if (!options_file.empty()) {
       // The file gives the base; explicit flags win.
       TrainOptions flags = o;

@@ -1,9 +1,12 @@
 #include "libidm/models/encoders.h"
 
 #include <cmath>
+#include <map>
+#include <mutex>
 #include <numeric>
 
 #include "geometry/error.h"
+#include "libidm/models/module_registry.h"
 
 namespace idm {
 namespace {
@@ -226,12 +229,57 @@ EncoderOutput TorchScriptEncoderImpl::Encode(const torch::Tensor& images) {
   return r;
 }
 
+namespace {
+
+struct EncoderFactories {
+  std::mutex mutex;
+  std::map<std::string, EncoderFactory> by_type;
+  EncoderFactories() {
+    by_type["small_cnn"] = [](const EncoderConfig& c, const std::string&) {
+      return std::make_shared<SmallCnnEncoderImpl>(c);
+    };
+    by_type["resnet"] = [](const EncoderConfig& c, const std::string&) {
+      return std::make_shared<ResNetEncoderImpl>(c);
+    };
+    by_type["torchscript"] = [](const EncoderConfig& c, const std::string& source) {
+      return std::make_shared<TorchScriptEncoderImpl>(c, source);
+    };
+  }
+};
+
+EncoderFactories& TheEncoderFactories() {
+  static EncoderFactories f;  // built-ins on first use
+  return f;
+}
+
+}  // namespace
+
+void RegisterEncoder(EncoderInfo info, EncoderFactory factory) {
+  if (!factory) ThrowInputError("encoder registry", info.type + ".factory", "a factory", "none");
+  const std::string type = info.type;
+  RegisterEncoderInfo(std::move(info));  // checks the type
+  EncoderFactories& f = TheEncoderFactories();
+  std::lock_guard<std::mutex> lock(f.mutex);
+  f.by_type[type] = std::move(factory);
+}
+
 std::shared_ptr<EncoderImpl> MakeEncoder(const EncoderConfig& config, const std::string& source) {
-  if (config.type == "small_cnn") return std::make_shared<SmallCnnEncoderImpl>(config);
-  if (config.type == "resnet") return std::make_shared<ResNetEncoderImpl>(config);
-  if (config.type == "torchscript") return std::make_shared<TorchScriptEncoderImpl>(config, source);
-  ThrowInputError(source, "encoder.type", "small_cnn, resnet or torchscript",
-                  "'" + config.type + "'");
+  EncoderFactory factory;
+  {
+    EncoderFactories& f = TheEncoderFactories();
+    std::lock_guard<std::mutex> lock(f.mutex);
+    const auto it = f.by_type.find(config.type);
+    if (it != f.by_type.end()) factory = it->second;
+  }
+  if (!factory) {
+    std::string known;
+    for (const auto& t : EncoderTypes()) known += (known.empty() ? "" : ", ") + t;
+    ThrowInputError(source, "encoder.type", "a registered encoder (" + known + ")",
+                    "'" + config.type + "'");
+  }
+  std::shared_ptr<EncoderImpl> encoder = factory(config, source);
+  IDM_ASSERT(encoder != nullptr, "the factory of encoder '" << config.type << "' returned null");
+  return encoder;
 }
 
 }  // namespace idm

@@ -1,29 +1,82 @@
 #include <cstdio>
+#include <map>
+#include <mutex>
+#include <utility>
 
 #include "datasets/window_dataset.h"
 #include "geometry/error.h"
 #include "libidm/models/baselines.h"
 #include "libidm/models/model_factory.h"
+#include "libidm/models/module_registry.h"
 #include "libidm/models/stableidm.h"
 
 namespace idm {
 
+namespace {
+
+struct ModelFactories {
+  std::mutex mutex;
+  std::map<std::string, ModelModuleFactory> by_name;
+  ModelFactories() {
+    const ModelModuleFactory stable = [](const ModelConfig& c, const std::string& source) {
+      return std::make_shared<StableIdmImpl>(c, source);
+    };
+    for (const char* name : {"stableidm", "stableidm-no-refinement", "stableidm-no-dfa",
+                             "stableidm-no-tdr", "stableidm-no-mask"}) {
+      by_name[name] = stable;
+    }
+    by_name["resnet"] = [](const ModelConfig& c, const std::string& source) {
+      return std::make_shared<ResNetMlpImpl>(c, source);
+    };
+    by_name["anypos"] = [](const ModelConfig& c, const std::string& source) {
+      return std::make_shared<AnyPosImpl>(c, source);
+    };
+    by_name["vidar"] = [](const ModelConfig& c, const std::string& source) {
+      return std::make_shared<VidarImpl>(c, source);
+    };
+  }
+};
+
+ModelFactories& TheModelFactories() {
+  static ModelFactories f;  // built-ins on first use
+  return f;
+}
+
+}  // namespace
+
+void RegisterModel(ModelInfo info, ModelModuleFactory factory) {
+  if (!factory) ThrowInputError("model registry", info.name + ".factory", "a factory", "none");
+  const std::string name = info.name;
+  RegisterModelInfo(std::move(info));  // checks name and preset
+  ModelFactories& f = TheModelFactories();
+  std::lock_guard<std::mutex> lock(f.mutex);
+  f.by_name[name] = std::move(factory);
+}
+
 std::shared_ptr<IdmModelImpl> MakeModelModule(const ModelConfig& config,
                                               const std::string& source) {
-  config.Check(source);
-  if (config.IsStableIdmFamily()) {
-    if (config.use_dfa && !IsDirectionalExtractorRegistered(config.dfa.extractor)) {
-      std::string known;
-      for (const auto& n : DirectionalExtractorNames()) known += (known.empty() ? "" : ", ") + n;
-      ThrowInputError(source, "dfa.extractor", "a registered extractor (" + known + ")",
-                      "'" + config.dfa.extractor + "'");
-    }
-    return std::make_shared<StableIdmImpl>(config, source);
+  config.Check(source);  // an unregistered model name lists the registered ones
+  if (config.IsStableIdmFamily() && config.use_dfa &&
+      !IsDirectionalExtractorRegistered(config.dfa.extractor)) {
+    std::string known;
+    for (const auto& n : DirectionalExtractorNames()) known += (known.empty() ? "" : ", ") + n;
+    ThrowInputError(source, "dfa.extractor", "a registered extractor (" + known + ")",
+                    "'" + config.dfa.extractor + "'");
   }
-  if (config.model == "resnet") return std::make_shared<ResNetMlpImpl>(config, source);
-  if (config.model == "anypos") return std::make_shared<AnyPosImpl>(config, source);
-  if (config.model == "vidar") return std::make_shared<VidarImpl>(config, source);
-  ThrowInputError(source, "model", "a known model", "'" + config.model + "'");
+  ModelModuleFactory factory;
+  {
+    ModelFactories& f = TheModelFactories();
+    std::lock_guard<std::mutex> lock(f.mutex);
+    const auto it = f.by_name.find(config.model);
+    if (it != f.by_name.end()) factory = it->second;
+  }
+  if (!factory) {
+    ThrowInputError(source, "model", "a model with a factory (RegisterModel)",
+                    "'" + config.model + "', described (RegisterModelInfo) but without a factory");
+  }
+  std::shared_ptr<IdmModelImpl> module = factory(config, source);
+  IDM_ASSERT(module != nullptr, "the factory of model '" << config.model << "' returned null");
+  return module;
 }
 
 ModelHandle MakeModel(const ModelConfig& config, const std::string& source) {

@@ -1,6 +1,7 @@
 #include "libidm/models/model_config.h"
 
 #include <algorithm>
+#include <optional>
 #include <set>
 #include <utility>
 #include <vector>
@@ -9,6 +10,7 @@
 
 #include "geometry/error.h"
 #include "geometry/json_fields.h"
+#include "libidm/models/model_registry.h"
 
 namespace idm {
 namespace {
@@ -66,90 +68,57 @@ bool ModelConfig::operator==(const ModelConfig& o) const {
          dfa == o.dfa && fusion == o.fusion && tcn == o.tcn && baseline == o.baseline;
 }
 
-const std::vector<std::string>& ModelNames() {
-  static const std::vector<std::string> kNames = {"stableidm",
-                                                  "stableidm-no-refinement",
-                                                  "stableidm-no-dfa",
-                                                  "stableidm-no-tdr",
-                                                  "stableidm-no-mask",
-                                                  "resnet",
-                                                  "anypos",
-                                                  "vidar"};
-  return kNames;
-}
-
 const std::vector<std::string>& PresetNames() {
   static const std::vector<std::string> kNames = {"cpu", "paper", "tiny"};
   return kNames;
 }
 
-bool ModelConfig::IsStableIdmFamily() const { return model.rfind("stableidm", 0) == 0; }
+bool ModelConfig::IsStableIdmFamily() const {
+  return FindModelFamily(model) == ModelFamily::kStableIdm;
+}
 
 ModelConfig MakePresetConfig(const std::string& model, const std::string& preset) {
-  Require(Contains(ModelNames(), model), "model config", "model", "one of " + Joined(ModelNames()),
-          "'" + model + "'");
+  const ModelInfo info = ModelInfoOf(model, "model config", "model");
+  Require(Contains(PresetNames(), preset), "model config", "preset",
+          "one of " + Joined(PresetNames()), "'" + preset + "'");
+  ModelConfig c = info.preset(model, preset);
+  IDM_ASSERT(c.model == model && c.preset == preset, "the preset function of model '" + model +
+                                                         "' set model/preset to '" + c.model +
+                                                         "'/'" + c.preset + "'");
+  return c;
+}
+
+ModelConfig StableIdmPresetConfig(const std::string& model, const std::string& preset) {
   Require(Contains(PresetNames(), preset), "model config", "preset",
           "one of " + Joined(PresetNames()), "'" + preset + "'");
   ModelConfig c;
   c.model = model;
   c.preset = preset;
-  const bool paper = preset == "paper";
-  const bool family = c.IsStableIdmFamily();
-  if (family) {
-    if (paper) {
-      c.image_height = c.image_width = 518;
-      c.encoder.type = "torchscript";
-      c.encoder.path = "dinov2_vitb14_reg.pt";
-      c.encoder.channels = 768;
-      c.encoder.global_channels = 1536;  // CLS + mean register token
-      c.encoder.grid = 37;
-      c.dfa.channels_per_direction = 256;
-      c.fusion.hidden = 128;
-      c.tcn.hidden = 512;
-      c.head_hidden = 512;
-    } else {
-      c.image_height = c.image_width = 96;
-      c.encoder.type = "small_cnn";
-      c.encoder.width = 32;
-      c.encoder.stages = 2;  // 96 -> 12x12 grid (stem /2, two stages /2)
-      c.encoder.channels = 128;
-      c.encoder.global_channels = 128;
-      c.dfa.channels_per_direction = 64;
-      c.dfa.pool_grid = 4;  // coarse layout (docs/MODELS.md, "Deviations"); paper: 1
-      c.fusion.hidden = 32;
-      c.tcn.hidden = 128;
-      c.head_hidden = 128;
-    }
-    c.dfa.angles = 4;
-    if (model == "stableidm-no-refinement") c.use_dfa = c.use_fusion = c.use_tcn = false;
-    if (model == "stableidm-no-dfa") c.use_dfa = false;
-    if (model == "stableidm-no-tdr") c.use_fusion = c.use_tcn = false;
-    if (model == "stableidm-no-mask") c.use_mask = false;
+  if (preset == "paper") {
+    c.image_height = c.image_width = 518;
+    c.encoder.type = "torchscript";
+    c.encoder.path = "dinov2_vitb14_reg.pt";
+    c.encoder.channels = 768;
+    c.encoder.global_channels = 1536;  // CLS + mean register token
+    c.encoder.grid = 37;
+    c.dfa.channels_per_direction = 256;
+    c.fusion.hidden = 128;
+    c.tcn.hidden = 512;
+    c.head_hidden = 512;
   } else {
-    // Baselines: single frame (window kept so they take the same clip batches), RGB only by
-    // default (use_mask = true feeds them the masked image too).
-    c.use_mask = false;
-    c.use_dfa = c.use_fusion = c.use_tcn = false;
-    c.encoder.type = "resnet";
-    c.encoder.width = 64;
-    c.encoder.output_stride = 32;
-    if (paper) {
-      c.image_height = c.image_width = 224;
-      c.encoder.depth = 50;
-      c.head_hidden = 512;
-      c.baseline.anypos_channels = 256;
-      c.baseline.vidar_unet_width = 32;
-    } else {
-      c.image_height = c.image_width = 96;
-      c.encoder.depth = 18;
-      c.encoder.width = 32;
-      c.head_hidden = 128;
-      c.baseline.anypos_channels = 64;
-      c.baseline.vidar_unet_width = 8;
-    }
-    if (model == "anypos") c.encoder.output_stride = 16;  // keep a grid for the decoder
-    c.encoder.channels = c.encoder.global_channels = 0;   // derived from the ResNet
+    c.image_height = c.image_width = 96;
+    c.encoder.type = "small_cnn";
+    c.encoder.width = 32;
+    c.encoder.stages = 2;  // 96 -> 12x12 grid (stem /2, two stages /2)
+    c.encoder.channels = 128;
+    c.encoder.global_channels = 128;
+    c.dfa.channels_per_direction = 64;
+    c.dfa.pool_grid = 4;  // coarse layout (docs/MODELS.md, "Deviations"); paper: 1
+    c.fusion.hidden = 32;
+    c.tcn.hidden = 128;
+    c.head_hidden = 128;
   }
+  c.dfa.angles = 4;
   if (preset == "tiny") {
     // Smoke runs (tests, notebooks, `idm demo --quick`): the cpu layout at 32x32 px, K = 4 and a
     // few channels, so a training step takes milliseconds. Its numbers mean nothing.
@@ -157,26 +126,60 @@ ModelConfig MakePresetConfig(const std::string& model, const std::string& preset
     c.window = 4;
     c.head_hidden = 16;
     c.encoder.width = 8;
-    if (family) {
-      c.encoder.stages = 1;  // 8x8 grid
-      c.encoder.channels = c.encoder.global_channels = 16;
-      c.dfa.channels_per_direction = 8;
-      c.dfa.kernel_size = 3;
-      c.dfa.pool_grid = 2;
-      c.fusion.hidden = 8;
-      c.tcn.hidden = 16;
-    } else {
-      c.baseline.anypos_channels = 8;
-      c.baseline.anypos_profile = 2;
-      c.baseline.vidar_unet_width = 4;
-    }
+    c.encoder.stages = 1;  // 8x8 grid
+    c.encoder.channels = c.encoder.global_channels = 16;
+    c.dfa.channels_per_direction = 8;
+    c.dfa.kernel_size = 3;
+    c.dfa.pool_grid = 2;
+    c.fusion.hidden = 8;
+    c.tcn.hidden = 16;
+  }
+  return c;
+}
+
+ModelConfig BaselinePresetConfig(const std::string& model, const std::string& preset) {
+  Require(Contains(PresetNames(), preset), "model config", "preset",
+          "one of " + Joined(PresetNames()), "'" + preset + "'");
+  ModelConfig c;
+  c.model = model;
+  c.preset = preset;
+  // Baselines: single frame (window kept so they take the same clip batches), RGB only by
+  // default (use_mask = true feeds them the masked image too).
+  c.use_mask = false;
+  c.use_dfa = c.use_fusion = c.use_tcn = false;
+  c.encoder.type = "resnet";
+  c.encoder.width = 64;
+  c.encoder.output_stride = 32;
+  if (preset == "paper") {
+    c.image_height = c.image_width = 224;
+    c.encoder.depth = 50;
+    c.head_hidden = 512;
+    c.baseline.anypos_channels = 256;
+    c.baseline.vidar_unet_width = 32;
+  } else {
+    c.image_height = c.image_width = 96;
+    c.encoder.depth = 18;
+    c.encoder.width = 32;
+    c.head_hidden = 128;
+    c.baseline.anypos_channels = 64;
+    c.baseline.vidar_unet_width = 8;
+  }
+  c.encoder.channels = c.encoder.global_channels = 0;  // derived from the ResNet
+  if (preset == "tiny") {
+    // As the StableIDM family's tiny preset: 32x32 px, K = 4, a few channels.
+    c.image_height = c.image_width = 32;
+    c.window = 4;
+    c.head_hidden = 16;
+    c.encoder.width = 8;
+    c.baseline.anypos_channels = 8;
+    c.baseline.anypos_profile = 2;
+    c.baseline.vidar_unet_width = 4;
   }
   return c;
 }
 
 void ModelConfig::Check(const std::string& source) const {
-  Require(Contains(ModelNames(), model), source, "model", "one of " + Joined(ModelNames()),
-          "'" + model + "'");
+  const ModelInfo info = ModelInfoOf(model, source, "model");
   Require(Contains(PresetNames(), preset), source, "preset", "one of " + Joined(PresetNames()),
           "'" + preset + "'");
   // Upper bounds too: a model.json of 100000 x 100000 px (or a width of 10^9) used to end in a
@@ -204,31 +207,10 @@ void ModelConfig::Check(const std::string& source) const {
            {"baseline.vidar_unet_width", baseline.vidar_unet_width}}) {
     Require(value <= 65536, source, field, "at most 65536", ToString(value));
   }
-  const std::vector<std::string> types = {"small_cnn", "resnet", "torchscript"};
-  Require(Contains(types, encoder.type), source, "encoder.type", "one of " + Joined(types),
+  const std::optional<EncoderInfo> encoder_info = FindEncoderInfo(encoder.type);
+  Require(encoder_info.has_value(), source, "encoder.type", "one of " + Joined(EncoderTypes()),
           "'" + encoder.type + "'");
-  if (encoder.type == "small_cnn") {
-    Require(encoder.width >= 1, source, "encoder.width", ">= 1", ToString(encoder.width));
-    Require(encoder.stages >= 1 && encoder.stages <= 6, source, "encoder.stages", "1..6",
-            ToString(encoder.stages));
-    Require(encoder.channels >= 1, source, "encoder.channels", ">= 1", ToString(encoder.channels));
-  }
-  if (encoder.type == "resnet") {
-    Require(
-        encoder.depth == 18 || encoder.depth == 34 || encoder.depth == 50 || encoder.depth == 101,
-        source, "encoder.depth", "18, 34, 50 or 101", ToString(encoder.depth));
-    Require(encoder.width >= 1, source, "encoder.width", ">= 1", ToString(encoder.width));
-    Require(encoder.output_stride == 16 || encoder.output_stride == 32, source,
-            "encoder.output_stride", "16 or 32", ToString(encoder.output_stride));
-  }
-  if (encoder.type == "torchscript") {
-    Require(!encoder.path.empty(), source, "encoder.path", "a TorchScript file", "an empty path");
-    Require(encoder.channels >= 1, source, "encoder.channels", ">= 1 (C of the module's tokens)",
-            ToString(encoder.channels));
-    Require(encoder.global_channels >= 1, source, "encoder.global_channels",
-            ">= 1 (Cg of the module's global output)", ToString(encoder.global_channels));
-    Require(encoder.grid >= 0, source, "encoder.grid", ">= 0", ToString(encoder.grid));
-  }
+  if (encoder_info->check) encoder_info->check(encoder, source);
   Require(dfa.angles >= 1, source, "dfa.angles", ">= 1", ToString(dfa.angles));
   Require(dfa.channels_per_direction >= 1, source, "dfa.channels_per_direction", ">= 1",
           ToString(dfa.channels_per_direction));
@@ -263,11 +245,7 @@ void ModelConfig::Check(const std::string& source) const {
           ToString(baseline.vidar_unet_width));
   Require(baseline.vidar_sparsity_weight >= 0, source, "baseline.vidar_sparsity_weight", ">= 0",
           ToString(baseline.vidar_sparsity_weight));
-  if (model == "vidar") {
-    Require(image_height % 4 == 0 && image_width % 4 == 0, source, "image_height",
-            "sides divisible by 4 (Vidar U-Net)",
-            ToString(image_height) + "x" + ToString(image_width));
-  }
+  if (info.check) info.check(*this, source);
 }
 
 ModelConfig ModelConfigFromJson(const nlohmann::json& j, const std::string& source) {
@@ -275,8 +253,7 @@ ModelConfig ModelConfigFromJson(const nlohmann::json& j, const std::string& sour
   std::string model = "stableidm", preset = "cpu";
   root.Get("model", &model);
   root.Get("preset", &preset);
-  if (!Contains(ModelNames(), model))
-    ThrowInputError(source, "model", "one of " + Joined(ModelNames()), "'" + model + "'");
+  ModelInfoOf(model, source, "model");  // an unknown name lists the registered ones
   if (!Contains(PresetNames(), preset))
     ThrowInputError(source, "preset", "one of " + Joined(PresetNames()), "'" + preset + "'");
   ModelConfig c = MakePresetConfig(model, preset);

@@ -84,7 +84,7 @@ struct BaselineConfig {
 };
 
 struct ModelConfig {
-  /// One of ModelNames().
+  /// One of ModelNames() (a registered model, libidm/models/model_registry.h).
   std::string model = "stableidm";
   /// "cpu", "paper" or "tiny": the preset the remaining fields started from (informative after
   /// load).
@@ -109,17 +109,20 @@ struct ModelConfig {
 
   /// Throws InputError(source, field, ...) naming the first inconsistent field.
   void Check(const std::string& source = "model config") const;
-  /// True for stableidm and its ablations (they run a temporal head over K frames).
+  /// True for stableidm and its ablations (they run a temporal head over K frames): the model's
+  /// registered family is ModelFamily::kStableIdm (false for an unregistered name).
   bool IsStableIdmFamily() const;
 };
 
-/// stableidm, stableidm-no-refinement, stableidm-no-dfa, stableidm-no-tdr, stableidm-no-mask,
-/// resnet, anypos, vidar.
-const std::vector<std::string>& ModelNames();
+/// The registered models (libidm/models/model_registry.h): stableidm, stableidm-no-refinement,
+/// stableidm-no-dfa, stableidm-no-tdr, stableidm-no-mask, resnet, anypos, vidar, then any a user
+/// or a plugin registered.
+std::vector<std::string> ModelNames();
 /// "cpu", "paper", "tiny" (smoke runs: 32x32, K = 4, a few channels).
 const std::vector<std::string>& PresetNames();
 
-/// The named configuration of a model. Throws InputError for an unknown name or preset.
+/// The named configuration of a model (its registered preset function). Throws InputError for an
+/// unknown name or preset.
 ModelConfig MakePresetConfig(const std::string& model, const std::string& preset = "cpu");
 
 /// Reads a config: {"model": name, "preset": "cpu"|"paper", ...overrides}. Fields not given keep

@@ -24,6 +24,7 @@
 #include "geometry/output_lock.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/model_factory.h"
+#include "libidm/models/plugins.h"
 #include "libidm/run.h"
 #include "libidm/torch_runtime.h"
 #include "libidm/train/checkpoint.h"
@@ -311,6 +312,10 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                        {"val_windows", val_data.NumWindows()},
                        {"steps_per_epoch", steps_per_epoch}};
     if (cache) train_json["feature_cache"] = cache->stats().dir;
+    // The plugins this process loaded (libidm/models/plugins.h): eval / annotate of the run
+    // without them name the file. Absent for a run without plugins (train.json as before).
+    const std::vector<PluginRecord> plugins = LoadedPlugins();
+    if (!plugins.empty()) train_json["plugins"] = PluginsToJson(plugins);
     WriteJsonFile(train_path, train_json);
     // model.json last: it marks the folder as a run.
     WriteJsonFile(model_path, ModelConfigToJson(model_config));

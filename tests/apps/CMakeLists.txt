@@ -8,3 +8,11 @@ idm_add_test(NAME cli_reliability SRCS cli_reliability_test.cpp cli_kill_test.cp
   DEPS idm::cli ${OpenCV_LIBS} LABELS reliability TIMEOUT 600)
 target_compile_definitions(test_cli_reliability PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli_reliability idm)
+
+# --plugin through the executable: train with the test plugin (tests/libidm/plugin/), eval with
+# and without it, idm models.
+idm_add_test(NAME cli_plugin SRCS cli_plugin_test.cpp DEPS nlohmann_json::nlohmann_json)
+target_include_directories(test_cli_plugin PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_cli_plugin PRIVATE IDM_EXE="$<TARGET_FILE:idm>"
+  IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>")
+add_dependencies(test_cli_plugin idm idm_test_plugin)

@@ -30,3 +30,23 @@ idm_add_test(NAME learning TIMEOUT 900
   DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 target_compile_options(test_learning PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_learning REUSE_FROM test_libidm)
+
+# Plugins (libidm/models/plugins.h, docs/EXTENDING.md). The test plugin is a MODULE library that
+# includes idm headers and links libtorch only, no idm library: its idm symbols resolve against the
+# host (ENABLE_EXPORTS), so host and plugin share one registry. The second library has no entry
+# point (the loader's error).
+add_library(idm_test_plugin MODULE plugin/test_plugin.cpp)
+target_include_directories(idm_test_plugin PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(idm_test_plugin PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+target_compile_options(idm_test_plugin PRIVATE ${TORCH_CXX_FLAGS})
+add_library(idm_test_no_entry_plugin MODULE plugin/no_entry.cpp)
+# The model / encoder registry, a model registered in C++, and the test plugin loaded in-process.
+idm_add_test(NAME registry
+  SRCS registry_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_registry PRIVATE ${TORCH_CXX_FLAGS})
+set_target_properties(test_registry PROPERTIES ENABLE_EXPORTS ON)
+target_compile_definitions(test_registry PRIVATE
+  IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>"
+  IDM_TEST_NO_ENTRY_PLUGIN="$<TARGET_FILE:idm_test_no_entry_plugin>")
+add_dependencies(test_registry idm_test_plugin idm_test_no_entry_plugin)
