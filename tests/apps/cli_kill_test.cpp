@@ -35,6 +35,7 @@ using idm::testing::FilesUnder;
 using idm::testing::Idm;
 using idm::testing::IsTempName;
 using idm::testing::ReadAll;
+using idm::testing::SnapshotTree;
 using idm::testing::TempDir;
 
 /// `idm args` started in the background (stdout + stderr to a log), its pid kept.
@@ -189,9 +190,11 @@ TEST(CliKill, TrainResumedAfterSigkillEqualsAnUninterruptedRun) {
     EXPECT_TRUE(fs::exists(killed + "/" + ptr["dir"].get<std::string>() + "/" + f)) << f;
   }
   // A rerun without --resume is refused and changes nothing.
+  const auto killed_before = SnapshotTree(killed);
   r = Idm(train(killed, steps));
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, "--resume")) << r.out;
+  EXPECT_EQ(SnapshotTree(killed), killed_before);
 
   r = Idm(train(killed, steps) + " --resume");
   ASSERT_EQ(r.code, 0) << r.out;

@@ -1058,6 +1058,9 @@ TEST_F(CliReliability, OutputsInsideAnInputDatasetAreRefused) {
     const CmdResult r = Idm(cmd);
     EXPECT_EQ(r.code, 1) << cmd << "\n" << r.out;
     EXPECT_TRUE(Contains(r.out, "an output folder outside the input")) << cmd << "\n" << r.out;
+    // The message names the input it would have written into (as resolved: the real path).
+    EXPECT_TRUE(Contains(r.out, fs::weakly_canonical(data).filename().string())) << cmd << "\n"
+                                                                                 << r.out;
   }
   EXPECT_EQ(SnapshotTree(data), before);
 }
@@ -1100,8 +1103,10 @@ TEST_F(CliReliability, ResumeNamesTheFieldAndTheFileThatDiffer) {
                             "--split '' --threads 1 --workers 1 --device cpu --out " +
                             run;
   ASSERT_EQ(Idm(train).code, 0);
+  const auto run_before = SnapshotTree(run);
   CmdResult r = Idm(train + " --resume --lr 0.5");
   EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(SnapshotTree(run), run_before);  // refused before it wrote anything
   EXPECT_TRUE(Contains(r.out, "train.json: /lr")) << r.out;
   EXPECT_TRUE(Contains(r.out, "(0.001)")) << r.out;
   EXPECT_TRUE(Contains(r.out, "found 0.5")) << r.out;
@@ -1111,8 +1116,10 @@ TEST_F(CliReliability, ResumeNamesTheFieldAndTheFileThatDiffer) {
   WriteAll(run + "/checkpoint.json", R"({"step": 2, "dir": "checkpoints/step-00000002"})");
   ASSERT_TRUE(fs::exists(run + "/checkpoints/step-00000002/rng.pt"));
   fs::remove(run + "/checkpoints/step-00000002/rng.pt");
+  const auto rng_before = SnapshotTree(run);
   r = Idm(train + " --resume");
   EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(SnapshotTree(run), rng_before);
   EXPECT_TRUE(Contains(r.out, "step-00000002/rng.pt")) << r.out;
   EXPECT_TRUE(Contains(r.out, "missing")) << r.out;
   EXPECT_FALSE(Contains(r.out, "optimizer.pt")) << r.out;

@@ -14,6 +14,7 @@ namespace fs = std::filesystem;
 using idm::testing::CmdResult;
 using idm::testing::Contains;
 using idm::testing::Idm;
+using idm::testing::SnapshotTree;
 
 // A tiny StableIDM so the run takes seconds.
 const char* kTinyModel = R"({"model": "stableidm", "image_height": 32, "image_width": 32,
@@ -40,9 +41,12 @@ TEST(CliTrain, SynthTrainEvalAnnotate) {
     EXPECT_TRUE(fs::exists(d + "/run/" + std::string(f))) << f;
   }
   // Rerun without --resume: refused, the run is untouched.
+  const auto run_before = SnapshotTree(d + "/run");
   r = Idm(train);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, "--resume")) << r.out;
+  EXPECT_TRUE(Contains(r.out, d + "/run")) << r.out;
+  EXPECT_EQ(SnapshotTree(d + "/run"), run_before);
   r = Idm(train + " --resume");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(Contains(r.out, "already complete")) << r.out;

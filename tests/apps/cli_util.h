@@ -95,10 +95,15 @@ inline std::string ReadAll(const std::string& path) {
   return ss.str();
 }
 
-/// Every regular file under `dir` with its bytes (to assert that a refused job changed nothing).
+/// Every regular file under `dir` with its bytes (to assert that a refused job changed nothing),
+/// except the output lock's record `.idm.lock` (which job held the folder last: every job that
+/// takes the lock rewrites it, including one refused afterwards).
 inline std::map<std::string, std::string> SnapshotTree(const std::string& dir) {
   std::map<std::string, std::string> out;
-  for (const std::string& rel : FilesUnder(dir)) out[rel] = ReadAll(dir + "/" + rel);
+  for (const std::string& rel : FilesUnder(dir)) {
+    if (std::filesystem::path(rel).filename() == ".idm.lock") continue;
+    out[rel] = ReadAll(dir + "/" + rel);
+  }
   return out;
 }
 
