@@ -62,6 +62,21 @@ TEST(ModelRegistry, BuiltinsInTheirOrderWithTheirRows) {
   EXPECT_EQ(j["table1"]["methods"].size(), 4u);
 }
 
+// The presets moved from one if-chain into the registry's preset functions: every built-in
+// model x preset is still the config it was (tests/libidm/data/model_presets.json, written from
+// ModelConfigToJson before the move; update it only when a preset changes on purpose).
+TEST(ModelRegistry, BuiltinPresetsUnchanged) {
+  const json golden =
+      ReadJsonFile(std::string(IDM_SOURCE_DIR) + "/tests/libidm/data/model_presets.json");
+  ASSERT_EQ(golden.size(), 8u);
+  for (const auto& [model, presets] : golden.items()) {
+    for (const auto& [preset, config] : presets.items()) {
+      SCOPED_TRACE(model + "/" + preset);
+      EXPECT_EQ(ModelConfigToJson(MakePresetConfig(model, preset)), config);
+    }
+  }
+}
+
 TEST(ModelRegistry, UnknownNamesListTheRegisteredOnes) {
   try {
     MakePresetConfig("no-such-model");
