@@ -123,8 +123,8 @@ Figure DfaOrientationFigure(const EvalInput& eval, const std::string& data, cons
 /// ground-truth trajectories per method: per episode run of >= 4 consecutive frames and action
 /// dimension, at the episode's fps; mean and SD over those (non-finite values, motionless
 /// dimensions, left out). One block, a row per method. `fps_source` names where the fps came from
-/// (caption). `progress`: per episode. MeasureSmoothness throws InputError for an episode at
-/// 10 fps or less (its jitter cut-off of 5 Hz must lie below fs / 2), as `idm figures` always did.
+/// (caption). `progress`: per episode. Any fps > 0 works (the jitter, which the figure does not
+/// show, is measured below min(5 Hz, 0.4 fs)).
 Figure SmoothnessFigure(const std::vector<EvalInput>& evals, const FpsMap& fps,
                         const std::string& fps_source, const FiguresProgress& progress = {});
 

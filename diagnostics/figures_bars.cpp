@@ -115,7 +115,11 @@ Figure SmoothnessFigure(const std::vector<EvalInput>& evals, const FpsMap& fps,
             for (int d = 0; d < D; ++d) {
               Eigen::VectorXd x(z - a);
               for (int64_t r = a; r < z; ++r) x[r - a] = v[r * D + d];
-              const Smoothness sm = MeasureSmoothness(x, fs);
+              // The figure shows no jitter: its cut-off only has to be valid (below fs / 2),
+              // so that episodes at 10 fps or less are measured too.
+              SmoothnessOptions so;
+              so.jitter_cutoff_hz = std::min(so.jitter_cutoff_hz, 0.4 * fs);
+              const Smoothness sm = MeasureSmoothness(x, fs, so);
               sparc[src].Add(sm.sparc);
               ldlj[src].Add(sm.ldlj);
             }

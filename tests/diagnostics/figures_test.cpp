@@ -206,6 +206,21 @@ TEST(DiagnosticsFigures, SmoothnessPerMethodPredictedAndTrue) {
   EXPECT_TRUE(Contains(f.spec.body, "'predicted'"));
 }
 
+TEST(DiagnosticsFigures, SmoothnessOfLowFrameRateEpisodes) {
+  // 10 fps and below (LeRobot datasets often have 10): the default jitter cut-off of 5 Hz is not
+  // below fs / 2, but the figure does not show jitter, so such episodes are measured too.
+  const std::vector<EvalInput> evals = TwoMethods();
+  for (const double fps : {10.0, 5.0}) {
+    idm::diagnostics::FpsMap fpsmap = {{{"pick", "0"}, fps}, {{"place", "1"}, fps}};
+    const Figure f = idm::diagnostics::SmoothnessFigure(evals, fpsmap, "test fps");
+    ASSERT_EQ(f.spec.blocks[0].rows.size(), 2u) << fps;
+    for (const auto& row : f.spec.blocks[0].rows) {
+      EXPECT_TRUE(std::isfinite(row[1])) << fps;
+      EXPECT_NEAR(row[1], row[3], 1e-6) << fps;
+    }
+  }
+}
+
 TEST(DiagnosticsFigures, TrajectoriesOfTheChosenEpisode) {
   std::vector<EvalInput> evals = TwoMethods();
   // Default: the episode with the most heavy frames (pick/0: 5 against 3).
