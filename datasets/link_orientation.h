@@ -29,6 +29,7 @@
 #include "geometry/action_layout.h"
 #include "geometry/orientation_stats.h"
 #include "geometry/robot_model.h"
+#include "geometry/truncation.h"
 
 namespace idm {
 
@@ -77,7 +78,8 @@ BinnedOrientation BinOrientations(const std::vector<double>& angles_deg,
 
 struct OrientOptions {
   DatasetOptions dataset;
-  double heavy_threshold = 0.15;   ///< occupancy <= this: heavy (as datasets/metrics.h)
+  double heavy_threshold =
+      kHeavyOccupancyThreshold;    ///< occupancy <= this: heavy (as datasets/metrics.h)
   int min_pixels = 10;             ///< smallest mask segment [px]
   std::string mask_kind = "auto";  ///< "auto", "ids" (link-ID) or "binary"
   /// Mask segments of link-ID masks: "links" (one per arm link) or "arms" (one per arm: the

@@ -25,6 +25,7 @@
 #include "datasets/mask_values.h"
 #include "geometry/action_layout.h"
 #include "geometry/robot_model.h"
+#include "geometry/truncation.h"
 
 namespace cv {
 class Mat;
@@ -55,7 +56,7 @@ std::vector<uint8_t> ArmSideOfLinks(const RobotModel& model, const ActionLayout&
 struct MaskOccupancyOptions {
   MaskKind kind = MaskKind::kBinary;
   ArmSideTable sides{};  ///< kLinkIds only
-  double heavy_threshold = 0.15;
+  double heavy_threshold = kHeavyOccupancyThreshold;
 };
 
 struct MaskOccupancy {

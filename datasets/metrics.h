@@ -29,6 +29,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "datasets/predictions.h"
+#include "geometry/truncation.h"
 
 namespace idm {
 
@@ -37,7 +38,7 @@ inline constexpr int kMetricsFormatVersion = 2;
 struct MetricsOptions {
   double joint_tol_rad = 0.1;
   double gripper_tol = 0.5;
-  double heavy_threshold = 0.15;  ///< occupancy <= this is heavy truncation
+  double heavy_threshold = kHeavyOccupancyThreshold;  ///< occupancy <= this is heavy truncation
   /// Dimensions that are grippers (0-based); the 16-dim layout's 7 and 15 by default.
   std::vector<int> gripper_dims = {7, 15};
   void Check() const;

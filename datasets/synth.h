@@ -34,6 +34,7 @@
 #include <opencv2/core.hpp>
 
 #include "datasets/episode.h"
+#include "geometry/truncation.h"
 
 namespace idm {
 
@@ -57,7 +58,8 @@ struct SynthOptions {
   double fps = 15;                    ///< (0, 240]
   double eval_fraction = 0.2;         ///< share of episodes in the eval split, [0, 1]
   double corrupt_fraction = 0.2;      ///< share of episodes with corrupted mask frames, [0, 1]
-  double heavy_threshold = 0.15;      ///< occupancy at or below which a frame is heavily truncated
+  double heavy_threshold =
+      kHeavyOccupancyThreshold;  ///< occupancy at or below which a frame is heavily truncated
   /// Video codec. mp4v (MPEG-4 part 2) by default: byte-reproducible. avc1 (H.264 through
   /// OpenCV's FFmpeg / x264) is 4x smaller but its bytes differ from run to run even for
   /// identical frames, which breaks "same seed, same bytes" for the videos.
@@ -88,7 +90,7 @@ struct OccupancyHistogram {
   std::vector<double> edges;    ///< bins + 1 edges
   std::vector<int64_t> counts;  ///< per bin
   int64_t frames = 0, heavy_frames = 0;
-  double heavy_threshold = 0.15;
+  double heavy_threshold = kHeavyOccupancyThreshold;
   double min = 0, max = 0, mean = 0, p05 = 0, p50 = 0, p95 = 0;
   double HeavyFraction() const {
     return frames > 0 ? static_cast<double>(heavy_frames) / frames : 0;

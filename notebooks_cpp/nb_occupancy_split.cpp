@@ -27,6 +27,7 @@
 #include "datasets/synth.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
+#include "geometry/truncation.h"
 #include "notebooks_cpp/notebook_util.h"
 
 using namespace idm;
@@ -47,7 +48,7 @@ int main(int argc, char** argv) {
   Flags flags;
   AddFlags(app, &flags, "notebook_out/occupancy_split");
   std::string robot_spec = "builtin";
-  double heavy_threshold = 0.15;
+  double heavy_threshold = kHeavyOccupancyThreshold;
   app.add_option("--robot", robot_spec, "robot of link-ID masks: builtin or a URDF path")
       ->capture_default_str();
   app.add_option("--heavy-threshold", heavy_threshold,

@@ -22,6 +22,8 @@
 #include <nlohmann/json_fwd.hpp>
 #include <opencv2/core.hpp>
 
+#include "geometry/truncation.h"
+
 namespace idm::viz {
 
 /// Metrics of one subset of frames (datasets/metrics.h SubsetMetrics without the per-dim arrays).
@@ -80,7 +82,7 @@ struct ReportInput {
   std::vector<ReportMethod> methods;
   std::vector<ReportFigure> figures;
   std::vector<ReportCase> cases;
-  double heavy_threshold = 0.15;
+  double heavy_threshold = kHeavyOccupancyThreshold;
   int window = 15;                 ///< trajectory half-width [frames]
   std::string image_kind;          ///< how `image` was made (shown on cases.html)
   std::string orientation_note;    ///< why orientation is missing, "" when present

@@ -16,6 +16,7 @@
 #include "datasets/episode.h"
 #include "datasets/synth.h"
 #include "geometry/error.h"
+#include "geometry/truncation.h"
 
 namespace idm::cli {
 namespace {
@@ -55,7 +56,7 @@ int RunDatasetInfo(int argc, char** argv) {
                argv[0]);
   DatasetFlags flags;
   flags.Add(app);
-  double heavy = 0.15;
+  double heavy = kHeavyOccupancyThreshold;
   bool as_json = false;
   app.add_option("--heavy-threshold", heavy, "occupancy at or below which a frame is heavy")
       ->check(CLI::Range(0.0, 1.0))

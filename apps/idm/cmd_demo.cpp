@@ -20,6 +20,7 @@
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "geometry/truncation.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/eval/reference.h"
 #include "libidm/models/model_factory.h"
@@ -132,7 +133,7 @@ int RunDemo(int argc, char** argv) {
       argv[0]);
   std::string out = "demo_out", size = "640x480", pose = "home", data_size = "64x64";
   std::string model = "stableidm";
-  double heavy_threshold = 0.15, epochs = 6;
+  double heavy_threshold = kHeavyOccupancyThreshold, epochs = 6;
   int episodes = 200, pretrain_epochs = 3, steps = 0, threads = 0;
   bool render_only = false, quick = false;
   app.add_option("--out", out, "output folder (a rerun resumes there)")->capture_default_str();

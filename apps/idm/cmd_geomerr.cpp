@@ -27,6 +27,7 @@
 #include "geometry/error.h"
 #include "geometry/io.h"
 #include "geometry/mesh_compare.h"
+#include "geometry/truncation.h"
 
 namespace idm::cli {
 namespace {
@@ -87,7 +88,7 @@ int RunGeomerr(int argc, char** argv) {
       "per-episode swept-volume IoU (geomerr_frames.csv, geomerr_episodes.csv, summary.json)",
       argv[0]);
   std::string data, pred, out;
-  double voxel = 0.01, heavy_threshold = 0.15, bound_mm = 0.1;
+  double voxel = 0.01, heavy_threshold = kHeavyOccupancyThreshold, bound_mm = 0.1;
   int hausdorff_every = 5, max_triangles = 5000;
   RobotFlags robot;
   app.add_option("--data", data, "dataset root the predictions were made on")->required();

@@ -27,6 +27,7 @@
 #include "geometry/builtin_robot.h"
 #include "geometry/error.h"
 #include "geometry/io.h"
+#include "geometry/truncation.h"
 #include "viz/renderer.h"
 
 namespace idm::cli {
@@ -81,7 +82,7 @@ int RunOccupancy(int argc, char** argv) {
   std::string data, out, split, mask_kind = "auto";
   DatasetOptions options;
   options.require_video = false;
-  double heavy = 0.15;
+  double heavy = kHeavyOccupancyThreshold;
   bool no_geometry = false;
   GeometricTruncationOptions geo_options;
   RobotFlags robot;
