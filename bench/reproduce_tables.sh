@@ -66,8 +66,6 @@ while [[ $# -gt 0 ]]; do
   shift
 done
 
-MODELS=(resnet anypos vidar stableidm stableidm-no-refinement stableidm-no-dfa stableidm-no-tdr
-        stableidm-no-mask)
 if [[ $QUICK == 1 ]]; then
   MODE=quick
   OUT=${OUT:-out/reproduce-quick}
@@ -121,6 +119,9 @@ if [[ -z $IDM || -z $WRITER ]]; then
   IDM=${IDM:-$BUILD/bin/idm}
   WRITER=${WRITER:-$BUILD/bin/reproduce_results}
 fi
+# Table 1's methods, in its order, from the model registry (libidm/models/model_registry.h).
+mapfile -t MODELS < <("$IDM" models --table1)
+((${#MODELS[@]})) || { echo "reproduce_tables.sh: '$IDM models --table1' listed no models" >&2; exit 1; }
 if [[ $CLEAN == 1 && -d $OUT ]]; then
   if [[ ! -f $OUT/.reproduce_tables ]]; then
     echo "--clean: $OUT was not written by reproduce_tables.sh (no .reproduce_tables marker); not removing it" >&2

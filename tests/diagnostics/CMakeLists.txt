@@ -1,6 +1,6 @@
 # diagnostics/: the figure builders and MakeFigures in-process (no torch; MakeFigures needs
 # gnuplot), and `idm figures` against the library (runs the executable).
-idm_add_test(NAME diagnostics SRCS figures_test.cpp make_figures_test.cpp
+idm_add_test(NAME diagnostics SRCS figures_test.cpp make_figures_test.cpp own_figure_test.cpp
   DEPS idm::diagnostics TORCH_FREE)
 idm_add_test(NAME diagnostics_cli SRCS cli_parity_test.cpp DEPS idm::diagnostics)
 target_compile_definitions(test_diagnostics_cli PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
