@@ -21,11 +21,7 @@ nlohmann::json NumberOrNull(double v) {
   return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
 }
 
-Eigen::VectorXd BaseConfiguration(const RobotModel& model) {
-  const std::vector<std::string> names = NamedPoseNames(model);
-  if (std::find(names.begin(), names.end(), "home") != names.end()) return NamedPose(model, "home");
-  return model.NeutralQ();
-}
+Eigen::VectorXd BaseConfiguration(const RobotModel& model) { return DefaultBasePose(model); }
 
 // Statistics of one subset of frames for one estimate (mask or kinematics).
 struct EstimateStats {

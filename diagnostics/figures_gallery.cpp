@@ -115,12 +115,7 @@ Gallery GalleryFigure(const EvalInput& ev, const std::string& data, const RobotM
   std::map<int64_t, cv::Mat> tile_of;
   int overlays = 0, plain = 0;
   const ActionLayout layout = DetectActionLayout(model);
-  Eigen::VectorXd q_base;
-  {
-    const std::vector<std::string> names = NamedPoseNames(model);
-    q_base = NamedPose(
-        model, std::find(names.begin(), names.end(), "home") != names.end() ? "home" : "zero");
-  }
+  const Eigen::VectorXd q_base = DefaultBasePose(model);
   const std::vector<int> arm_links = viz::ArmLinks(model, layout);
   KinematicsData gt_data(model), pred_data(model);
   viz::OverlayOptions oo;

@@ -695,6 +695,14 @@ std::vector<std::string> NamedPoseNames(const RobotModel& model) {
   return names;
 }
 
+std::string DefaultBasePoseName(const RobotModel& model) {
+  return HasG1Arms(model) ? "home" : "zero";
+}
+
+Eigen::VectorXd DefaultBasePose(const RobotModel& model) {
+  return NamedPose(model, DefaultBasePoseName(model));
+}
+
 Eigen::VectorXd NamedPose(const RobotModel& model, const std::string& name) {
   if (name == "zero") return model.NeutralQ();
   if (name == "home" && HasG1Arms(model)) {

@@ -41,6 +41,12 @@ Camera BuiltinHeadCamera(int width = 640, int height = 480);
 Eigen::VectorXd NamedPose(const RobotModel& model, const std::string& name);
 std::vector<std::string> NamedPoseNames(const RobotModel& model);
 
+/// The pose the joints a 16-dim action does not set (waist, head, ...) take when an action is
+/// drawn, rendered or compared: "home" for robots that have it, else "zero". Its name, and the
+/// configuration (NamedPose of that name).
+std::string DefaultBasePoseName(const RobotModel& model);
+Eigen::VectorXd DefaultBasePose(const RobotModel& model);
+
 /// Parses "name" (a named pose) or a comma-separated list of num_q numbers, or of 16 action
 /// values when `allow_action` and the robot has an action layout.
 Eigen::VectorXd ParseConfiguration(const RobotModel& model, const std::string& text);

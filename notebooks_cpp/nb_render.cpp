@@ -77,10 +77,7 @@ int main(int argc, char** argv) {
 
     const RobotModel robot = LoadRobot(robot_spec);
     const ActionLayout layout = DetectActionLayout(robot);
-    const std::vector<std::string> poses = NamedPoseNames(robot);
-    const Eigen::VectorXd q_base = std::find(poses.begin(), poses.end(), "home") != poses.end()
-                                       ? NamedPose(robot, "home")
-                                       : robot.NeutralQ();
+    const Eigen::VectorXd q_base = DefaultBasePose(robot);
     KinematicsData gt_data(robot), pred_data(robot);
     const Eigen::VectorXd gt_a =
         Eigen::Map<const Eigen::VectorXf>(p.gt.data() + row * D, D).cast<double>();

@@ -73,11 +73,7 @@ struct Columns {
   }
 };
 
-Eigen::VectorXd BaseConfiguration(const RobotModel& model) {
-  const std::vector<std::string> names = NamedPoseNames(model);
-  if (std::find(names.begin(), names.end(), "home") != names.end()) return NamedPose(model, "home");
-  return model.NeutralQ();
-}
+Eigen::VectorXd BaseConfiguration(const RobotModel& model) { return DefaultBasePose(model); }
 
 }  // namespace
 

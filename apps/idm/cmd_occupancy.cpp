@@ -129,10 +129,7 @@ int RunOccupancy(int argc, char** argv) {
     Eigen::VectorXd q_base;
     if (!no_geometry) {
       geometry = std::make_unique<GeometricTruncation>(*model, link_side, geo_options);
-      const std::vector<std::string> poses = NamedPoseNames(*model);
-      q_base = std::find(poses.begin(), poses.end(), "home") != poses.end()
-                   ? NamedPose(*model, "home")
-                   : model->NeutralQ();
+      q_base = DefaultBasePose(*model);
     }
 
     std::vector<EpisodeRef> refs;

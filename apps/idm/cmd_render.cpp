@@ -292,9 +292,7 @@ int RunRender(int argc, char** argv) {
     if (!f.base_pose.empty()) {
       q_base = ParseConfiguration(model, f.base_pose);
     } else {
-      const std::vector<std::string> names = NamedPoseNames(model);
-      const bool has_home = std::find(names.begin(), names.end(), "home") != names.end();
-      q_base = NamedPose(model, has_home ? "home" : "zero");
+      q_base = DefaultBasePose(model);
     }
     const std::vector<int> arm_links = viz::ArmLinks(model, layout);
     KinematicsData gt_data(model), pred_data(model);

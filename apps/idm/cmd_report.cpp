@@ -374,10 +374,7 @@ int RunReport(int argc, char** argv) {
       std::vector<int> arm_links;
       if (renderer) {
         layout = DetectActionLayout(*model);
-        const std::vector<std::string> pose_names = NamedPoseNames(*model);
-        const bool has_home =
-            std::find(pose_names.begin(), pose_names.end(), "home") != pose_names.end();
-        q_base = NamedPose(*model, has_home ? "home" : "zero");
+        q_base = DefaultBasePose(*model);
         arm_links = viz::ArmLinks(*model, layout);
       }
       for (size_t i : idx) {

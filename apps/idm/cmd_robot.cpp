@@ -192,10 +192,7 @@ int RunRobotRender(int argc, char** argv) {
       }
     }
     const RobotModel model = flags.Load();
-    if (pose.empty()) {
-      const auto names = NamedPoseNames(model);
-      pose = std::find(names.begin(), names.end(), "home") != names.end() ? "home" : "zero";
-    }
+    if (pose.empty()) pose = DefaultBasePoseName(model);
     KinematicsData data(model);
     ForwardKinematics(model, PoseFlag(model, pose), &data);
     const Camera camera = MakeCamera(camera_spec, model, data, width, height);

@@ -49,8 +49,8 @@ idm::viz::FigureSpec PerDimensionError(const std::vector<EvalInput>& evals) {
   std::ostringstream s;
   s << "set xlabel 'action dimension'; set ylabel 'mean |pred - GT|'\nplot ";
   for (size_t i = 0; i < evals.size(); ++i) {
-    s << (i ? ", " : "") << "datafile using 1:" << i + 2 << " with linespoints lc rgb '"
-      << idm::viz::PaletteColour(i) << "' title '" << evals[i].label << "'";
+    s << (i ? ", " : "") << "datafile using 1:" << i + 2 << " with linespoints lc rgb "
+      << idm::viz::PaletteColour(i) << " title '" << evals[i].label << "'";
   }
   f.body = s.str() + "\n";
   return f;

@@ -382,6 +382,9 @@ TEST(BuiltinRobot, NamedPoses) {
   const RobotModel& m = Builtin();
   EXPECT_EQ(NamedPoseNames(m), (std::vector<std::string>{"zero", "home"}));
   EXPECT_TRUE(NamedPose(m, "zero").isApprox(m.NeutralQ()));
+  // The base pose of the joints an action does not set: home where the robot has it.
+  EXPECT_EQ(DefaultBasePoseName(m), "home");
+  EXPECT_TRUE(DefaultBasePose(m).isApprox(Home()));
   const Eigen::VectorXd home = Home();
   ASSERT_EQ(home.size(), m.num_q());
   EXPECT_TRUE(home.isApprox(m.ClampQ(home)));

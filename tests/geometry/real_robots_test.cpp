@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "geometry/action_layout.h"
+#include "geometry/builtin_robot.h"
 #include "geometry/error.h"
 #include "geometry/kinematics.h"
 #include "geometry/robot_model.h"
@@ -130,6 +131,9 @@ TEST(FrankaPanda, LoadsPosesAndMapsToTheLeftArm) {
   const ActionLayout layout = DetectActionLayout(m);
   EXPECT_EQ(layout.name, "franka_panda");
   EXPECT_TRUE(layout.right.joints.empty());
+  // No "home" pose: the base pose of the joints an action does not set is "zero".
+  EXPECT_EQ(DefaultBasePoseName(m), "zero");
+  EXPECT_TRUE(DefaultBasePose(m).isApprox(m.NeutralQ()));
   KinematicsData data(m);
   ForwardKinematics(m, Eigen::VectorXd::Zero(m.num_q()), &data);
   // Zero pose: the flange is above the base, about 1 m up (0.333 + 0.316 + 0.384 - 0.107 ...).
