@@ -59,6 +59,26 @@ int Predictions::FindEpisode(const std::string& task, const std::string& id) con
   return -1;
 }
 
+std::vector<std::pair<int64_t, int64_t>> Predictions::FrameRuns(int e) const {
+  const auto [begin, end] = EpisodeRows(e);
+  std::vector<std::pair<int64_t, int64_t>> runs;
+  for (int64_t a = begin; a < end;) {
+    int64_t z = a + 1;
+    while (z < end && frame[z] == frame[z - 1] + 1) ++z;
+    runs.emplace_back(a, z);
+    a = z;
+  }
+  return runs;
+}
+
+double Predictions::RowL1(int64_t r) const {
+  double s = 0;
+  for (int d = 0; d < action_dim; ++d) {
+    s += std::abs(pred[r * action_dim + d] - gt[r * action_dim + d]);  // float difference
+  }
+  return s;
+}
+
 std::pair<int64_t, int64_t> Predictions::EpisodeRows(int e) const {
   int64_t begin = -1, end = -1;
   for (int64_t r = 0; r < NumFrames(); ++r) {

@@ -59,6 +59,12 @@ struct Predictions {
   int FindEpisode(const std::string& task, const std::string& id) const;
   /// Row range [begin, end) of episode e (rows are grouped by episode).
   std::pair<int64_t, int64_t> EpisodeRows(int e) const;
+  /// Row ranges [begin, end) of episode e's runs of consecutive frames (frame[r] ==
+  /// frame[r - 1] + 1), in order: the trajectories that a gap would break (smoothness).
+  std::vector<std::pair<int64_t, int64_t>> FrameRuns(int e) const;
+  /// Sum over the action dimensions of |pred - gt| of row r: the per-frame distance whose mean
+  /// is datasets/metrics.h's L1. Meaningless where has_gt[r] is 0.
+  double RowL1(int64_t r) const;
 
   /// Throws InputError(source, field, expected, found) when sizes disagree, an episode index is
   /// out of range, rows are not grouped by episode with ascending frames, a weight row does not

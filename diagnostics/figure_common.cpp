@@ -51,13 +51,6 @@ std::vector<std::string> MethodNotes(const std::vector<EvalInput>& evals) {
   return notes;
 }
 
-double RowL1(const Predictions& p, int64_t r) {
-  const int D = p.action_dim;
-  double s = 0;
-  for (int d = 0; d < D; ++d) s += std::abs(p.pred[r * D + d] - p.gt[r * D + d]);
-  return s;
-}
-
 int BinOf(double occupancy, double width, int bins) {
   const double v = std::clamp(occupancy, 0.0, 1.0);
   return std::min(bins - 1, static_cast<int>(v / width + 1e-9));

@@ -32,9 +32,6 @@ double MaxAbs(const viz::DataBlock& b, const std::vector<std::pair<int, int>>& c
 /// "method i = label (dir)" for every eval (the notes of per-method blocks).
 std::vector<std::string> MethodNotes(const std::vector<EvalInput>& evals);
 
-/// Summed |pred - gt| of row r.
-double RowL1(const Predictions& p, int64_t r);
-
 /// Occupancy bin of a value: [k w, (k+1) w), the last bin including 1.
 int BinOf(double occupancy, double width, int bins);
 

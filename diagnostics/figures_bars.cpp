@@ -102,11 +102,7 @@ Figure SmoothnessFigure(const std::vector<EvalInput>& evals, const FpsMap& fps,
     Stats sparc[2], ldlj[2];  // 0 pred, 1 gt
     for (int e = 0; e < p.NumEpisodes(); ++e) {
       const double fs = FpsOf(fps, p, e);
-      const auto [begin, end] = p.EpisodeRows(e);
-      int64_t a = begin;
-      while (a < end) {  // runs of consecutive frames
-        int64_t z = a + 1;
-        while (z < end && p.frame[z] == p.frame[z - 1] + 1) ++z;
+      for (const auto& [a, z] : p.FrameRuns(e)) {  // runs of consecutive frames
         if (z - a >= 4) {
           bool all_gt = true;
           for (int64_t r = a; r < z; ++r) all_gt = all_gt && p.has_gt[r];
@@ -125,7 +121,6 @@ Figure SmoothnessFigure(const std::vector<EvalInput>& evals, const FpsMap& fps,
             }
           }
         }
-        a = z;
       }
       bar.Advance();
     }

@@ -104,7 +104,7 @@ Gallery GalleryFigure(const EvalInput& ev, const std::string& data, const RobotM
     return g;
   }
   std::vector<double> l1(static_cast<size_t>(p.NumFrames()), 0.0);
-  for (int64_t r : heavy) l1[r] = RowL1(p, r);
+  for (int64_t r : heavy) l1[r] = p.RowL1(r);
   std::stable_sort(heavy.begin(), heavy.end(), [&](int64_t a, int64_t b) { return l1[a] > l1[b]; });
   if (static_cast<int>(heavy.size()) > go.count) heavy.resize(go.count);
   CheckPredictionsAgainstDataset(p, ev.pred_path, data);

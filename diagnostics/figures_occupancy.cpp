@@ -107,7 +107,7 @@ Figure ErrorVsOccupancyFigure(const std::vector<EvalInput>& evals, double width)
     for (int64_t r = 0; r < p.NumFrames(); ++r) {
       if (!p.has_gt[r]) continue;
       const int k = BinOf(p.occupancy[r], width, bins);
-      per[i][k].Add(RowL1(p, r));
+      per[i][k].Add(p.RowL1(r));
       last = std::max(last, k);
     }
   }

@@ -63,14 +63,6 @@ struct Pick {
   bool heavy = false;
 };
 
-double RowL1(const Predictions& p, int64_t r) {
-  double s = 0;
-  for (int d = 0; d < p.action_dim; ++d) {
-    s += std::abs(p.pred[r * p.action_dim + d] - p.gt[r * p.action_dim + d]);
-  }
-  return s;
-}
-
 /// The `count` rows of `candidates` (sorted by error, largest first) whose frames are at least
 /// `gap` frames from every row already picked in the same episode.
 std::vector<Pick> PickSeparated(std::vector<Pick> candidates, const Predictions& p, int count,
@@ -314,7 +306,7 @@ int RunReport(int argc, char** argv) {
       std::vector<Pick> heavy, light;
       for (int64_t r = 0; r < p.NumFrames(); ++r) {
         if (!p.has_gt[r]) continue;
-        Pick c{static_cast<int>(mi), r, RowL1(p, r), p.occupancy[r] <= thr};
+        Pick c{static_cast<int>(mi), r, p.RowL1(r), p.occupancy[r] <= thr};
         (c.heavy ? heavy : light).push_back(c);
       }
       for (const Pick& c : PickSeparated(heavy, p, f.worst, gap)) picks.push_back(c);

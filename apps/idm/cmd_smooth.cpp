@@ -207,7 +207,6 @@ int RunSmooth(int argc, char** argv) {
       }
       const int D = p.action_dim;
       for (int e = 0; e < p.NumEpisodes(); ++e) {
-        const auto [begin, end] = p.EpisodeRows(e);
         double fs = fs_flag > 0 ? fs_flag : 30.0;
         if (fs_flag <= 0 && from_dataset) {
           const auto it = fps.find({p.episode_task[e], p.episode_id[e]});
@@ -219,10 +218,7 @@ int RunSmooth(int argc, char** argv) {
           fs = it->second;
         }
         // Runs of consecutive frames: each is one trajectory (gaps would break the sampling).
-        int64_t a = begin;
-        while (a < end) {
-          int64_t b = a + 1;
-          while (b < end && p.frame[b] == p.frame[b - 1] + 1) ++b;
+        for (const auto& [a, b] : p.FrameRuns(e)) {
           bool all_gt = true;
           for (int64_t r = a; r < b; ++r) all_gt = all_gt && p.has_gt[r];
           for (int src = 0; src < (all_gt ? 2 : 1); ++src) {
@@ -239,7 +235,6 @@ int RunSmooth(int argc, char** argv) {
             }
             trajectories.push_back(std::move(t));
           }
-          a = b;
         }
       }
     }

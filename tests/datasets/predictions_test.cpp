@@ -87,6 +87,21 @@ TEST(Predictions, WithoutDfaWeights) {
   EXPECT_EQ(q.NumFrames(), 1);
 }
 
+TEST(Predictions, RowL1AndRunsOfConsecutiveFrames) {
+  Predictions p = MakePredictions();
+  EXPECT_NEAR(p.RowL1(0), 0.0, 1e-9);
+  EXPECT_NEAR(p.RowL1(2), 0.08, 1e-6);  // dimension 0 off by 0.08
+  EXPECT_NEAR(p.RowL1(3), 0.6, 1e-6);   // the gripper off by 0.6
+  using Runs = std::vector<std::pair<int64_t, int64_t>>;
+  EXPECT_EQ(p.FrameRuns(0), (Runs{{0, 3}}));  // frames 0, 1, 2
+  EXPECT_EQ(p.FrameRuns(1), (Runs{{3, 5}}));  // frames 4, 5
+  // A gap splits a run: frames 4, 5, then 9.
+  std::vector<float> a(16, 0.f);
+  p.AddRow(1, 9, 0.5f, false, a.data(), a.data(), std::vector<float>(2, 0.5f).data());
+  EXPECT_EQ(p.FrameRuns(1), (Runs{{3, 5}, {5, 6}}));
+  EXPECT_TRUE(p.FrameRuns(2).empty());  // no such episode: no rows
+}
+
 TEST(Predictions, CheckNamesTheBadField) {
   Predictions p = MakePredictions();
   p.frame[1] = 0;  // not ascending
