@@ -67,15 +67,15 @@ endfunction()
 
 # idm_add_test(NAME name SRCS a_test.cpp ... DEPS ... [LABELS ...] [TIMEOUT s] [TORCH_FREE])
 # One GoogleTest executable per call, each TEST registered with CTest (gtest_discover_tests).
-# TORCH_FREE: the test links no libtorch (geometry, viz, datasets only): labelled torch_free and
-# built by the target torch_free_tests, so that the sanitizer check in CI (scripts/test.sh
-# --sanitize --torch-free) builds and runs only those.
+# TORCH_FREE: the test links no libtorch (geometry, viz, datasets, diagnostics only): built by
+# the target torch_free_tests and listed in <build>/torch_free_tests.regex (a ctest -L regex of
+# their labels), so that scripts/test.sh --sanitize --torch-free builds and runs only those.
 function(idm_add_test)
   cmake_parse_arguments(ARG "TORCH_FREE" "NAME;TIMEOUT" "SRCS;DEPS;LABELS" ${ARGN})
   set(target test_${ARG_NAME})
   add_executable(${target} ${ARG_SRCS})
   if(ARG_TORCH_FREE)
-    list(APPEND ARG_LABELS torch_free)
+    set_property(GLOBAL APPEND PROPERTY IDM_TORCH_FREE_TESTS ${ARG_NAME})
     add_dependencies(torch_free_tests ${target})
   endif()
   target_link_libraries(${target} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
@@ -91,8 +91,12 @@ function(idm_add_test)
     math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * 3")
   endif()
   include(GoogleTest)
+  # One label per test, the NAME: gtest_discover_tests (CMake 3.25) writes a list value as
+  # separate words, so a second label would become a property name and drop the TIMEOUT after
+  # it. Further LABELS only document; select with a regex (`ctest -L reliability` matches
+  # cli_reliability), and the torch-free set through torch_free_tests.regex (tests/CMakeLists.txt).
   gtest_discover_tests(${target}
-    PROPERTIES LABELS "${ARG_NAME};${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
+    PROPERTIES LABELS "${ARG_NAME}" TIMEOUT ${ARG_TIMEOUT}
     DISCOVERY_TIMEOUT 60)
 endfunction()
 

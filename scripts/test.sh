@@ -38,7 +38,7 @@ fi
 if ((TORCH_FREE)); then
   cmake --build "$BUILD_DIR" -j "$(nproc)" --target torch_free_tests
   cd "$BUILD_DIR"
-  ctest --output-on-failure -j "$(nproc)" -L torch_free "$@"
+  ctest --output-on-failure -j "$(nproc)" -L "$(cat torch_free_tests.regex)" "$@"
 else
   cmake --build "$BUILD_DIR" -j "$(nproc)"
   cd "$BUILD_DIR"

@@ -6,3 +6,7 @@ add_subdirectory(datasets)
 add_subdirectory(diagnostics)
 add_subdirectory(libidm)
 add_subdirectory(apps)
+# The labels of the TORCH_FREE tests as one ctest -L regex (scripts/test.sh --torch-free).
+get_property(idm_torch_free GLOBAL PROPERTY IDM_TORCH_FREE_TESTS)
+list(JOIN idm_torch_free "|" idm_torch_free)
+file(WRITE ${PROJECT_BINARY_DIR}/torch_free_tests.regex "^(${idm_torch_free})$\n")
