@@ -2,10 +2,10 @@
 
 #include <cmath>
 #include <map>
-#include <mutex>
 #include <numeric>
 
 #include "geometry/error.h"
+#include "libidm/models/factory_table.h"
 #include "libidm/models/module_registry.h"
 
 namespace idm {
@@ -231,25 +231,21 @@ EncoderOutput TorchScriptEncoderImpl::Encode(const torch::Tensor& images) {
 
 namespace {
 
-struct EncoderFactories {
-  std::mutex mutex;
-  std::map<std::string, EncoderFactory> by_type;
-  EncoderFactories() {
-    by_type["small_cnn"] = [](const EncoderConfig& c, const std::string&) {
+detail::FactoryTable<EncoderFactory>& TheEncoderFactories() {
+  static detail::FactoryTable<EncoderFactory> table([] {  // built-ins on first use
+    std::map<std::string, EncoderFactory> m;
+    m["small_cnn"] = [](const EncoderConfig& c, const std::string&) {
       return std::make_shared<SmallCnnEncoderImpl>(c);
     };
-    by_type["resnet"] = [](const EncoderConfig& c, const std::string&) {
+    m["resnet"] = [](const EncoderConfig& c, const std::string&) {
       return std::make_shared<ResNetEncoderImpl>(c);
     };
-    by_type["torchscript"] = [](const EncoderConfig& c, const std::string& source) {
+    m["torchscript"] = [](const EncoderConfig& c, const std::string& source) {
       return std::make_shared<TorchScriptEncoderImpl>(c, source);
     };
-  }
-};
-
-EncoderFactories& TheEncoderFactories() {
-  static EncoderFactories f;  // built-ins on first use
-  return f;
+    return m;
+  }());
+  return table;
 }
 
 }  // namespace
@@ -258,19 +254,11 @@ void RegisterEncoder(EncoderInfo info, EncoderFactory factory) {
   if (!factory) ThrowInputError("encoder registry", info.type + ".factory", "a factory", "none");
   const std::string type = info.type;
   RegisterEncoderInfo(std::move(info));  // checks the type
-  EncoderFactories& f = TheEncoderFactories();
-  std::lock_guard<std::mutex> lock(f.mutex);
-  f.by_type[type] = std::move(factory);
+  TheEncoderFactories().Set(type, std::move(factory));
 }
 
 std::shared_ptr<EncoderImpl> MakeEncoder(const EncoderConfig& config, const std::string& source) {
-  EncoderFactory factory;
-  {
-    EncoderFactories& f = TheEncoderFactories();
-    std::lock_guard<std::mutex> lock(f.mutex);
-    const auto it = f.by_type.find(config.type);
-    if (it != f.by_type.end()) factory = it->second;
-  }
+  const EncoderFactory factory = TheEncoderFactories().Find(config.type);
   if (!factory) {
     std::string known;
     for (const auto& t : EncoderTypes()) known += (known.empty() ? "" : ", ") + t;

@@ -1,11 +1,11 @@
 #include <cstdio>
 #include <map>
-#include <mutex>
 #include <utility>
 
 #include "datasets/window_dataset.h"
 #include "geometry/error.h"
 #include "libidm/models/baselines.h"
+#include "libidm/models/factory_table.h"
 #include "libidm/models/model_factory.h"
 #include "libidm/models/module_registry.h"
 #include "libidm/models/stableidm.h"
@@ -14,32 +14,28 @@ namespace idm {
 
 namespace {
 
-struct ModelFactories {
-  std::mutex mutex;
-  std::map<std::string, ModelModuleFactory> by_name;
-  ModelFactories() {
+detail::FactoryTable<ModelModuleFactory>& TheModelFactories() {
+  static detail::FactoryTable<ModelModuleFactory> table([] {  // built-ins on first use
+    std::map<std::string, ModelModuleFactory> m;
     const ModelModuleFactory stable = [](const ModelConfig& c, const std::string& source) {
       return std::make_shared<StableIdmImpl>(c, source);
     };
     for (const char* name : {"stableidm", "stableidm-no-refinement", "stableidm-no-dfa",
                              "stableidm-no-tdr", "stableidm-no-mask"}) {
-      by_name[name] = stable;
+      m[name] = stable;
     }
-    by_name["resnet"] = [](const ModelConfig& c, const std::string& source) {
+    m["resnet"] = [](const ModelConfig& c, const std::string& source) {
       return std::make_shared<ResNetMlpImpl>(c, source);
     };
-    by_name["anypos"] = [](const ModelConfig& c, const std::string& source) {
+    m["anypos"] = [](const ModelConfig& c, const std::string& source) {
       return std::make_shared<AnyPosImpl>(c, source);
     };
-    by_name["vidar"] = [](const ModelConfig& c, const std::string& source) {
+    m["vidar"] = [](const ModelConfig& c, const std::string& source) {
       return std::make_shared<VidarImpl>(c, source);
     };
-  }
-};
-
-ModelFactories& TheModelFactories() {
-  static ModelFactories f;  // built-ins on first use
-  return f;
+    return m;
+  }());
+  return table;
 }
 
 }  // namespace
@@ -48,9 +44,7 @@ void RegisterModel(ModelInfo info, ModelModuleFactory factory) {
   if (!factory) ThrowInputError("model registry", info.name + ".factory", "a factory", "none");
   const std::string name = info.name;
   RegisterModelInfo(std::move(info));  // checks name and preset
-  ModelFactories& f = TheModelFactories();
-  std::lock_guard<std::mutex> lock(f.mutex);
-  f.by_name[name] = std::move(factory);
+  TheModelFactories().Set(name, std::move(factory));
 }
 
 std::shared_ptr<IdmModelImpl> MakeModelModule(const ModelConfig& config,
@@ -63,13 +57,7 @@ std::shared_ptr<IdmModelImpl> MakeModelModule(const ModelConfig& config,
     ThrowInputError(source, "dfa.extractor", "a registered extractor (" + known + ")",
                     "'" + config.dfa.extractor + "'");
   }
-  ModelModuleFactory factory;
-  {
-    ModelFactories& f = TheModelFactories();
-    std::lock_guard<std::mutex> lock(f.mutex);
-    const auto it = f.by_name.find(config.model);
-    if (it != f.by_name.end()) factory = it->second;
-  }
+  const ModelModuleFactory factory = TheModelFactories().Find(config.model);
   if (!factory) {
     ThrowInputError(source, "model", "a model with a factory (RegisterModel)",
                     "'" + config.model + "', described (RegisterModelInfo) but without a factory");
