@@ -21,8 +21,6 @@ nlohmann::json NumberOrNull(double v) {
   return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
 }
 
-Eigen::VectorXd BaseConfiguration(const RobotModel& model) { return DefaultBasePose(model); }
-
 // Statistics of one subset of frames for one estimate (mask or kinematics).
 struct EstimateStats {
   explicit EstimateStats(int a) : table(a, std::vector<double>(a, 0.0)), dominant_counts(a, 0) {}
@@ -226,7 +224,7 @@ LinkOrientationAnalyzer::LinkOrientationAnalyzer(const RobotModel& model,
       layout_(layout),
       angles_(std::move(angles_deg)),
       options_(options),
-      q_base_(BaseConfiguration(model)),
+      q_base_(DefaultBasePose(model)),
       data_(model) {
   options_.Check();
   layout_.Check(model);

@@ -73,8 +73,6 @@ struct Columns {
   }
 };
 
-Eigen::VectorXd BaseConfiguration(const RobotModel& model) { return DefaultBasePose(model); }
-
 }  // namespace
 
 int RunGeomerr(int argc, char** argv) {
@@ -117,7 +115,7 @@ int RunGeomerr(int argc, char** argv) {
       ThrowInputError(pred, "action_dim", ToString(kActionDim), ToString(predictions.action_dim));
     CheckPredictionsAgainstDataset(predictions, pred, data);
     const ActionLayout layout = DetectActionLayout(model);
-    GeomErrorEvaluator eval(model, layout, BaseConfiguration(model), voxel / 2, max_triangles);
+    GeomErrorEvaluator eval(model, layout, DefaultBasePose(model), voxel / 2, max_triangles);
     for (int s = 0; s < 2; ++s) {
       if (eval.HasArm(s) && !eval.arms().HasMesh(s))
         ThrowInputError(robot.robot, kSide[s] + std::string(" arm"),
