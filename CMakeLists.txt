@@ -53,6 +53,7 @@ find_package(Torch REQUIRED)
 
 # ---- Libraries (layers bottom to top: geometry -> viz -> datasets -> diagnostics -> libidm ->
 # apps) ------------------------------------------------------------------------------------------
+add_subdirectory(common)
 add_subdirectory(geometry)
 add_subdirectory(viz)
 add_subdirectory(datasets)

@@ -9,8 +9,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "datasets/geometric_truncation.h"
-#include "datasets/mask_occupancy.h"
+#include "datasets/formats/mask_occupancy.h"
+#include "diagnostics/geometric_truncation.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/kinematics.h"
 #include "geometry/smoothness.h"

@@ -11,7 +11,7 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 
-#include "datasets/link_orientation.h"
+#include "diagnostics/link_orientation.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/mesh_compare.h"
 #include "viz/renderer.h"

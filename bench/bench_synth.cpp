@@ -12,7 +12,7 @@
 #include <map>
 #include <string>
 
-#include "datasets/synth.h"
+#include "datasets/synth/synth.h"
 
 namespace {
 

@@ -35,8 +35,8 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/model_factory.h"

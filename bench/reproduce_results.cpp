@@ -29,10 +29,10 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include "datasets/metrics.h"
-#include "datasets/predictions.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/predictions.h"
+#include "diagnostics/metrics.h"
 #include "libidm/models/model_registry.h"
 
 namespace fs = std::filesystem;
@@ -384,7 +384,8 @@ int main(int argc, char** argv) {
       for (const std::string& r : incomplete) md << " `" << r << "`";
       md << ".\n";
     }
-    md << "- Metrics (datasets/metrics.h): acc = share of frames with every joint within 0.1 rad "
+    md << "- Metrics (diagnostics/metrics.h): acc = share of frames with every joint within 0.1 "
+          "rad "
           "and each gripper within 0.5; acc-per-dim = the per-dimension rate averaged over the "
           "16 dimensions; distance = mean over frames of the L1 error summed over the 16 "
           "dimensions (rad, gripper opening in [0, 1]). The paper does not define the scale of "

@@ -1,6 +1,7 @@
 # diagnostics: what is computed from `idm eval` outputs (predictions.h5, metrics.json) and the
 # dataset, for figures, notebooks and tests. No torch. This slice holds the paper's figures
-# (figures.h, `idm figures`); occupancy, orientation and the metrics are still in datasets/.
+# (figures.h, `idm figures`), the paper's metrics (metrics.h, also used by libidm's eval), link
+# orientation from masks and geometric truncation (PCL, CGAL, viz depth).
 idm_add_library(NAME diagnostics
   SRCS
     figure_common.cpp
@@ -10,5 +11,11 @@ idm_add_library(NAME diagnostics
     figures_episode.cpp
     figures_gallery.cpp
     make_figures.cpp
-  PUBLIC_DEPS idm::datasets idm::viz idm::geometry ${OpenCV_LIBS}
+    metrics.cpp
+    link_orientation.cpp
+    geometric_truncation.cpp
+  PUBLIC_DEPS idm::formats idm::viz idm::geometry ${OpenCV_LIBS}
   PRIVATE_DEPS spdlog::spdlog)
+find_package(PCL 1.10 REQUIRED COMPONENTS common filters)
+target_include_directories(idm_diagnostics SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_link_libraries(idm_diagnostics PRIVATE ${PCL_LIBRARIES} CGAL::CGAL)

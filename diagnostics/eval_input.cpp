@@ -7,9 +7,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/error.h"
+#include "common/io.h"
 #include "diagnostics/figures.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 
 namespace idm::diagnostics {
 namespace {

@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-#include "datasets/predictions.h"
+#include "datasets/formats/predictions.h"
 #include "diagnostics/figures.h"
 #include "viz/plots.h"
 

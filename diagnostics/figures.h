@@ -1,7 +1,7 @@
 // The paper's figures as a library (docs/FIGURES.md): every figure `idm figures` makes has a public
 // builder here, so a notebook, a test or a researcher's own program makes the same figure
 // in-process. No torch: the inputs are `idm eval` folders (metrics.json + predictions.h5,
-// datasets/predictions.h, datasets/metrics.h), which any model can write.
+// datasets/formats/predictions.h, diagnostics/metrics.h), which any model can write.
 //
 // The shape of every builder: data in, a Figure out. A Figure is a viz::FigureSpec (the data
 // blocks of NAME.dat and the gnuplot body of NAME.gp, drawn by viz/plots.h WriteFigure) plus the
@@ -16,7 +16,7 @@
 //   FiguresOptions         ──►  MakeFigures: all of them, as `idm figures`   ──► index.json
 //
 // Units: occupancy is a share in [0, 1] in the data and printed in % in the figures; L1 is the
-// metric of datasets/metrics.h (sum over the action dimensions of |pred - GT|, rad for joints,
+// metric of diagnostics/metrics.h (sum over the action dimensions of |pred - GT|, rad for joints,
 // [0, 1] for grippers); bin widths are shares (0.025 = 2.5 %).
 #pragma once
 
@@ -32,10 +32,10 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/link_orientation.h"
-#include "datasets/metrics.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
+#include "diagnostics/link_orientation.h"
+#include "diagnostics/metrics.h"
 #include "geometry/robot_model.h"
 #include "viz/plots.h"
 #include "viz/renderer.h"

@@ -1,5 +1,5 @@
 // The figures that look inside episodes: DFA direction weights vs the visible links' orientation
-// (from the dataset's masks, datasets/link_orientation.h) and the per-joint trajectories of one
+// (from the dataset's masks, diagnostics/link_orientation.h) and the per-joint trajectories of one
 // episode.
 #include <algorithm>
 #include <cmath>
@@ -7,10 +7,10 @@
 #include <string>
 #include <vector>
 
+#include "common/error.h"
 #include "diagnostics/figure_common.h"
 #include "diagnostics/figures.h"
 #include "geometry/action_layout.h"
-#include "geometry/error.h"
 
 namespace idm::diagnostics {
 namespace {
@@ -94,7 +94,7 @@ Figure DfaOrientationFigure(const EvalInput& ev, const OrientReport& report) {
       "visible-link orientation, from the link-ID mask (second moments of each arm link's "
       "pixels, binned to the " +
       std::to_string(A) +
-      " DFA angles; datasets/link_orientation.h, as idm orient); numbers: frames per row" +
+      " DFA angles; diagnostics/link_orientation.h, as idm orient); numbers: frames per row" +
       (undetermined ? " (" + std::to_string(undetermined) +
                           " frames without a visible link "
                           "left out)"

@@ -12,12 +12,12 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "common/error.h"
+#include "common/io.h"
 #include "diagnostics/figure_common.h"
 #include "diagnostics/figures.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 #include "geometry/kinematics.h"
 #include "viz/overlay.h"
 

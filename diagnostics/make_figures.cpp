@@ -9,12 +9,12 @@
 #include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/episode.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "common/output_lock.h"
+#include "datasets/formats/episode.h"
 #include "diagnostics/figures.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
-#include "geometry/output_lock.h"
 
 namespace idm::diagnostics {
 namespace {

@@ -8,9 +8,10 @@ find_library(IDM_CONSOLE_BRIDGE_LIB console_bridge REQUIRED)
 
 # The readers under test, instrumented, without the rest of their libraries (renderer, synthetic
 # benchmark, geometric truncation: PCL/CGAL/GL code that no reader needs and that would make
-# this build several times longer). Same sources as idm_geometry / idm_datasets.
+# this build several times longer). Same sources as idm_common + idm_geometry / idm_formats.
+set(C ${PROJECT_SOURCE_DIR}/common)
 set(G ${PROJECT_SOURCE_DIR}/geometry)
-add_library(idm_fuzz_geometry STATIC ${G}/error.cpp ${G}/io.cpp ${G}/mesh.cpp ${G}/mesh_simplify.cpp
+add_library(idm_fuzz_geometry STATIC ${C}/error.cpp ${C}/io.cpp ${G}/mesh.cpp ${G}/mesh_simplify.cpp
   ${G}/robot_model.cpp ${G}/urdf_loader.cpp ${G}/kinematics.cpp ${G}/camera.cpp)
 target_include_directories(idm_fuzz_geometry PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(idm_fuzz_geometry PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
@@ -18,7 +19,7 @@ target_link_libraries(idm_fuzz_geometry PUBLIC Eigen3::Eigen nlohmann_json::nloh
   ${IDM_CONSOLE_BRIDGE_LIB} CGAL::CGAL)
 _idm_target_defaults(idm_fuzz_geometry)
 
-set(D ${PROJECT_SOURCE_DIR}/datasets)
+set(D ${PROJECT_SOURCE_DIR}/datasets/formats)
 add_library(idm_fuzz_datasets STATIC ${D}/episode.cpp ${D}/episode_index.cpp ${D}/agibot_reader.cpp
   ${D}/agibot_camera.cpp ${D}/agibot_writer.cpp ${D}/hdf5_util.cpp ${D}/mask_values.cpp ${D}/npy.cpp ${D}/predictions.cpp)
 target_include_directories(idm_fuzz_datasets PUBLIC ${OpenCV_INCLUDE_DIRS}
@@ -76,7 +77,7 @@ if(GTest_FOUND)
     ${T}/datasets/episode_index_test.cpp ${T}/datasets/episode_roundtrip_test.cpp
     ${T}/datasets/episode_errors_test.cpp ${T}/datasets/agibot_samples_test.cpp
     ${T}/datasets/npy_test.cpp ${T}/datasets/fuzz_regression_test.cpp
-    ${T}/geometry/urdf_loader_test.cpp ${T}/geometry/camera_test.cpp ${T}/geometry/error_test.cpp
+    ${T}/geometry/urdf_loader_test.cpp ${T}/geometry/camera_test.cpp ${T}/common/error_test.cpp
     ${T}/geometry/mesh_test.cpp)
   target_include_directories(test_readers_sanitized PRIVATE ${PROJECT_SOURCE_DIR}
     ${HDF5_C_INCLUDE_DIRS})

@@ -2,7 +2,7 @@
 // (libidm/models/model_config.cpp, `idm train --model FILE`, RUN/model.json) and
 // TrainOptionsFromJson (libidm/train/train_options.cpp, `idm train --options FILE`,
 // RUN/train.json), compiled into this target (neither includes torch), and through them
-// geometry/json_fields.h. The bytes are parsed as JSON first (nlohmann's parse errors are how
+// common/json_fields.h. The bytes are parsed as JSON first (nlohmann's parse errors are how
 // ReadJsonFile fails too), then given to both readers. A config a reader accepts must survive
 // ToJson -> FromJson unchanged, and the training options' Check() may only throw InputError.
 #include <cmath>
@@ -12,8 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/error.h"
 #include "fuzz/fuzz_util.h"
-#include "geometry/error.h"
 #include "libidm/models/model_config.h"
 #include "libidm/train/train_options.h"
 

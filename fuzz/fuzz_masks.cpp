@@ -6,11 +6,11 @@
 
 #include <opencv2/core.hpp>
 
-#include "datasets/agibot_layout.h"
-#include "datasets/episode.h"
+#include "common/error.h"
+#include "datasets/formats/agibot_layout.h"
+#include "datasets/formats/episode.h"
 #include "fuzz/fuzz_util.h"
 #include "fuzz/h5_mutator.h"
-#include "geometry/error.h"
 
 IDM_FUZZ_H5_MUTATOR("mask", "masks", "mask/0")
 

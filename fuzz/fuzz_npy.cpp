@@ -4,9 +4,9 @@
 #include <cstdlib>
 #include <string>
 
-#include "datasets/npy.h"
+#include "common/error.h"
+#include "datasets/formats/npy.h"
 #include "fuzz/fuzz_util.h"
-#include "geometry/error.h"
 
 IDM_FUZZ_QUIET_LOGS()
 

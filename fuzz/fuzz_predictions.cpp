@@ -5,10 +5,10 @@
 #include <cstdint>
 #include <cstdlib>
 
-#include "datasets/predictions.h"
+#include "common/error.h"
+#include "datasets/formats/predictions.h"
 #include "fuzz/fuzz_util.h"
 #include "fuzz/h5_mutator.h"
-#include "geometry/error.h"
 
 IDM_FUZZ_H5_MUTATOR("format", "version", "model", "run", "dataset", "split", "action_names",
                     "dfa_angles_deg", "episodes/task", "episodes/id", "frames/episode",

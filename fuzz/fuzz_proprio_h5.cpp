@@ -4,10 +4,10 @@
 #include <cstdint>
 #include <cstdlib>
 
-#include "datasets/episode.h"
+#include "common/error.h"
+#include "datasets/formats/episode.h"
 #include "fuzz/fuzz_util.h"
 #include "fuzz/h5_mutator.h"
-#include "geometry/error.h"
 
 IDM_FUZZ_H5_MUTATOR("timestamp", "state/joint/position", "state/effector/position",
                     "state/left_effector/position", "state/right_effector/position",

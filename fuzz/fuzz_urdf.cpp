@@ -5,8 +5,8 @@
 #include <cstdint>
 #include <string>
 
+#include "common/error.h"
 #include "fuzz/fuzz_util.h"
-#include "geometry/error.h"
 #include "geometry/kinematics.h"
 #include "geometry/robot_model.h"
 

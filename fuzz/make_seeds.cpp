@@ -10,10 +10,10 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/npy.h"
-#include "datasets/predictions.h"
-#include "geometry/io.h"
+#include "common/io.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/npy.h"
+#include "datasets/formats/predictions.h"
 #include "libidm/models/model_config.h"
 #include "libidm/train/train_options.h"
 

@@ -6,9 +6,6 @@ find_library(IDM_CONSOLE_BRIDGE_LIB console_bridge REQUIRED)
 
 idm_add_library(NAME geometry
   SRCS
-    error.cpp
-    output_lock.cpp
-    file_hash.cpp
     mesh.cpp
     mesh_simplify.cpp
     robot_model.cpp
@@ -17,11 +14,10 @@ idm_add_library(NAME geometry
     camera.cpp
     action_layout.cpp
     builtin_robot.cpp
-    io.cpp
     smoothness.cpp
     orientation_stats.cpp
     mesh_compare.cpp
-  PUBLIC_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
+  PUBLIC_DEPS idm::common Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE_DEPS assimp::assimp urdfdom::urdfdom_model ${IDM_TINYXML_LIB} ${IDM_CONSOLE_BRIDGE_LIB}
     CGAL::CGAL spdlog::spdlog ${OCTOMAP_LIBRARIES})
 target_include_directories(idm_geometry PRIVATE ${OCTOMAP_INCLUDE_DIRS})

@@ -4,7 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

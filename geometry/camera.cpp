@@ -4,8 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 
 namespace idm {
 

@@ -8,7 +8,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

@@ -9,7 +9,7 @@
 #include <CGAL/Surface_mesh.h>
 #include <octomap/OcTree.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "geometry/mesh_simplify.h"
 
 namespace idm {

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <limits>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

@@ -1,6 +1,6 @@
 // Image-plane orientation of robot links: axial statistics (angles on the 180-degree circle) and
 // the projection of link axes through a pinhole camera. Pure geometry (no OpenCV); the mask side
-// lives in datasets/link_orientation.h.
+// lives in diagnostics/link_orientation.h.
 //
 // Angle convention (the DFA's, libidm/models/stableidm.cpp `line`): an image direction (dx, dy)
 // in pixels (x right, y down) has the angle atan2(-dy, dx), i.e. counter-clockwise from the image

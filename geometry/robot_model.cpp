@@ -4,7 +4,7 @@
 #include <functional>
 #include <limits>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 

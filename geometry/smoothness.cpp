@@ -7,7 +7,7 @@
 
 #include <unsupported/Eigen/FFT>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

@@ -10,8 +10,8 @@
 #include <tinyxml.h>
 #include <urdf_parser/urdf_parser.h>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 #include "geometry/mesh_simplify.h"
 #include "geometry/robot_model.h"
 

@@ -3,7 +3,7 @@
 idm_add_library(NAME eval_reference
   SRCS eval/eval_output.cpp
        eval/reference.cpp
-  PUBLIC_DEPS idm::datasets
+  PUBLIC_DEPS idm::training idm::diagnostics
   PRIVATE_DEPS spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads)
 
 # Torch-free model descriptions: model configs (models/model_config.h) and the one list of models
@@ -12,7 +12,7 @@ idm_add_library(NAME eval_reference
 idm_add_library(NAME model_registry
   SRCS models/model_config.cpp
        models/model_registry.cpp
-  PUBLIC_DEPS idm::geometry nlohmann_json::nlohmann_json)
+  PUBLIC_DEPS idm::common idm::geometry nlohmann_json::nlohmann_json)
 
 # libidm: models, training and inference (libtorch). The only library that includes torch headers.
 idm_add_library(NAME libidm
@@ -33,7 +33,7 @@ idm_add_library(NAME libidm
        eval/evaluate.cpp
        eval/nearest_reference.cpp
        annotate/annotate.cpp
-  PUBLIC_DEPS idm::datasets idm::eval_reference idm::model_registry
+  PUBLIC_DEPS idm::training idm::eval_reference idm::model_registry
   PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}
     ${CMAKE_DL_LIBS}
   PCH <torch/torch.h> <torch/script.h>)

@@ -6,8 +6,8 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/plugins.h"
 #include "libidm/torch_runtime.h"

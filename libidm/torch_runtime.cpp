@@ -4,7 +4,7 @@
 #include <torch/cuda.h>
 #include <torch/version.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 

@@ -5,7 +5,7 @@
 function(idm_add_notebook)
   cmake_parse_arguments(ARG "TORCH" "NAME" "SRCS" ${ARGN})
   add_executable(${ARG_NAME} ${ARG_SRCS})
-  target_link_libraries(${ARG_NAME} PRIVATE idm::libidm idm::datasets idm::viz idm::geometry
+  target_link_libraries(${ARG_NAME} PRIVATE idm::libidm idm::synth idm::diagnostics idm::viz idm::geometry
     CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS})
   if(ARG_TORCH)
     # Only the DFA-extension notebook needs libtorch's headers (it defines a torch module).

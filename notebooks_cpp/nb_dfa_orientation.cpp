@@ -7,7 +7,7 @@
 // should get the largest weight. This notebook measures that on an eval's predictions file, which
 // stores w_t for every frame.
 //
-// Two reference orientations per frame (datasets/link_orientation.h):
+// Two reference orientations per frame (diagnostics/link_orientation.h):
 //   * mask: the major axis of each link's pixels in the link-ID mask (second moments);
 //   * kinematics: each arm link's axis, posed by forward kinematics of the true joint state and
 //     projected through the episode camera (geometry/orientation_stats.h ProjectLinkAxes).
@@ -19,8 +19,8 @@
 // Run: build/bin/nb_dfa_orientation [--data DIR] [--full] [--out DIR]
 #include <numeric>
 
-#include "datasets/link_orientation.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/predictions.h"
+#include "diagnostics/link_orientation.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/orientation_stats.h"
 #include "libidm/eval/evaluate.h"

@@ -23,7 +23,7 @@
 #include <filesystem>
 #include <set>
 
-#include "datasets/episode.h"
+#include "datasets/formats/episode.h"
 #include "diagnostics/figures.h"
 #include "geometry/builtin_robot.h"
 #include "libidm/eval/evaluate.h"

@@ -10,9 +10,9 @@
 //   1. takes a dataset (--data) or generates the tiny synthetic one (--full: the default
 //      100-episode benchmark);
 //   2. recomputes the occupancy of every frame from its mask with the toolkit's mask analysis
-//      (datasets/mask_occupancy.h: link-ID masks count only arm links, binary masks every robot
-//      pixel) and, where the dataset stores an occupancy (idm/occupancy, written by `idm synth`),
-//      compares the two;
+//      (datasets/formats/mask_occupancy.h: link-ID masks count only arm links, binary masks every
+//      robot pixel) and, where the dataset stores an occupancy (idm/occupancy, written by `idm
+//      synth`), compares the two;
 //   3. prints the histogram, the light/heavy counts, and a per-task table; writes them as
 //      occupancy_split.json and per_task.csv under --out.
 //
@@ -22,9 +22,9 @@
 
 #include <opencv2/core.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/mask_occupancy.h"
-#include "datasets/synth.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/mask_occupancy.h"
+#include "datasets/synth/synth.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/truncation.h"
@@ -131,7 +131,7 @@ int main(int argc, char** argv) {
     check.That(bin_sum == static_cast<int64_t>(all.size()), "histogram bins hold every frame");
 
     Section("4. Light / heavy split");
-    // Heavy is "occupancy <= threshold" (datasets/metrics.h, the definition every metric uses),
+    // Heavy is "occupancy <= threshold" (diagnostics/metrics.h, the definition every metric uses),
     // counted per frame from the mask analysis.
     int64_t heavy = 0;
     for (const auto& [task, r] : per_task) heavy += r.heavy;

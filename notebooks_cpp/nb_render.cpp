@@ -14,8 +14,8 @@
 // Run: build/bin/nb_render [--data DIR] [--full] [--scale 4] [--out DIR]
 #include <opencv2/imgcodecs.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/kinematics.h"

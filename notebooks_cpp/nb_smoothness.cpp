@@ -18,8 +18,8 @@
 // Run: build/bin/nb_smoothness [--data DIR] [--full] [--models a,b,...] [--out DIR]
 #include <map>
 
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
 #include "geometry/action_layout.h"
 #include "geometry/smoothness.h"
 #include "libidm/eval/evaluate.h"

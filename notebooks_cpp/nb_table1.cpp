@@ -3,7 +3,7 @@
 // Table 1 compares StableIDM with the baselines (a ResNet regressor, AnyPos, Vidar) and with its
 // own ablations (no temporal refinement, no DFA, no TDR, no mask) on the eval split, separately
 // for lightly truncated frames (arm occupancy > 15 %) and heavily truncated ones (<= 15 %). Each
-// cell group holds three numbers (datasets/metrics.h):
+// cell group holds three numbers (diagnostics/metrics.h):
 //   * Acc      share of frames where every joint is within 0.1 rad and each gripper within 0.5;
 //   * Acc/dim  the per-dimension within-tolerance rate, averaged over the 16 dimensions;
 //   * Dist     the mean L1 distance summed over the 16 dimensions (rad / gripper units; lower is

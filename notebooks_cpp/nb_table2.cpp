@@ -11,14 +11,14 @@
 // What this notebook does: it trains each model on clean masks (libidm/train/trainer.h), evaluates
 // it twice on the eval split (libidm/eval/evaluate.h): with masks = "masks_corrupted" (the Table 2
 // setting: Evaluate puts every frame whose mask was corrupted into the "severe" subset) and with
-// the clean masks; the second run, restricted to the same frames (datasets/metrics.h
+// the clean masks; the second run, restricted to the same frames (diagnostics/metrics.h
 // ComputeMetrics), says how much of the severe-subset error the corrupted masks cause. A model that
 // ignores masks (RGB only, e.g. stableidm-no-mask) must give identical predictions both times:
 // the notebook checks that.
 //
 // Run: build/bin/nb_table2 [--data DIR] [--full] [--models a,b,...] [--out DIR]
-#include "datasets/metrics.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/predictions.h"
+#include "diagnostics/metrics.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/models/model_config.h"
 #include "libidm/train/trainer.h"

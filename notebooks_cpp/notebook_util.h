@@ -2,8 +2,9 @@
 // takes, the tiny and full settings, dataset preparation, training and evaluation through the
 // public API, and the self-checks that make a notebook fail loudly (exit 1) when a result is off.
 //
-// Nothing here is a test fixture: it only calls the toolkit's public headers (datasets/synth.h,
-// libidm/train/trainer.h, libidm/eval/evaluate.h), none of which includes libtorch.
+// Nothing here is a test fixture: it only calls the toolkit's public headers
+// (datasets/synth/synth.h, libidm/train/trainer.h, libidm/eval/evaluate.h), none of which includes
+// libtorch.
 #pragma once
 
 #include <chrono>
@@ -21,9 +22,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include "datasets/synth.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/synth/synth.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/models/model_config.h"
 #include "libidm/train/trainer.h"

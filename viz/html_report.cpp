@@ -11,8 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 
 namespace idm::viz {
 namespace {

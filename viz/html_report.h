@@ -26,7 +26,8 @@
 
 namespace idm::viz {
 
-/// Metrics of one subset of frames (datasets/metrics.h SubsetMetrics without the per-dim arrays).
+/// Metrics of one subset of frames (diagnostics/metrics.h SubsetMetrics without the per-dim
+/// arrays).
 struct ReportSubset {
   std::string name;  ///< "all", "light", "heavy", "heavy_visible", "absent", "severe"
   int64_t frames = 0;

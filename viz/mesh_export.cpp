@@ -9,8 +9,8 @@
 #include <assimp/material.h>
 #include <assimp/scene.h>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 #include "geometry/mesh.h"
 
 namespace idm::viz {

@@ -8,7 +8,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm::viz {
 namespace {

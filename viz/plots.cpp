@@ -13,8 +13,8 @@
 #include <filesystem>
 #include <sstream>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 
 namespace idm::viz {
 namespace {

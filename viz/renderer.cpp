@@ -13,7 +13,7 @@
 #include <epoxy/egl.h>
 #include <epoxy/gl.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm::viz {
 namespace {

@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm::viz {
 namespace {

@@ -7,7 +7,7 @@
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm::cli {
 

@@ -7,7 +7,7 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/plugin_flags.h"
 #include "apps/idm/progress.h"
-#include "geometry/error.h"
+#include "common/error.h"
 #include "libidm/annotate/annotate.h"
 
 namespace idm::cli {

@@ -9,7 +9,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/idm/cli.h"
-#include "geometry/error.h"
+#include "common/error.h"
 #include "viz/plots.h"
 #include "viz/training_curves.h"
 

@@ -13,9 +13,9 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "apps/idm/robot_flags.h"
-#include "datasets/episode.h"
-#include "datasets/synth.h"
-#include "geometry/error.h"
+#include "common/error.h"
+#include "datasets/formats/episode.h"
+#include "datasets/synth/synth.h"
 #include "geometry/truncation.h"
 
 namespace idm::cli {

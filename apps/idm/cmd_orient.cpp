@@ -11,9 +11,9 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "apps/idm/robot_flags.h"
-#include "datasets/link_orientation.h"
-#include "datasets/predictions.h"
-#include "geometry/io.h"
+#include "common/io.h"
+#include "datasets/formats/predictions.h"
+#include "diagnostics/link_orientation.h"
 
 namespace idm::cli {
 namespace {

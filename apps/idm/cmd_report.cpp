@@ -22,15 +22,15 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "apps/idm/robot_flags.h"
-#include "datasets/episode.h"
-#include "datasets/link_orientation.h"
-#include "datasets/metrics.h"
-#include "datasets/predictions.h"
-#include "datasets/sequential_video.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
+#include "datasets/formats/sequential_video.h"
+#include "diagnostics/link_orientation.h"
+#include "diagnostics/metrics.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 #include "viz/html_report.h"
 #include "viz/overlay.h"
 #include "viz/renderer.h"
@@ -475,7 +475,7 @@ int RunReport(int argc, char** argv) {
       input.orientation_note =
           "DFA weights (blue) next to the mask-derived link orientation (orange): the mask's "
           "segments (per link ID, or per connected component for binary masks; second moments, "
-          "datasets/link_orientation.h) binned to the DFA angles, weighted by length x "
+          "diagnostics/link_orientation.h) binned to the DFA angles, weighted by length x "
           "coherence, normalised to sum 1.";
     }
 

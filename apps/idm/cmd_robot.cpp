@@ -12,10 +12,10 @@
 
 #include "apps/idm/cli.h"
 #include "apps/idm/robot_flags.h"
+#include "common/error.h"
+#include "common/io.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 #include "viz/renderer.h"
 
 namespace idm::cli {

@@ -15,11 +15,11 @@
 
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
 #include "geometry/action_layout.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 #include "geometry/smoothness.h"
 
 namespace idm::cli {

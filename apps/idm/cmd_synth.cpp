@@ -8,7 +8,7 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "apps/idm/robot_flags.h"
-#include "datasets/synth.h"
+#include "datasets/synth/synth.h"
 
 namespace idm::cli {
 

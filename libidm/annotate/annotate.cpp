@@ -12,14 +12,14 @@
 #include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "datasets/agibot_layout.h"
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
-#include "datasets/window_dataset.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "common/output_lock.h"
+#include "datasets/formats/agibot_layout.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
+#include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
-#include "geometry/output_lock.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
 

@@ -7,11 +7,11 @@
 #include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/window_dataset.h"
-#include "geometry/error.h"
-#include "geometry/file_hash.h"
-#include "geometry/io.h"
-#include "geometry/output_lock.h"
+#include "common/error.h"
+#include "common/file_hash.h"
+#include "common/io.h"
+#include "common/output_lock.h"
+#include "datasets/training/window_dataset.h"
 
 namespace idm {
 namespace fs = std::filesystem;

@@ -8,8 +8,8 @@
 
 #include <nlohmann/json_fwd.hpp>
 
-#include "datasets/metrics.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/predictions.h"
+#include "diagnostics/metrics.h"
 #include "libidm/eval/evaluate.h"
 
 namespace idm {

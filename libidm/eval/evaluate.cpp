@@ -10,11 +10,11 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/window_dataset.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "common/output_lock.h"
+#include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
-#include "geometry/output_lock.h"
 #include "libidm/eval/eval_output.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"

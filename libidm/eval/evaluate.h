@@ -2,11 +2,11 @@
 //
 // Every frame of every episode of the split is predicted with the fixed-length causal window
 // ending at it (EpisodePredictor: encoder once per frame). The predictions file
-// (datasets/predictions.h, docs/FORMATS.md) records episode, frame, occupancy, per-arm occupancy,
-// the mask-failure flag, ground truth, prediction and DFA weights; metrics.json holds the paper's
-// metrics for all, light, heavy (and its heavy_visible / absent parts) and severe-mask-failure
-// frames, each also per visible arm (datasets/metrics.h). The constant reference predictor
-// (libidm/eval/reference.h, torch-free) writes the same two files.
+// (datasets/formats/predictions.h, docs/FORMATS.md) records episode, frame, occupancy, per-arm
+// occupancy, the mask-failure flag, ground truth, prediction and DFA weights; metrics.json holds
+// the paper's metrics for all, light, heavy (and its heavy_visible / absent parts) and
+// severe-mask-failure frames, each also per visible arm (diagnostics/metrics.h). The constant
+// reference predictor (libidm/eval/reference.h, torch-free) writes the same two files.
 //
 // Severe mask failures: the flag of a frame (idm/mask_corrupted of the dataset) counts only when
 // the masks evaluated are not the clean ones (`masks` != "masks", e.g. the synthetic benchmark's
@@ -16,7 +16,7 @@
 #include <functional>
 #include <string>
 
-#include "datasets/metrics.h"
+#include "diagnostics/metrics.h"
 
 namespace idm {
 
@@ -47,6 +47,6 @@ struct EvalResult {
 EvalResult Evaluate(const EvalOptions& options,
                     const std::function<void(int64_t done, int64_t total)>& progress = {});
 
-// MetricsTable (the terminal table of the metrics) is in datasets/metrics.h.
+// MetricsTable (the terminal table of the metrics) is in diagnostics/metrics.h.
 
 }  // namespace idm

@@ -9,12 +9,12 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/predictions.h"
-#include "datasets/window_dataset.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "common/output_lock.h"
+#include "datasets/formats/predictions.h"
+#include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
-#include "geometry/output_lock.h"
 #include "libidm/eval/eval_output.h"
 #include "libidm/train/feature_store.h"
 

@@ -10,7 +10,7 @@
 #include <functional>
 #include <string>
 
-#include "datasets/metrics.h"
+#include "diagnostics/metrics.h"
 
 namespace idm {
 

@@ -7,10 +7,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "datasets/window_dataset.h"
+#include "common/error.h"
+#include "common/output_lock.h"
+#include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
-#include "geometry/error.h"
-#include "geometry/output_lock.h"
 #include "libidm/eval/eval_output.h"
 
 namespace idm {

@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "datasets/episode.h"
-#include "datasets/metrics.h"
+#include "datasets/formats/episode.h"
+#include "diagnostics/metrics.h"
 #include "libidm/eval/evaluate.h"
 
 namespace idm {

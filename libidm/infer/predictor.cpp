@@ -6,7 +6,7 @@
 #include <torch/torch.h>
 #include <opencv2/core.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/stableidm.h"
 

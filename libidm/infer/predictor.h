@@ -17,7 +17,7 @@
 #include <memory>
 #include <vector>
 
-#include "datasets/window_dataset.h"
+#include "datasets/training/window_dataset.h"
 #include "libidm/run.h"
 
 namespace idm {

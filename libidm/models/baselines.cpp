@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numeric>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "libidm/models/dfa.h"
 
 namespace idm {

@@ -4,7 +4,7 @@
 #include <map>
 #include <numeric>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "libidm/models/factory_table.h"
 #include "libidm/models/module_registry.h"
 

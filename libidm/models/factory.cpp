@@ -2,8 +2,8 @@
 #include <map>
 #include <utility>
 
-#include "datasets/window_dataset.h"
-#include "geometry/error.h"
+#include "common/error.h"
+#include "datasets/training/window_dataset.h"
 #include "libidm/models/baselines.h"
 #include "libidm/models/factory_table.h"
 #include "libidm/models/model_factory.h"

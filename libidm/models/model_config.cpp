@@ -8,8 +8,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/json_fields.h"
+#include "common/error.h"
+#include "common/json_fields.h"
 #include "libidm/models/model_registry.h"
 
 namespace idm {

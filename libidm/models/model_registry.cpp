@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

@@ -9,8 +9,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 #include "libidm/models/plugin_api.h"
 
 namespace idm {

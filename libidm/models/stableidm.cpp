@@ -9,7 +9,7 @@
 #include <ATen/Dispatch.h>
 #include <ATen/Parallel.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

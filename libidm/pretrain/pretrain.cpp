@@ -22,13 +22,13 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/mask_occupancy.h"
-#include "datasets/window_dataset.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "common/output_lock.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/mask_occupancy.h"
+#include "datasets/training/window_dataset.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
-#include "geometry/output_lock.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/pretrain/pretrain_net.h"
 #include "libidm/train/checkpoint.h"

@@ -4,7 +4,7 @@
 #include <numeric>
 #include <sstream>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

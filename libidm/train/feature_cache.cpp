@@ -17,9 +17,9 @@
 #include <torch/script.h>
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/file_hash.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/file_hash.h"
+#include "common/io.h"
 #include "libidm/models/baselines.h"
 #include "libidm/models/encoders.h"
 #include "libidm/train/feature_store.h"

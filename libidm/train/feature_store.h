@@ -9,7 +9,7 @@
 
 #include <torch/torch.h>
 
-#include "datasets/window_dataset.h"
+#include "datasets/training/window_dataset.h"
 #include "libidm/models/encoders.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/train/feature_cache.h"

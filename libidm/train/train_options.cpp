@@ -6,8 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/json_fields.h"
+#include "common/error.h"
+#include "common/json_fields.h"
 
 namespace idm {
 using nlohmann::json;

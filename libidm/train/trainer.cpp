@@ -17,11 +17,11 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/parallel_for.h"
-#include "datasets/window_dataset.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
-#include "geometry/output_lock.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "common/output_lock.h"
+#include "common/parallel_for.h"
+#include "datasets/training/window_dataset.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/model_factory.h"
 #include "libidm/models/plugins.h"

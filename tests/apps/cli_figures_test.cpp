@@ -12,7 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/apps/cli_util.h"
-#include "tests/common/temp_dir.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 namespace fs = std::filesystem;

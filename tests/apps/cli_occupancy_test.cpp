@@ -12,8 +12,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
 #include "geometry/action_layout.h"
 #include "geometry/smoothness.h"
 #include "tests/apps/cli_util.h"

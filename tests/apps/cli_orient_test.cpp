@@ -14,8 +14,8 @@
 #include <nlohmann/json.hpp>
 
 #include "../common/temp_dir.h"
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
 #include "tests/apps/cli_util.h"
 
 namespace {

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/apps/cli_util.h"
-#include "tests/common/temp_dir.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 namespace fs = std::filesystem;

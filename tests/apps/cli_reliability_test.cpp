@@ -21,11 +21,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/hdf5_util.h"
-#include "datasets/predictions.h"
-#include "geometry/output_lock.h"
+#include "common/output_lock.h"
+#include "datasets/formats/hdf5_util.h"
+#include "datasets/formats/predictions.h"
 #include "tests/apps/cli_util.h"
-#include "tests/common/temp_dir.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 namespace fs = std::filesystem;

@@ -17,11 +17,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
-#include "geometry/io.h"
+#include "common/io.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
 #include "tests/apps/cli_util.h"
-#include "tests/common/temp_dir.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 namespace fs = std::filesystem;

@@ -12,8 +12,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/apps/cli_util.h"
-#include "tests/common/temp_dir.h"
 #include "tests/datasets/episode_test_util.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 namespace fs = std::filesystem;

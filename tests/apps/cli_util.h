@@ -81,7 +81,7 @@ inline std::set<std::string> FilesUnder(const std::string& dir) {
   return out;
 }
 
-/// A temporary name of geometry/io.h's atomic writes (".NAME.tmp.*").
+/// A temporary name of common/io.h's atomic writes (".NAME.tmp.*").
 inline bool IsTempName(const std::string& rel) {
   const std::string name = std::filesystem::path(rel).filename().string();
   return !name.empty() && name[0] == '.' && Contains(name, ".tmp.");

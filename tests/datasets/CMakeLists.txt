@@ -5,12 +5,11 @@ idm_add_test(NAME datasets
     episode_errors_test.cpp
     agibot_samples_test.cpp
     npy_test.cpp
-  DEPS idm::datasets ${OpenCV_LIBS} TORCH_FREE)
+  DEPS idm::formats ${OpenCV_LIBS} TORCH_FREE)
 # The synthetic benchmark end to end (small runs at 64x64), trajectories, mask corruption.
 idm_add_test(NAME synth SRCS synth_test.cpp trajectory_test.cpp mask_corruption_test.cpp
-  DEPS idm::datasets TORCH_FREE)
-idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::datasets ${OpenCV_LIBS} TORCH_FREE)
-idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::datasets ${OpenCV_LIBS} TORCH_FREE)
-idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::datasets ${OpenCV_LIBS} TORCH_FREE)
-idm_add_test(NAME orientation SRCS orientation_test.cpp DEPS idm::datasets ${OpenCV_LIBS} TORCH_FREE)
-idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::datasets ${OpenCV_LIBS} TORCH_FREE)
+  DEPS idm::synth TORCH_FREE)
+idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::training ${OpenCV_LIBS} TORCH_FREE)
+idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
+idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
+idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::formats ${OpenCV_LIBS} TORCH_FREE)

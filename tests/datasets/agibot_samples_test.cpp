@@ -4,8 +4,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/hdf5_util.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/hdf5_util.h"
 #include "episode_test_util.h"
 
 namespace idm {

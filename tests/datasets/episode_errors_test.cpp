@@ -10,11 +10,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/hdf5_util.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/hdf5_util.h"
 #include "episode_test_util.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 
 namespace idm {
 namespace {

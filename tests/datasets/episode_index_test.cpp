@@ -1,11 +1,11 @@
-#include "datasets/episode_index.h"
+#include "datasets/formats/episode_index.h"
 
 #include <filesystem>
 #include <fstream>
 
 #include <gtest/gtest.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

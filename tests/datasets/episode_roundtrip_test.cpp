@@ -9,11 +9,11 @@
 #include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/episode_index.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/episode_index.h"
 #include "episode_test_util.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 
 namespace idm {
 namespace {

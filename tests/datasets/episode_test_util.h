@@ -12,8 +12,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "datasets/episode.h"
-#include "tests/common/temp_dir.h"
+#include "datasets/formats/episode.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm::testing {
 

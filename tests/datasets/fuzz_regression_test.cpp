@@ -8,12 +8,12 @@
 
 #include <gtest/gtest.h>
 
-#include "datasets/episode.h"
-#include "datasets/hdf5_util.h"
-#include "datasets/npy.h"
-#include "datasets/predictions.h"
+#include "common/error.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/hdf5_util.h"
+#include "datasets/formats/npy.h"
+#include "datasets/formats/predictions.h"
 #include "episode_test_util.h"
-#include "geometry/error.h"
 
 namespace idm {
 namespace {

@@ -1,4 +1,4 @@
-#include "datasets/mask_corruption.h"
+#include "datasets/synth/mask_corruption.h"
 
 #include <set>
 

@@ -1,6 +1,6 @@
-// Mask occupancy (datasets/mask_occupancy.h) and geometric truncation from kinematics
-// (datasets/geometric_truncation.h).
-#include "datasets/mask_occupancy.h"
+// Mask occupancy (datasets/formats/mask_occupancy.h) and geometric truncation from kinematics
+// (diagnostics/geometric_truncation.h).
+#include "datasets/formats/mask_occupancy.h"
 
 #include <cmath>
 #include <memory>
@@ -9,9 +9,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "datasets/geometric_truncation.h"
+#include "common/error.h"
+#include "diagnostics/geometric_truncation.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
 #include "viz/renderer.h"
 
 namespace idm {

@@ -4,9 +4,9 @@
 
 #include <gtest/gtest.h>
 
-#include "datasets/npy.h"
+#include "common/error.h"
+#include "datasets/formats/npy.h"
 #include "episode_test_util.h"
-#include "geometry/error.h"
 
 namespace idm {
 namespace {

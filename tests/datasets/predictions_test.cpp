@@ -1,4 +1,4 @@
-#include "datasets/predictions.h"
+#include "datasets/formats/predictions.h"
 
 #include <cmath>
 #include <filesystem>
@@ -7,11 +7,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/hdf5_util.h"
-#include "datasets/metrics.h"
-#include "geometry/error.h"
-#include "tests/common/temp_dir.h"
+#include "common/error.h"
+#include "datasets/formats/hdf5_util.h"
+#include "diagnostics/metrics.h"
 #include "tests/datasets/episode_test_util.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

@@ -1,4 +1,4 @@
-#include "datasets/synth.h"
+#include "datasets/synth/synth.h"
 
 #include <algorithm>
 #include <cmath>
@@ -12,13 +12,13 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
-#include "datasets/episode_index.h"
-#include "datasets/synth_random.h"
-#include "datasets/synth_scene.h"
-#include "datasets/synth_tasks.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/episode_index.h"
+#include "datasets/synth/synth_random.h"
+#include "datasets/synth/synth_scene.h"
+#include "datasets/synth/synth_tasks.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 #include "geometry/kinematics.h"
 
 namespace idm {

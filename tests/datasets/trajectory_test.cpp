@@ -1,10 +1,10 @@
-#include "datasets/trajectory.h"
+#include "datasets/synth/trajectory.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

@@ -1,11 +1,11 @@
-#include "datasets/window_dataset.h"
+#include "datasets/training/window_dataset.h"
 
 #include <set>
 
 #include <gtest/gtest.h>
 
+#include "common/error.h"
 #include "episode_test_util.h"
-#include "geometry/error.h"
 
 namespace idm {
 namespace {

@@ -5,3 +5,4 @@ idm_add_test(NAME diagnostics SRCS figures_test.cpp make_figures_test.cpp own_fi
 idm_add_test(NAME diagnostics_cli SRCS cli_parity_test.cpp DEPS idm::diagnostics)
 target_compile_definitions(test_diagnostics_cli PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_diagnostics_cli idm)
+idm_add_test(NAME orientation SRCS orientation_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)

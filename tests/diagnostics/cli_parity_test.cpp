@@ -8,8 +8,8 @@
 
 #include "diagnostics/figures.h"
 #include "tests/apps/cli_util.h"
-#include "tests/common/temp_dir.h"
 #include "tests/diagnostics/eval_fixture.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 

@@ -10,10 +10,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "datasets/metrics.h"
-#include "datasets/predictions.h"
+#include "common/io.h"
+#include "datasets/formats/predictions.h"
 #include "diagnostics/figures.h"
-#include "geometry/io.h"
+#include "diagnostics/metrics.h"
 
 namespace idm::testing {
 

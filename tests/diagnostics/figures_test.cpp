@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "tests/diagnostics/eval_fixture.h"
 
 namespace {

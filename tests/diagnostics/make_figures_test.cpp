@@ -10,11 +10,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "common/error.h"
+#include "common/output_lock.h"
 #include "diagnostics/figures.h"
-#include "geometry/error.h"
-#include "geometry/output_lock.h"
-#include "tests/common/temp_dir.h"
 #include "tests/diagnostics/eval_fixture.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 

@@ -12,8 +12,8 @@
 #include <gtest/gtest.h>
 
 #include "diagnostics/figures.h"
-#include "tests/common/temp_dir.h"
 #include "tests/diagnostics/eval_fixture.h"
+#include "tests/support/temp_dir.h"
 #include "viz/plots.h"
 
 namespace {

@@ -1,7 +1,5 @@
 idm_add_test(NAME geometry
   SRCS
-    error_test.cpp
-    output_lock_test.cpp
     mesh_test.cpp
     mesh_simplify_test.cpp
     urdf_loader_test.cpp

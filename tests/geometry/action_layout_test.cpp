@@ -3,7 +3,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

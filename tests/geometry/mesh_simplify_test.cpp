@@ -11,10 +11,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
-#include "tests/common/mesh_checks.h"
-#include "tests/common/temp_dir.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "tests/support/mesh_checks.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

@@ -10,9 +10,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include "geometry/error.h"
-#include "tests/common/mesh_checks.h"
-#include "tests/common/temp_dir.h"
+#include "common/error.h"
+#include "tests/support/mesh_checks.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

@@ -4,9 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include "common/error.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
 #include "geometry/kinematics.h"
 #include "geometry/robot_model.h"
 

@@ -13,7 +13,7 @@
 
 #include <gtest/gtest.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

@@ -3,7 +3,7 @@
 
 #include <gtest/gtest.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "geometry/robot_model.h"
 
 namespace idm {

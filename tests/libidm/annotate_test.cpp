@@ -5,14 +5,14 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "datasets/agibot_layout.h"
-#include "datasets/episode.h"
-#include "datasets/predictions.h"
-#include "geometry/error.h"
+#include "common/error.h"
+#include "datasets/formats/agibot_layout.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
 #include "libidm/train/trainer.h"
-#include "tests/common/temp_dir.h"
 #include "tests/libidm/test_models_util.h"
 #include "tests/libidm/tiny_dataset.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

@@ -6,7 +6,7 @@
 #include <chrono>
 #include <cstdio>
 
-#include "datasets/window_dataset.h"
+#include "datasets/training/window_dataset.h"
 #include "libidm/models/model_factory.h"
 #include "libidm/models/stableidm.h"
 #include "test_models_util.h"

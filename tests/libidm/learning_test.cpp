@@ -11,15 +11,15 @@
 
 #include <torch/torch.h>
 
-#include "datasets/metrics.h"
-#include "datasets/synth.h"
+#include "datasets/synth/synth.h"
+#include "diagnostics/metrics.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/eval/reference.h"
 #include "libidm/models/model_config.h"
 #include "libidm/pretrain/pretrain.h"
 #include "libidm/train/feature_cache.h"
 #include "libidm/train/trainer.h"
-#include "tests/common/temp_dir.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

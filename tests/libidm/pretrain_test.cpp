@@ -14,16 +14,16 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "datasets/episode.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/episode.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/model_factory.h"
 #include "libidm/pretrain/pretrain_net.h"
-#include "tests/common/temp_dir.h"
 #include "tests/datasets/episode_test_util.h"
 #include "tests/libidm/test_models_util.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

@@ -8,9 +8,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/window_dataset.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/training/window_dataset.h"
 #include "tests/datasets/episode_test_util.h"
 
 namespace idm {

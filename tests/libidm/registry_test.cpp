@@ -11,16 +11,16 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
 #include "libidm/models/model_config.h"
 #include "libidm/models/model_factory.h"
 #include "libidm/models/module_registry.h"
 #include "libidm/models/plugins.h"
 #include "libidm/run.h"
 #include "libidm/train/trainer.h"
-#include "tests/common/temp_dir.h"
 #include "tests/libidm/tiny_dataset.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

@@ -8,7 +8,7 @@
 
 #include <torch/script.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "libidm/models/model_factory.h"
 #include "test_models_util.h"
 

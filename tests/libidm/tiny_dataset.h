@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "datasets/episode.h"
+#include "datasets/formats/episode.h"
 #include "tests/datasets/episode_test_util.h"
 
 namespace idm::testing_util {

@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 
 namespace idm {
 namespace {

@@ -7,18 +7,18 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
-#include "datasets/predictions.h"
-#include "datasets/window_dataset.h"
-#include "geometry/error.h"
-#include "geometry/io.h"
+#include "common/error.h"
+#include "common/io.h"
+#include "datasets/formats/predictions.h"
+#include "datasets/training/window_dataset.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/run.h"
 #include "libidm/train/checkpoint.h"
-#include "tests/common/temp_dir.h"
 #include "tests/libidm/test_models_util.h"
 #include "tests/libidm/tiny_dataset.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm {
 namespace {

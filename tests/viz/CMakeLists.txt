@@ -1,6 +1,6 @@
 idm_add_test(NAME viz SRCS renderer_test.cpp real_robot_render_test.cpp DEPS idm::viz TORCH_FREE)
 idm_add_test(NAME overlay SRCS overlay_test.cpp mesh_export_test.cpp DEPS idm::viz assimp::assimp TORCH_FREE)
 idm_add_test(NAME plots SRCS plots_test.cpp training_curves_test.cpp DEPS idm::viz ${IDM_TINYXML_LIB} TORCH_FREE)
-idm_add_test(NAME report SRCS report_test.cpp DEPS idm::viz idm::datasets ${OpenCV_LIBS})
+idm_add_test(NAME report SRCS report_test.cpp DEPS idm::viz idm::diagnostics ${OpenCV_LIBS})
 target_compile_definitions(test_report PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_report idm)

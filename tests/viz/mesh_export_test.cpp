@@ -13,7 +13,7 @@
 #include <assimp/Importer.hpp>
 
 #include "../common/temp_dir.h"
-#include "geometry/error.h"
+#include "common/error.h"
 #include "geometry/kinematics.h"
 #include "geometry/mesh.h"
 

@@ -11,8 +11,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "common/error.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/error.h"
 #include "geometry/mesh.h"
 
 namespace idm::viz {

@@ -15,7 +15,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "geometry/kinematics.h"
 #include "geometry/mesh.h"
 #include "geometry/robot_model.h"

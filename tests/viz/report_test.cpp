@@ -22,11 +22,11 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "datasets/episode.h"
-#include "datasets/metrics.h"
-#include "datasets/predictions.h"
-#include "tests/common/temp_dir.h"
+#include "datasets/formats/episode.h"
+#include "datasets/formats/predictions.h"
+#include "diagnostics/metrics.h"
 #include "tests/datasets/episode_test_util.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 

@@ -14,7 +14,7 @@
 
 #include <torch/torch.h>
 
-#include "geometry/error.h"
+#include "common/error.h"
 #include "libidm/models/plugin_api.h"
 
 namespace {

@@ -1,0 +1,114 @@
+// The dataset interface: every consumer (train, eval, annotate, pretrain, the diagnostics, the
+// notebooks) reads episodes through an EpisodeSource that OpenDataset picks for a folder, and
+// never touches a format's own paths. A format is a DatasetFormat in one table (name, how to
+// recognise a root, how to open it); the AgiBot World layout (episode.h) is the built-in one, and
+// a new format registers itself beside it (docs/EXTENDING.md "A new dataset format").
+//
+// What a source gives, per episode (EpisodeRef from Episodes()):
+//   Read        labels (states, actions, timestamps, fps) + calibration + toolkit extras, checked
+//               (InputError naming file, field, frame, expected and found)
+//   ReadLabels  the labels alone, without opening video or calibration (fast: fps, actions)
+//   ReadFrames  every frame (BGR CV_8UC3) in memory; OpenFrames: front to back, one in memory
+//   ReadMasks   the robot masks (CV_8UC1, 0 = background, link id or 255 = robot), empty if none
+//   Check       every problem found (empty = fine), for `idm dataset check`
+//   Where       the file or folder that holds a part, for messages and listings
+//   VideoFile   the episode's frames as a video file of its own, when the format stores them so
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "datasets/formats/episode.h"
+
+namespace cv {
+class Mat;
+}
+
+namespace idm {
+
+/// Frames of one episode decoded front to back with one frame in memory.
+class FrameStream {
+ public:
+  virtual ~FrameStream() = default;
+  /// Frame `index` (>= every earlier request; the same index again returns the same frame).
+  /// Throws InputError naming the video when it ends before `index` or a frame cannot be decoded.
+  virtual const cv::Mat& Frame(int index) = 0;
+};
+
+/// The parts of an episode a source can name (EpisodeSource::Where).
+enum class EpisodePart { kLabels, kFrames, kMasks, kCamera };
+
+/// An opened dataset: its episodes and how to read each. Episodes are listed once, at open.
+/// Thread-safe for concurrent reads of different episodes (sources hold no per-read state).
+class EpisodeSource {
+ public:
+  virtual ~EpisodeSource() = default;
+
+  /// The format's name in the DatasetFormat table ("agibot").
+  virtual std::string Format() const = 0;
+  /// The folder it was opened from, and the options it reads with.
+  const std::string& Root() const { return root_; }
+  const DatasetOptions& Options() const { return options_; }
+
+  /// Every episode, in the dataset's order (the episodes CSV's, else sorted by task then episode),
+  /// with its split ("" when the dataset has none).
+  const std::vector<EpisodeRef>& Episodes() const { return episodes_; }
+  /// The episode (task, episode). Throws InputError naming the root and the ids when the dataset
+  /// has no such episode.
+  const EpisodeRef& Find(const std::string& task, const std::string& episode) const;
+  /// Episodes whose split is `split` ("" = all).
+  std::vector<EpisodeRef> InSplit(const std::string& split) const;
+
+  virtual Episode Read(const EpisodeRef& ref) const = 0;
+  virtual Episode ReadLabels(const EpisodeRef& ref) const = 0;
+  virtual std::vector<cv::Mat> ReadFrames(const EpisodeRef& ref) const = 0;
+  virtual std::unique_ptr<FrameStream> OpenFrames(const EpisodeRef& ref) const = 0;
+  virtual std::vector<cv::Mat> ReadMasks(const EpisodeRef& ref) const = 0;
+  virtual std::vector<DatasetProblem> Check(const EpisodeRef& ref) const = 0;
+  virtual std::string Where(const EpisodeRef& ref, EpisodePart part) const = 0;
+  /// "" when the frames are not one file of their own (e.g. many episodes per video file).
+  virtual std::string VideoFile(const EpisodeRef& ref) const = 0;
+
+ protected:
+  EpisodeSource(std::string root, DatasetOptions options, std::vector<EpisodeRef> episodes)
+      : root_(std::move(root)), options_(std::move(options)), episodes_(std::move(episodes)) {}
+
+ private:
+  std::string root_;
+  DatasetOptions options_;
+  std::vector<EpisodeRef> episodes_;
+};
+
+/// One dataset format: a name, a sentence saying what is looked for (error messages), a test of
+/// whether a folder is in the format, and how to open it.
+struct DatasetFormat {
+  std::string name;         ///< "agibot", used by --format
+  std::string looked_for;   ///< e.g. "task_info/, observations/ or proprio_stats/ (AgiBot World)"
+  std::function<bool(const std::string& root)> detect;
+  std::function<std::unique_ptr<EpisodeSource>(const std::string& root,
+                                               const DatasetOptions& options)>
+      open;
+};
+
+/// Adds a format (a plugin's, or a built-in's); a name already present is an InputError. Formats
+/// are tried in registration order, built-ins first.
+void RegisterDatasetFormat(DatasetFormat format);
+/// The registered formats' names, in order.
+std::vector<std::string> DatasetFormatNames();
+
+/// Opens the dataset at `root`: `format` names one ("" = the first whose detect accepts the
+/// folder). Throws InputError naming the root when it is not a folder, when `format` is unknown
+/// (listing the known ones), and when no format recognises it: the message says what was looked
+/// for and what the folder holds.
+std::unique_ptr<EpisodeSource> OpenDataset(const std::string& root,
+                                           const DatasetOptions& options = {},
+                                           const std::string& format = "");
+
+/// The AgiBot World layout (episode.h) as a source, without detection: an empty or partial root
+/// opens with no episodes (writers and `idm synth --resume` use this on their own output).
+std::unique_ptr<EpisodeSource> OpenAgibotDataset(const std::string& root,
+                                                 const DatasetOptions& options = {});
+
+}  // namespace idm

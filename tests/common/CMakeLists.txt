@@ -1,0 +1,3 @@
+# common/: InputError formatting, atomic writes, the output-folder lock.
+idm_add_test(NAME common SRCS error_test.cpp output_lock_test.cpp DEPS idm::common
+  TORCH_FREE)
