@@ -34,6 +34,12 @@ void ThrowInputError(const std::string& file, const std::string& field, const st
   throw InputError(file, field, expected, found);
 }
 
+std::string JoinList(const std::vector<std::string>& items, const std::string& separator) {
+  std::string out;
+  for (size_t i = 0; i < items.size(); ++i) out += (i ? separator : "") + items[i];
+  return out;
+}
+
 namespace internal {
 void AssertFail(const char* expr, const char* file, int line, const std::string& msg) {
   std::ostringstream os;

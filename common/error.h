@@ -11,6 +11,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace idm {
 
@@ -42,6 +43,9 @@ class InternalError : public std::logic_error {
 namespace internal {
 [[noreturn]] void AssertFail(const char* expr, const char* file, int line, const std::string& msg);
 }  // namespace internal
+
+/// "a, b, c": names joined for messages ("one of " + JoinList(names)); "" for none.
+std::string JoinList(const std::vector<std::string>& items, const std::string& separator = ", ");
 
 /// Streams any value into a string (for "found" parts of messages).
 template <typename T>

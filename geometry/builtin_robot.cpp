@@ -544,8 +544,7 @@ std::string BuiltinRobotUrdfPath() {
   const std::string p = std::string(IDM_BUILTIN_ROBOT_SOURCE_DIR) + "/" + kUrdfFile;
   if (fs::is_regular_file(p, ec)) return p;
   tried.push_back(p);
-  std::string found;
-  for (const auto& t : tried) found += (found.empty() ? "" : ", ") + t;
+  const std::string found = JoinList(tried);
   ThrowInputError(
       "built-in robot", "",
       std::string(kUrdfFile) + " in $IDM_DATA_DIR/robots/" + kRobotName + " or in the source tree",
@@ -673,11 +672,6 @@ std::string ModelSource(const RobotModel& model) {
   return model.source().empty() ? model.name() : model.source();
 }
 
-std::string Join(const std::vector<std::string>& items) {
-  std::string out;
-  for (const auto& s : items) out += (out.empty() ? "" : ", ") + s;
-  return out;
-}
 
 std::string Trim(const std::string& s) {
   const size_t b = s.find_first_not_of(" \t\r\n");
@@ -722,13 +716,13 @@ Eigen::VectorXd NamedPose(const RobotModel& model, const std::string& name) {
   }
   if (name == "ready" && HasPandaArm(model)) return ApplyValues(model, PandaReadyValues());
   ThrowInputError(ModelSource(model), "pose",
-                  "a named pose of this robot (" + Join(NamedPoseNames(model)) + ")",
+                  "a named pose of this robot (" + JoinList(NamedPoseNames(model)) + ")",
                   "'" + name + "'");
 }
 
 Eigen::VectorXd ParseConfiguration(const RobotModel& model, const std::string& text) {
   const std::string t = Trim(text);
-  const std::string expected = "a named pose (" + Join(NamedPoseNames(model)) + "), " +
+  const std::string expected = "a named pose (" + JoinList(NamedPoseNames(model)) + "), " +
                                std::to_string(model.num_q()) + " comma-separated joint values or " +
                                std::to_string(kActionDim) + " action values";
   if (t.empty()) ThrowInputError("configuration", "", expected, "an empty text");

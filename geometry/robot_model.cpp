@@ -95,8 +95,9 @@ RobotModel RobotModel::Create(std::string name, std::vector<Link> links, std::ve
     if (m.links_[i].parent_joint < 0) roots.push_back(i);
   }
   if (roots.size() != 1) {
-    std::string names;
-    for (int r : roots) names += (names.empty() ? "" : ", ") + m.links_[r].name;
+    std::vector<std::string> root_names;
+    for (int r : roots) root_names.push_back(m.links_[r].name);
+    const std::string names = JoinList(root_names);
     ThrowInputError(src, "links", "exactly one root link",
                     roots.empty() ? "no root (every link has a parent: a loop)"
                                   : std::to_string(roots.size()) + " roots: " + names);

@@ -177,8 +177,7 @@ Visual ConvertVisual(const urdf::Visual& uv, const std::string& link_name,
       std::vector<std::string> tried;
       v.mesh_path = ResolveMeshUri(m.filename, urdf_dir, options, &tried);
       if (v.mesh_path.empty()) {
-        std::string tried_list;
-        for (const auto& t : tried) tried_list += (tried_list.empty() ? "" : ", ") + t;
+        const std::string tried_list = JoinList(tried);
         if (!options.allow_missing_meshes) {
           ThrowInputError(source, "link '" + link_name + "' visual mesh '" + m.filename + "'",
                           "an existing mesh file (or --allow-missing-meshes)",

@@ -257,9 +257,9 @@ int ColormapFromName(const std::string& name, const std::string& source) {
   const auto& names = ColormapNames();
   const auto it = names.find(name);
   if (it != names.end()) return it->second;
-  std::string known;
-  for (const auto& [n, v] : names) known += (known.empty() ? "" : ", ") + n;
-  ThrowInputError(source, "colormap", "one of " + known, "'" + name + "'");
+  std::vector<std::string> known;
+  for (const auto& [n, v] : names) known.push_back(n);
+  ThrowInputError(source, "colormap", "one of " + JoinList(known), "'" + name + "'");
 }
 
 cv::Mat MaskToColor(const cv::Mat& mask) {

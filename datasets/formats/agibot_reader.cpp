@@ -724,8 +724,9 @@ std::vector<EpisodeRef> ListEpisodes(const std::string& root, const DatasetOptio
                           (row.task.empty() ? "" : " in task '" + row.task + "'") + ": not found");
     }
     if (matches.size() > 1) {
-      std::string tasks;
-      for (const auto& m : matches) tasks += (tasks.empty() ? "" : ", ") + m.first;
+      std::vector<std::string> task_ids;
+      for (const auto& m : matches) task_ids.push_back(m.first);
+      const std::string tasks = JoinList(task_ids);
       ThrowInputError(csv, where, "an id naming one episode (add a task column)",
                       "'" + id + "' in tasks " + tasks);
     }

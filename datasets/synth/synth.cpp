@@ -500,13 +500,14 @@ SynthSummary RunSynth(const SynthOptions& options,
   if (resuming) {
     const nlohmann::json old = ReadJsonFile(config_path);
     if (old != config) {
-      std::string was, now;
+      std::vector<std::string> was_items, now_items;
       for (const auto& [key, value] : config.items()) {
         const nlohmann::json before = old.contains(key) ? old[key] : nlohmann::json();
         if (before == value) continue;
-        was += (was.empty() ? "" : ", ") + key + " " + before.dump();
-        now += (now.empty() ? "" : ", ") + key + " " + value.dump();
+        was_items.push_back(key + " " + before.dump());
+        now_items.push_back(key + " " + value.dump());
       }
+      const std::string was = JoinList(was_items), now = JoinList(now_items);
       ThrowInputError(config_path, "options",
                       "the options this folder was generated with (" + was +
                           "): rerun with them or use another --out",

@@ -260,9 +260,7 @@ void RegisterEncoder(EncoderInfo info, EncoderFactory factory) {
 std::shared_ptr<EncoderImpl> MakeEncoder(const EncoderConfig& config, const std::string& source) {
   const EncoderFactory factory = TheEncoderFactories().Find(config.type);
   if (!factory) {
-    std::string known;
-    for (const auto& t : EncoderTypes()) known += (known.empty() ? "" : ", ") + t;
-    ThrowInputError(source, "encoder.type", "a registered encoder (" + known + ")",
+    ThrowInputError(source, "encoder.type", "a registered encoder (" + JoinList(EncoderTypes()) + ")",
                     "'" + config.type + "'");
   }
   std::shared_ptr<EncoderImpl> encoder = factory(config, source);

@@ -277,8 +277,9 @@ std::shared_ptr<DirectionalExtractorImpl> MakeDirectionalExtractor(
     std::lock_guard<std::mutex> lock(r.mutex);
     auto it = r.factories.find(name);
     if (it == r.factories.end()) {
-      std::string known;
-      for (const auto& kv : r.factories) known += (known.empty() ? "" : ", ") + kv.first;
+      std::vector<std::string> names;
+      for (const auto& kv : r.factories) names.push_back(kv.first);
+      const std::string known = JoinList(names);
       ThrowInputError("model config", "dfa.extractor", "a registered extractor (" + known + ")",
                       "'" + name + "'");
     }

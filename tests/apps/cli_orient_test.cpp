@@ -13,7 +13,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "../common/temp_dir.h"
+#include "tests/support/temp_dir.h"
 #include "datasets/formats/episode.h"
 #include "datasets/formats/predictions.h"
 #include "tests/apps/cli_util.h"

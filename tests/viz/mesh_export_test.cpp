@@ -12,7 +12,7 @@
 #include <gtest/gtest.h>
 #include <assimp/Importer.hpp>
 
-#include "../common/temp_dir.h"
+#include "tests/support/temp_dir.h"
 #include "common/error.h"
 #include "geometry/kinematics.h"
 #include "geometry/mesh.h"
