@@ -7,3 +7,5 @@
 add_subdirectory(formats)
 add_subdirectory(synth)
 add_subdirectory(training)
+# parquet/   Parquet files without Arrow (LeRobot data/*.parquet), on libthrift/snappy/zstd/zlib.
+add_subdirectory(parquet)

@@ -1,0 +1,5 @@
+# datasets/parquet: round trips, corrupt files, the real LeRobot sample (../shared), and the
+# writer checked by an independent reader (hyparquet under node; skipped without them).
+idm_add_test(NAME parquet
+  SRCS parquet_roundtrip_test.cpp
+  DEPS idm::parquet TORCH_FREE)
