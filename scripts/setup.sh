@@ -15,6 +15,7 @@ PACKAGES=(
   libpcl-dev libcgal-dev libgmp-dev libmpfr-dev liboctomap-dev
   libassimp-dev liburdfdom-dev liburdfdom-headers-dev libconsole-bridge-dev libtinyxml-dev
   libhdf5-dev
+  libthrift-dev libsnappy-dev libzstd-dev zlib1g-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libepoxy-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
@@ -35,6 +36,16 @@ if ((${#missing[@]})); then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends "${missing[@]}"
 else
   echo "setup: all ${#PACKAGES[@]} packages present"
+fi
+
+# hyparquet, the independent Parquet reader of tests/parquet (parquet_hyparquet_test), pinned by
+# tools/node/package-lock.json; only where node and npm are installed (the test skips otherwise).
+if command -v node >/dev/null && command -v npm >/dev/null; then
+  if [[ ! -f tools/node/node_modules/.package-lock.json ||
+        tools/node/package-lock.json -nt tools/node/node_modules/.package-lock.json ]]; then
+    echo "setup: npm ci in tools/node (hyparquet)"
+    npm ci --prefix tools/node --no-audit --no-fund || echo "setup: npm ci failed; parquet_hyparquet_test will skip" >&2
+  fi
 fi
 
 if [[ "${1:-}" == "--no-build" ]]; then exit 0; fi
