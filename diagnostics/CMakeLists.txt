@@ -14,6 +14,11 @@ idm_add_library(NAME diagnostics
     metrics.cpp
     link_orientation.cpp
     geometric_truncation.cpp
+    episode_fps.cpp
+    occupancy_report.cpp
+    smoothness_report.cpp
+    geomerr.cpp
+    orient_report.cpp
   PUBLIC_DEPS idm::formats idm::viz idm::geometry ${OpenCV_LIBS}
   PRIVATE_DEPS spdlog::spdlog)
 find_package(PCL 1.10 REQUIRED COMPONENTS common filters)

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common/error.h"
+#include "datasets/formats/episode_source.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/mesh_compare.h"
 
@@ -163,30 +164,6 @@ std::vector<MaskSegment> ComponentSegments(const cv::Mat& mask, int min_pixels) 
   return out;
 }
 
-int TouchedBorders(const cv::Mat& mask) {
-  if (mask.empty()) return 0;
-  int b = 0;
-  if (cv::countNonZero(mask.col(0)) > 0) b |= kBorderFlagLeft;
-  if (cv::countNonZero(mask.col(mask.cols - 1)) > 0) b |= kBorderFlagRight;
-  if (cv::countNonZero(mask.row(0)) > 0) b |= kBorderFlagTop;
-  if (cv::countNonZero(mask.row(mask.rows - 1)) > 0) b |= kBorderFlagBottom;
-  return b;
-}
-
-std::string BorderFlagsName(int borders) {
-  static const std::pair<int, const char*> kNames[] = {{kBorderFlagLeft, "left"},
-                                                       {kBorderFlagRight, "right"},
-                                                       {kBorderFlagTop, "top"},
-                                                       {kBorderFlagBottom, "bottom"}};
-  std::string s;
-  for (const auto& [bit, name] : kNames) {
-    if ((borders & bit) == 0) continue;
-    if (!s.empty()) s += "+";
-    s += name;
-  }
-  return s.empty() ? "none" : s;
-}
-
 BinnedOrientation BinOrientations(const std::vector<double>& angles_deg,
                                   const std::vector<double>& weights,
                                   const std::vector<double>& bins_deg) {
@@ -301,23 +278,7 @@ OrientFrame LinkOrientationAnalyzer::Analyze(const cv::Mat& mask, bool link_ids,
 
 bool MasksAreLinkIds(const std::vector<cv::Mat>& masks, const std::string& mask_kind,
                      int num_links) {
-  if (mask_kind == "ids") return true;
-  if (mask_kind == "binary") return false;
-  std::array<bool, 256> seen{};
-  for (const cv::Mat& m : masks) {
-    for (int y = 0; y < m.rows; ++y) {
-      const uint8_t* row = m.ptr<uint8_t>(y);
-      for (int x = 0; x < m.cols; ++x) seen[row[x]] = true;
-    }
-  }
-  int distinct = 0, largest = 0;
-  for (int v = 1; v < 256; ++v) {
-    if (seen[v]) {
-      ++distinct;
-      largest = v;
-    }
-  }
-  return distinct > 1 && largest <= num_links;
+  return ResolveMaskKind(mask_kind, masks, num_links, "orient options") == MaskKind::kLinkIds;
 }
 
 OrientReport RunOrient(const Predictions& predictions, const std::string& pred_path,
@@ -334,9 +295,9 @@ OrientReport RunOrient(const Predictions& predictions, const std::string& pred_p
   CheckPredictionsAgainstDataset(predictions, pred_path, data_root);
   const ActionLayout layout = DetectActionLayout(model);
 
-  std::map<std::pair<std::string, std::string>, EpisodeRef> refs;
-  for (const EpisodeRef& r : ListEpisodes(data_root, options.dataset))
-    refs[{r.task, r.episode}] = r;
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(data_root, options.dataset);
+  std::map<std::pair<std::string, std::string>, const EpisodeRef*> refs;
+  for (const EpisodeRef& r : source->Episodes()) refs[{r.task, r.episode}] = &r;
 
   OrientReport report;
   report.angles_deg = predictions.dfa_angles_deg;
@@ -349,14 +310,15 @@ OrientReport RunOrient(const Predictions& predictions, const std::string& pred_p
       if (it == refs.end())
         ThrowInputError(pred_path, "episodes", "episodes of " + data_root,
                         predictions.episode_task[e] + "/" + predictions.episode_id[e]);
-      const EpisodeRef& ref = it->second;
-      const Episode ep = ReadEpisode(ref, options.dataset);
+      const EpisodeRef& ref = *it->second;
+      const Episode ep = source->Read(ref);
       if (!ep.camera)
-        ThrowInputError(ref.proprio_path, "camera", "a camera calibration for the episode", "none");
-      const std::vector<cv::Mat> masks = ReadMasks(ref, options.dataset);
+        ThrowInputError(source->Where(ref, EpisodePart::kLabels), "camera",
+                        "a camera calibration for the episode", "none");
+      const std::vector<cv::Mat> masks = source->ReadMasks(ref);
       if (masks.empty())
-        ThrowInputError(ref.mask_dir.empty() ? ref.video_path : ref.mask_dir, "masks",
-                        "one mask per frame", "no masks");
+        ThrowInputError(source->Where(ref, EpisodePart::kMasks), "masks", "one mask per frame",
+                        "no masks");
       const bool link_ids =
           MasksAreLinkIds(masks, options.mask_kind, static_cast<int>(model.links().size()));
       const Eigen::MatrixXf actions = ep.Actions(options.dataset.gripper);
@@ -395,18 +357,18 @@ nlohmann::json SummarizeOrient(const std::vector<OrientFrame>& frames,
   const int A = static_cast<int>(angles_deg.size());
   SubsetStats all(A), light(A), heavy(A);
   std::map<std::string, SubsetStats> by_border;
-  static const char* kBorderNames[] = {"none", "left", "right", "top", "bottom"};
-  for (const char* n : kBorderNames) by_border.emplace(n, SubsetStats(A));
+  by_border.emplace("none", SubsetStats(A));
+  for (int b = 0; b < kNumBorders; ++b) by_border.emplace(BorderName(b), SubsetStats(A));
   for (const OrientFrame& f : frames) {
     all.Add(f);
     (f.heavy ? heavy : light).Add(f);
     if (f.borders == 0) by_border.at("none").Add(f);
-    for (int bit = 0; bit < 4; ++bit) {
-      if (f.borders & (1 << bit)) by_border.at(kBorderNames[bit + 1]).Add(f);
+    for (int b = 0; b < kNumBorders; ++b) {
+      if (f.borders & BorderBit(b)) by_border.at(BorderName(b)).Add(f);
     }
   }
   nlohmann::json borders;
-  for (const char* n : kBorderNames) borders[n] = by_border.at(n).ToJson();
+  for (const auto& [name, stats] : by_border) borders[name] = stats.ToJson();
   return {{"format", "idm-orient"},
           {"version", 1},
           {"angles_deg", angles_deg},
@@ -435,7 +397,7 @@ std::string OrientFramesCsv(const OrientReport& report, const Predictions& predi
   for (const OrientFrame& f : report.frames) {
     os << predictions.episode_task[f.episode] << "," << predictions.episode_id[f.episode] << ","
        << f.frame << "," << Fmt(f.occupancy, 5) << "," << (f.heavy ? 1 : 0) << ","
-       << BorderFlagsName(f.borders);
+       << BorderSetName(f.borders);
     for (const BinnedOrientation* o : {&f.mask, &f.kinematics}) {
       const bool has = o->dominant_bin >= 0;
       os << "," << o->segments << "," << (has ? std::to_string(o->dominant_bin) : "") << ","

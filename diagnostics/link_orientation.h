@@ -25,6 +25,7 @@
 #include <opencv2/core.hpp>
 
 #include "datasets/formats/episode.h"
+#include "datasets/formats/mask_occupancy.h"
 #include "datasets/formats/predictions.h"
 #include "geometry/action_layout.h"
 #include "geometry/orientation_stats.h"
@@ -54,16 +55,7 @@ std::vector<MaskSegment> LinkIdSegments(const cv::Mat& mask, const std::vector<i
 /// One segment per 8-connected component of the nonzero pixels with at least `min_pixels` pixels.
 std::vector<MaskSegment> ComponentSegments(const cv::Mat& mask, int min_pixels);
 
-/// Image borders touched by the nonzero pixels of a mask.
-enum BorderFlag : int {
-  kBorderFlagLeft = 1,
-  kBorderFlagRight = 2,
-  kBorderFlagTop = 4,
-  kBorderFlagBottom = 8
-};
-int TouchedBorders(const cv::Mat& mask);
-/// "left+bottom", "none".
-std::string BorderFlagsName(int borders);
+// Borders touched by a mask: TouchedBorders / BorderSetName (datasets/formats/mask_occupancy.h).
 
 /// An orientation estimate over the DFA bins.
 struct BinnedOrientation {
@@ -94,7 +86,7 @@ struct OrientFrame {
   int frame = 0;
   float occupancy = 0;
   bool heavy = false;
-  int borders = 0;  ///< TouchedBorders of the mask
+  int borders = 0;  ///< TouchedBorders of the mask (a set of BorderBit)
   BinnedOrientation mask, kinematics;
   std::vector<double> weights;  ///< w_t (A)
   int weight_argmax = -1;
@@ -125,9 +117,8 @@ class LinkOrientationAnalyzer {
   KinematicsData data_;
 };
 
-/// Decides whether an episode's masks are link-ID masks: "ids"/"binary" as given; "auto" (the
-/// rule of `idm occupancy`): link IDs when the masks hold more than one distinct non-zero value,
-/// all at most `num_links`; otherwise (one value: 0/1, 0/255) binary.
+/// Whether an episode's masks are link-ID masks for a --mask-kind choice ("auto", "ids",
+/// "binary"): ResolveMaskKind (datasets/formats/mask_values.h, the one rule) == kLinkIds.
 bool MasksAreLinkIds(const std::vector<cv::Mat>& masks, const std::string& mask_kind,
                      int num_links);
 

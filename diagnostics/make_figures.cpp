@@ -13,6 +13,8 @@
 #include "common/io.h"
 #include "common/output_lock.h"
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
+#include "diagnostics/episode_fps.h"
 #include "diagnostics/figures.h"
 #include "geometry/builtin_robot.h"
 
@@ -97,14 +99,9 @@ nlohmann::json MakeFigures(const FiguresOptions& options) {
     DatasetOptions o;
     o.require_video = false;
     o.masks = options.gallery.dataset.masks;
-    for (const EpisodeRef& r : ListEpisodes(data, o)) {
-      for (const EvalInput& ev : evals) {
-        if (ev.preds.FindEpisode(r.task, r.episode) >= 0) {
-          fps[{r.task, r.episode}] = ReadProprio(r.proprio_path).fps;
-          break;
-        }
-      }
-    }
+    std::vector<const Predictions*> preds;
+    for (const EvalInput& ev : evals) preds.push_back(&ev.preds);
+    fps = EpisodeFps(*OpenDataset(data, o), preds);
     fps_source = "the dataset " + data;
     model.emplace(options.load_robot ? options.load_robot() : LoadRobot("builtin"));
     orient.dataset.masks = options.gallery.dataset.masks;

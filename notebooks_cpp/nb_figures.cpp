@@ -23,7 +23,8 @@
 #include <filesystem>
 #include <set>
 
-#include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
+#include "diagnostics/episode_fps.h"
 #include "diagnostics/figures.h"
 #include "geometry/builtin_robot.h"
 #include "libidm/eval/evaluate.h"
@@ -66,10 +67,7 @@ int main(int argc, char** argv) {
                 << FormatMetric(e.metrics.heavy, e.metrics.heavy.l1) << "\n";
     }
     // The fps of every episode (smoothness and time axes) and the robot (orientation, overlays).
-    dx::FpsMap fps;
-    for (const EpisodeRef& r : ListEpisodes(data)) {
-      fps[{r.task, r.episode}] = ReadProprio(r.proprio_path).fps;
-    }
+    const dx::FpsMap fps = dx::EpisodeFps(*OpenDataset(data));
     const std::string fps_source = "the dataset " + data;
     const RobotModel robot = LoadRobot("builtin");
 

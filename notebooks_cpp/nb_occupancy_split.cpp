@@ -19,10 +19,12 @@
 // Run: build/bin/nb_occupancy_split [--data DIR] [--full] [--out DIR]
 #include <algorithm>
 #include <map>
+#include <memory>
 
 #include <opencv2/core.hpp>
 
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "datasets/formats/mask_occupancy.h"
 #include "datasets/synth/synth.h"
 #include "geometry/action_layout.h"
@@ -72,7 +74,10 @@ int main(int argc, char** argv) {
     binary_options.heavy_threshold = heavy_threshold;
 
     Section("2. Occupancy of every frame, from its mask");
-    const std::vector<EpisodeRef> refs = ListEpisodes(data);
+    // Episodes are read through the dataset interface (datasets/formats/episode_source.h), so
+    // any format OpenDataset knows works here.
+    const std::unique_ptr<EpisodeSource> source = OpenDataset(data);
+    const std::vector<EpisodeRef>& refs = source->Episodes();
     check.That(!refs.empty(), "the dataset lists episodes (" + std::to_string(refs.size()) + ")");
     std::vector<float> all;
     std::map<std::string, TaskRow> per_task;
@@ -80,8 +85,8 @@ int main(int argc, char** argv) {
     int64_t stored_frames = 0, kind_ids = 0, kind_binary = 0;
     double max_stored_diff = 0;
     for (const EpisodeRef& ref : refs) {
-      const Episode episode = ReadEpisode(ref);
-      const std::vector<cv::Mat> masks = ReadMasks(ref);
+      const Episode episode = source->Read(ref);
+      const std::vector<cv::Mat> masks = source->ReadMasks(ref);
       if (masks.empty()) {
         std::cout << "  " << ref.task << "/" << ref.episode << ": no masks, skipped\n";
         continue;
@@ -90,12 +95,13 @@ int main(int argc, char** argv) {
       (kind == MaskKind::kLinkIds ? kind_ids : kind_binary) += 1;
       const MaskOccupancyOptions& mo = kind == MaskKind::kLinkIds ? ids_options : binary_options;
       const bool has_stored = episode.occupancy.size() == masks.size();
+      const std::string mask_dir = source->Where(ref, EpisodePart::kMasks);
       TaskRow& row = per_task[ref.task];
       TaskRow& split_row = per_split[ref.split.empty() ? "(none)" : ref.split];
       ++row.episodes;
       ++split_row.episodes;
       for (size_t t = 0; t < masks.size(); ++t) {
-        const MaskOccupancy m = AnalyzeMask(masks[t], mo, ref.mask_dir);
+        const MaskOccupancy m = AnalyzeMask(masks[t], mo, mask_dir);
         all.push_back(static_cast<float>(m.occupancy));
         for (TaskRow* r : {&row, &split_row}) {
           ++r->frames;

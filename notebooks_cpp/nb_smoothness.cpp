@@ -18,8 +18,9 @@
 // Run: build/bin/nb_smoothness [--data DIR] [--full] [--models a,b,...] [--out DIR]
 #include <map>
 
-#include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "datasets/formats/predictions.h"
+#include "diagnostics/episode_fps.h"
 #include "geometry/action_layout.h"
 #include "geometry/smoothness.h"
 #include "libidm/eval/evaluate.h"
@@ -58,12 +59,11 @@ struct SmoothRow {
 
 // Smoothness of the predicted and true joint trajectories of a predictions file: one trajectory
 // per run of consecutive frames of an episode, per joint dimension.
-void Measure(const Predictions& p, const std::map<std::string, double>& fps, SmoothRow* pred,
-             SmoothRow* gt) {
+void Measure(const Predictions& p, const diagnostics::FpsMap& fps, SmoothRow* pred, SmoothRow* gt) {
   const int D = p.action_dim;
   for (int e = 0; e < p.NumEpisodes(); ++e) {
     const auto [begin, end] = p.EpisodeRows(e);
-    const double fs = fps.at(p.episode_task[e] + "/" + p.episode_id[e]);
+    const double fs = fps.at({p.episode_task[e], p.episode_id[e]});
     int64_t a = begin;
     while (a < end) {
       int64_t b = a + 1;
@@ -108,10 +108,8 @@ int main(int argc, char** argv) {
     Section("1. Data, training, predictions");
     const std::string data = PrepareDataset(flags);
     const TrainOptions options = TrainOptionsFor(flags, data);
-    std::map<std::string, double> fps;  // "task/episode" -> Hz, from the dataset
-    for (const EpisodeRef& r : ListEpisodes(data)) {
-      fps[r.task + "/" + r.episode] = ReadProprio(r.proprio_path).fps;
-    }
+    // (task, episode) -> Hz, from the dataset's labels.
+    const diagnostics::FpsMap fps = diagnostics::EpisodeFps(*OpenDataset(data));
 
     Section("2. Smoothness per method (mean over joints and episodes)");
     std::ostringstream md;

@@ -10,12 +10,30 @@
 
 namespace idm {
 
-const char* MaskKindName(MaskKind kind) { return kind == MaskKind::kLinkIds ? "ids" : "binary"; }
-
 const char* BorderName(int border) {
-  static const char* const names[4] = {"top", "bottom", "left", "right"};
-  IDM_ASSERT(border >= 0 && border < 4);
+  static const char* const names[kNumBorders] = {"top", "bottom", "left", "right"};
+  IDM_ASSERT(border >= 0 && border < kNumBorders);
   return names[border];
+}
+
+int TouchedBorders(const cv::Mat& mask) {
+  if (mask.empty()) return 0;
+  int b = 0;
+  if (cv::countNonZero(mask.row(0)) > 0) b |= BorderBit(kBorderTop);
+  if (cv::countNonZero(mask.row(mask.rows - 1)) > 0) b |= BorderBit(kBorderBottom);
+  if (cv::countNonZero(mask.col(0)) > 0) b |= BorderBit(kBorderLeft);
+  if (cv::countNonZero(mask.col(mask.cols - 1)) > 0) b |= BorderBit(kBorderRight);
+  return b;
+}
+
+std::string BorderSetName(int borders) {
+  std::string s;
+  for (int b : {kBorderLeft, kBorderRight, kBorderTop, kBorderBottom}) {
+    if ((borders & BorderBit(b)) == 0) continue;
+    if (!s.empty()) s += "+";
+    s += BorderName(b);
+  }
+  return s.empty() ? "none" : s;
 }
 
 std::vector<uint8_t> ArmSideOfLinks(const RobotModel& model, const ActionLayout& layout) {
@@ -99,28 +117,6 @@ MaskOccupancy AnalyzeMask(const cv::Mat& mask, const MaskOccupancyOptions& optio
   r.right = static_cast<double>(r.right_pixels) / pixels;
   r.heavy = r.occupancy <= options.heavy_threshold;
   return r;
-}
-
-MaskKind DetectMaskKind(const std::vector<cv::Mat>& masks, int num_links) {
-  cv::Mat hist;
-  const int channels[] = {0};
-  const int sizes[] = {256};
-  const float range[] = {0, 256};
-  const float* ranges[] = {range};
-  bool first = true;
-  for (const cv::Mat& m : masks) {
-    if (m.empty() || m.type() != CV_8UC1) continue;
-    cv::calcHist(&m, 1, channels, cv::Mat(), hist, 1, sizes, ranges, true, !first);
-    first = false;
-  }
-  if (first) return MaskKind::kBinary;
-  int distinct = 0;
-  for (int v = 1; v < 256; ++v) {
-    if (hist.at<float>(v) <= 0) continue;
-    ++distinct;
-    if (v > num_links) return MaskKind::kBinary;
-  }
-  return distinct > 1 ? MaskKind::kLinkIds : MaskKind::kBinary;
 }
 
 UnitHistogram::UnitHistogram(double width) : bin_width(width) {

@@ -33,15 +33,22 @@ class Mat;
 
 namespace idm {
 
-enum class MaskKind { kLinkIds, kBinary };
+// MaskKind, MaskKindName and DetectMaskKind (the one link-ID vs binary rule): mask_values.h.
 
-/// "ids" / "binary".
-const char* MaskKindName(MaskKind kind);
-
-/// Border order of MaskOccupancy::border_px.
+/// The four image borders: the one vocabulary of every diagnostic that reports borders (the order
+/// of MaskOccupancy::border_px and of occupancy.csv's columns).
 enum Border { kBorderTop = 0, kBorderBottom = 1, kBorderLeft = 2, kBorderRight = 3 };
+constexpr int kNumBorders = 4;
 /// "top", "bottom", "left", "right".
 const char* BorderName(int border);
+/// A set of borders as bits: bit (1 << border) for each Border in it.
+constexpr int BorderBit(int border) { return 1 << border; }
+/// The borders touched by the non-zero pixels of a CV_8UC1 mask (any non-zero pixel on the
+/// outermost row or column), as a set of BorderBit; 0 for an empty mask.
+int TouchedBorders(const cv::Mat& mask);
+/// A border set's name: the borders joined by "+" in the order left, right, top, bottom (e.g.
+/// "left+bottom", as orient.csv writes it), "none" for the empty set.
+std::string BorderSetName(int borders);
 
 /// Side of each mask value: 0 not an arm, 1 left arm, 2 right arm (256 entries).
 using ArmSideTable = std::array<uint8_t, 256>;
@@ -73,10 +80,6 @@ struct MaskOccupancy {
 /// Analyses one mask. Throws InputError(source, "mask", ...) unless it is a non-empty CV_8UC1.
 MaskOccupancy AnalyzeMask(const cv::Mat& mask, const MaskOccupancyOptions& options,
                           const std::string& source = "mask");
-
-/// Kind of an episode's masks: binary when every non-zero value of every frame is the same value
-/// (0/1 or 0/255 masks) or a value exceeds `num_links`, else link IDs.
-MaskKind DetectMaskKind(const std::vector<cv::Mat>& masks, int num_links);
 
 /// Histogram of values in [0, 1] in fixed bins of `bin_width` (the last bin includes 1).
 struct UnitHistogram {

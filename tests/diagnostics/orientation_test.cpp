@@ -155,11 +155,14 @@ TEST(LinkOrientation, RecoversRenderedBarAngleFromMaskAndKinematics) {
 TEST(LinkOrientation, BordersAndMaskKind) {
   cv::Mat m = cv::Mat::zeros(20, 30, CV_8UC1);
   EXPECT_EQ(TouchedBorders(m), 0);
-  EXPECT_EQ(BorderFlagsName(0), "none");
+  EXPECT_EQ(BorderSetName(0), "none");
   m(cv::Rect(0, 5, 4, 3)).setTo(9);     // left
   m(cv::Rect(10, 17, 5, 3)).setTo(12);  // bottom
-  EXPECT_EQ(TouchedBorders(m), kBorderFlagLeft | kBorderFlagBottom);
-  EXPECT_EQ(BorderFlagsName(TouchedBorders(m)), "left+bottom");
+  EXPECT_EQ(TouchedBorders(m), BorderBit(kBorderLeft) | BorderBit(kBorderBottom));
+  EXPECT_EQ(BorderSetName(TouchedBorders(m)), "left+bottom");
+  m(cv::Rect(29, 0, 1, 1)).setTo(9);  // the top-right corner: top and right
+  EXPECT_EQ(BorderSetName(TouchedBorders(m)), "left+right+top+bottom");
+  m(cv::Rect(29, 0, 1, 1)).setTo(0);
   EXPECT_TRUE(MasksAreLinkIds({m}, "auto", 31));
   EXPECT_FALSE(MasksAreLinkIds({m}, "auto", 10));  // 12 is no link of a 10-link robot
   cv::Mat bin = (m > 0);                           // 0/255
