@@ -180,7 +180,7 @@ struct ColumnData {
   int64_t num_rows() const { return static_cast<int64_t>(values.size()); }
 };
 
-/// A list column: row r holds values[offsets[r], offsets[r + 1]).
+/// A list column: row r holds values[offsets[r], offsets[r + 1]) (for bool a std::vector<bool>).
 template <typename T>
 struct ListColumnData {
   std::vector<T> values;             ///< every element of every row; T{} where an element is null
@@ -248,8 +248,7 @@ class File {
   /// ReadColumn's values; a null row is an InputError (naming the row).
   template <typename T>
   std::vector<T> ReadValues(const std::string& path) const;
-  /// A list column by its list_path (or leaf path); T: int32_t, int64_t, float, double, as
-  /// ReadColumn.
+  /// A list column by its list_path (or leaf path); T as ReadColumn.
   template <typename T>
   ListColumnData<T> ReadListColumn(const std::string& path) const;
   /// A list column whose rows all have the same length and no nulls. width -1: whatever the
@@ -314,8 +313,7 @@ class Writer {
   /// }`): row r holds values[offsets[r], offsets[r + 1]); offsets has num_rows + 1 entries,
   /// starts at 0, never decreases and ends at values.size(). list_valid: empty or one flag per
   /// row (a null list must be empty); value_valid: empty or one flag per value. nullable = false
-  /// writes the list and its elements REQUIRED (no nulls allowed). T: int32_t, int64_t, float,
-  /// double.
+  /// writes the list and its elements REQUIRED (no nulls allowed). T as AddColumn.
   template <typename T>
   void AddListColumn(const std::string& name, std::vector<T> values, std::vector<int64_t> offsets,
                      std::vector<uint8_t> list_valid = {}, std::vector<uint8_t> value_valid = {},

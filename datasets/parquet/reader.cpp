@@ -1024,10 +1024,12 @@ IDM_PARQUET_FLAT(std::string)
 #define IDM_PARQUET_LIST(T)                                                     \
   template ListColumnData<T> File::ReadListColumn<T>(const std::string&) const; \
   template FixedSizeListData<T> File::ReadFixedSizeList<T>(const std::string&, int64_t) const;
+IDM_PARQUET_LIST(bool)
 IDM_PARQUET_LIST(int32_t)
 IDM_PARQUET_LIST(int64_t)
 IDM_PARQUET_LIST(float)
 IDM_PARQUET_LIST(double)
+IDM_PARQUET_LIST(std::string)
 #undef IDM_PARQUET_LIST
 
 File OpenBytes(std::string bytes, const std::string& name, const ReadOptions& options) {

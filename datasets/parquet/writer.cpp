@@ -580,10 +580,12 @@ IDM_PARQUET_ADD(std::string)
 #define IDM_PARQUET_ADD_LIST(T)                                                                    \
   template void Writer::AddListColumn<T>(const std::string&, std::vector<T>, std::vector<int64_t>, \
                                          std::vector<uint8_t>, std::vector<uint8_t>, bool);
+IDM_PARQUET_ADD_LIST(bool)
 IDM_PARQUET_ADD_LIST(int32_t)
 IDM_PARQUET_ADD_LIST(int64_t)
 IDM_PARQUET_ADD_LIST(float)
 IDM_PARQUET_ADD_LIST(double)
+IDM_PARQUET_ADD_LIST(std::string)
 #undef IDM_PARQUET_ADD_LIST
 
 }  // namespace idm::parquet

@@ -115,6 +115,8 @@ void CompareTestTable(const File& f, const json& columns) {
     CompareList<int64_t>(f, columns, "list_int64" + suffix);
     CompareList<float>(f, columns, "list_float" + suffix);
     CompareList<double>(f, columns, "list_double" + suffix);
+    CompareList<bool>(f, columns, "list_bool" + suffix);
+    CompareList<std::string>(f, columns, "list_string" + suffix);
   }
 }
 

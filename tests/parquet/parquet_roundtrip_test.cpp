@@ -26,11 +26,15 @@ void ExpectFlat(const File& f, const std::string& name, bool nullable) {
   SCOPED_TRACE(name);
   const ColumnData<T> col = f.ReadColumn<T>(name);
   ASSERT_EQ(col.num_rows(), kRows);
-  if (!nullable) EXPECT_TRUE(col.valid.empty());
+  if (!nullable) {
+    EXPECT_TRUE(col.valid.empty());
+  }
   for (int64_t i = 0; i < kRows; ++i) {
     const bool valid = !nullable || FlatValid(i);
     ASSERT_EQ(!col.IsNull(i), valid) << "row " << i;
-    if (valid) ASSERT_EQ(col.values[i], FlatValue<T>(i)) << "row " << i;
+    if (valid) {
+      ASSERT_EQ(col.values[i], FlatValue<T>(i)) << "row " << i;
+    }
   }
 }
 
@@ -103,6 +107,10 @@ TEST_P(RoundTrip, EveryTypeReadsBackAsWritten) {
   ExpectList<float>(f, "list_float_req", false);
   ExpectList<double>(f, "list_double", true);
   ExpectList<double>(f, "list_double_req", false);
+  ExpectList<bool>(f, "list_bool", true);
+  ExpectList<bool>(f, "list_bool_req", false);
+  ExpectList<std::string>(f, "list_string", true);
+  ExpectList<std::string>(f, "list_string_req", false);
 }
 
 std::string ParamName(const ::testing::TestParamInfo<Params>& info) {

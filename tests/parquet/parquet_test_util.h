@@ -54,6 +54,10 @@ T ListValue(int64_t k) {
     return static_cast<float>(k % 23) * 0.5f - 3.0f;
   } else if constexpr (std::is_same_v<T, double>) {
     return static_cast<double>(k) * 1e-3 - 0.1;
+  } else if constexpr (std::is_same_v<T, bool>) {
+    return k % 3 == 1;
+  } else if constexpr (std::is_same_v<T, std::string>) {
+    return StringValue(k * 3);
   } else {
     return static_cast<T>(k * 31 % 97) - 40;
   }
@@ -124,6 +128,8 @@ inline void AddTestTable(Writer* w, int64_t rows) {
   add_list(int64_t{}, "int64");
   add_list(float{}, "float");
   add_list(double{}, "double");
+  add_list(bool{}, "bool");
+  add_list(std::string{}, "string");
 }
 
 inline const char* CodecLabel(Codec c) {
