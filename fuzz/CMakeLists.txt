@@ -29,6 +29,19 @@ target_link_libraries(idm_fuzz_datasets PUBLIC idm_fuzz_geometry ${OpenCV_LIBS}
   PRIVATE ${HDF5_C_LIBRARIES} spdlog::spdlog Threads::Threads)
 _idm_target_defaults(idm_fuzz_datasets)
 
+# datasets/parquet: its own sources (deps.cmake); common/'s error and io come from
+# idm_fuzz_common for fuzz_parquet alone (no geometry to build) and from idm_fuzz_geometry where
+# the readers are linked together.
+include(${PROJECT_SOURCE_DIR}/datasets/parquet/deps.cmake)
+add_library(idm_fuzz_parquet STATIC ${IDM_PARQUET_SOURCES})
+target_include_directories(idm_fuzz_parquet PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(idm_fuzz_parquet PUBLIC nlohmann_json::nlohmann_json PRIVATE ${IDM_PARQUET_DEPS})
+_idm_target_defaults(idm_fuzz_parquet)
+add_library(idm_fuzz_common STATIC ${C}/error.cpp ${C}/io.cpp)
+target_include_directories(idm_fuzz_common PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(idm_fuzz_common PUBLIC nlohmann_json::nlohmann_json)
+_idm_target_defaults(idm_fuzz_common)
+
 add_library(idm_fuzz_h5_mutator STATIC h5_mutator.cpp)
 target_include_directories(idm_fuzz_h5_mutator PUBLIC ${PROJECT_SOURCE_DIR}
   PRIVATE ${HDF5_C_INCLUDE_DIRS})
@@ -53,6 +66,7 @@ idm_add_fuzzer(NAME fuzz_masks SRCS fuzz_masks.cpp DEPS idm_fuzz_datasets idm_fu
   ${OpenCV_LIBS})
 idm_add_fuzzer(NAME fuzz_predictions SRCS fuzz_predictions.cpp
   DEPS idm_fuzz_datasets idm_fuzz_h5_mutator)
+idm_add_fuzzer(NAME fuzz_parquet SRCS fuzz_parquet.cpp DEPS idm_fuzz_parquet idm_fuzz_common)
 idm_add_fuzzer(NAME fuzz_config SRCS fuzz_config.cpp ${PROJECT_SOURCE_DIR}/libidm/models/model_config.cpp
   ${PROJECT_SOURCE_DIR}/libidm/models/model_registry.cpp
   ${PROJECT_SOURCE_DIR}/libidm/train/train_options.cpp DEPS idm_fuzz_geometry)
@@ -62,7 +76,8 @@ idm_add_fuzzer(NAME fuzz_config SRCS fuzz_config.cpp ${PROJECT_SOURCE_DIR}/libid
 add_executable(fuzz_make_seeds make_seeds.cpp ${PROJECT_SOURCE_DIR}/libidm/models/model_config.cpp
   ${PROJECT_SOURCE_DIR}/libidm/models/model_registry.cpp
   ${PROJECT_SOURCE_DIR}/libidm/train/train_options.cpp)
-target_link_libraries(fuzz_make_seeds PRIVATE idm_fuzz_datasets ${OpenCV_LIBS})
+target_link_libraries(fuzz_make_seeds PRIVATE idm_fuzz_datasets idm_fuzz_parquet idm_fuzz_geometry
+  ${OpenCV_LIBS})
 target_link_options(fuzz_make_seeds PRIVATE -fsanitize=address,undefined)
 _idm_target_defaults(fuzz_make_seeds)
 set_target_properties(fuzz_make_seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
@@ -78,13 +93,15 @@ if(GTest_FOUND)
     ${T}/datasets/episode_errors_test.cpp ${T}/datasets/agibot_samples_test.cpp
     ${T}/datasets/npy_test.cpp ${T}/datasets/fuzz_regression_test.cpp
     ${T}/geometry/urdf_loader_test.cpp ${T}/geometry/camera_test.cpp ${T}/common/error_test.cpp
-    ${T}/geometry/mesh_test.cpp)
+    ${T}/geometry/mesh_test.cpp ${T}/parquet/parquet_roundtrip_test.cpp
+    ${T}/parquet/parquet_errors_test.cpp ${T}/parquet/parquet_samples_test.cpp)
   target_include_directories(test_readers_sanitized PRIVATE ${PROJECT_SOURCE_DIR}
     ${HDF5_C_INCLUDE_DIRS})
   target_compile_definitions(test_readers_sanitized PRIVATE ${HDF5_C_DEFINITIONS}
     IDM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" IDM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
     IDM_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  target_link_libraries(test_readers_sanitized PRIVATE idm_fuzz_datasets ${HDF5_C_LIBRARIES}
+  target_link_libraries(test_readers_sanitized PRIVATE idm_fuzz_datasets idm_fuzz_parquet
+    idm_fuzz_geometry ${HDF5_C_LIBRARIES}
     ${OpenCV_LIBS} GTest::gtest GTest::gtest_main)
   _idm_target_defaults(test_readers_sanitized)
   set_target_properties(test_readers_sanitized PROPERTIES

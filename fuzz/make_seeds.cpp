@@ -14,6 +14,7 @@
 #include "datasets/formats/episode.h"
 #include "datasets/formats/npy.h"
 #include "datasets/formats/predictions.h"
+#include "datasets/parquet/parquet.h"
 #include "libidm/models/model_config.h"
 #include "libidm/train/train_options.h"
 
@@ -80,8 +81,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   const fs::path out = argv[1];
-  for (const char* d :
-       {"fuzz_proprio_h5", "fuzz_masks", "fuzz_predictions", "fuzz_npy", "fuzz_config"})
+  for (const char* d : {"fuzz_proprio_h5", "fuzz_masks", "fuzz_predictions", "fuzz_npy",
+                        "fuzz_config", "fuzz_parquet"})
     fs::create_directories(out / d);
   WriteProprio(MakeEpisode(20, true, true), (out / "fuzz_proprio_h5/full.h5").string());
   WriteProprio(MakeEpisode(5, false, false), (out / "fuzz_proprio_h5/state_only.h5").string());
@@ -124,6 +125,45 @@ int main(int argc, char** argv) {
   train.steps = 400, train.warmup_steps = 0, train.augment = false, train.seed = 7;
   train.device = "cpu", train.split = "", train.threads = 1;
   WriteJsonFile((out / "fuzz_config/train_full.json").string(), TrainOptionsToJson(train));
+  // Parquet: a small LeRobot-like table (list<float> state, int64 and float columns, nulls) per
+  // codec x encoding x page version, two row groups of several pages each.
+  for (const auto codec : {parquet::Codec::kUncompressed, parquet::Codec::kSnappy,
+                           parquet::Codec::kGzip, parquet::Codec::kZstd}) {
+    for (const bool dictionary : {false, true}) {
+      for (const int version : {1, 2}) {
+        parquet::WriterOptions o;
+        o.codec = codec;
+        o.dictionary = dictionary;
+        o.data_page_version = version;
+        o.row_group_rows = 6;
+        o.page_rows = 4;
+        parquet::Writer w(o);
+        std::vector<float> state;
+        std::vector<int64_t> offsets{0}, frame;
+        std::vector<float> t;
+        std::vector<std::string> task;
+        std::vector<uint8_t> valid;
+        for (int i = 0; i < 10; ++i) {
+          for (int j = 0; j < 3; ++j) state.push_back(0.5f * i - j);
+          offsets.push_back(static_cast<int64_t>(state.size()));
+          frame.push_back(i);
+          t.push_back(static_cast<float>(i) / 30.0f);
+          task.push_back(i % 2 ? "pick" : "place");
+          valid.push_back(i % 4 != 3);
+        }
+        w.AddListColumn<float>("observation.state", state, offsets);
+        w.AddColumn<int64_t>("frame_index", frame, {}, false);
+        w.AddColumn<float>("timestamp", t, valid);
+        w.AddColumn<std::string>("task", task);
+        w.AddColumn<bool>("done", std::vector<bool>(10, false), valid);
+        w.AddKeyValue("huggingface", "{}");
+        w.Write((out /
+                 ("fuzz_parquet/table_" + std::to_string(static_cast<int>(codec)) +
+                  (dictionary ? "_dict" : "_plain") + "_v" + std::to_string(version) + ".parquet"))
+                    .string());
+      }
+    }
+  }
   std::cout << "seeds in " << out.string() << "\n";
   return 0;
 }

@@ -29,7 +29,7 @@ while (($#)); do
     *) echo "fuzz.sh: unknown argument '$1'" >&2; exit 2 ;;
   esac
 done
-ALL=(fuzz_urdf fuzz_npy fuzz_proprio_h5 fuzz_masks fuzz_predictions fuzz_config)
+ALL=(fuzz_urdf fuzz_npy fuzz_proprio_h5 fuzz_masks fuzz_predictions fuzz_config fuzz_parquet)
 ((${#TARGETS[@]})) || TARGETS=("${ALL[@]}")
 BUILD_DIR=${FUZZ_BUILD_DIR:-build-fuzz}
 command -v clang++ >/dev/null || { echo "fuzz.sh: needs clang++ (apt install clang)" >&2; exit 1; }
@@ -80,6 +80,9 @@ fi
 for f in ../shared/agibot_samples/*/scripts/proprio_stats.h5; do
   [[ -f "$f" ]] && cp "$f" "$SEEDS/fuzz_proprio_h5/agibot_sample.h5"
 done
+i=0
+while IFS= read -r -d '' f; do cp "$f" "$SEEDS/fuzz_parquet/sample_$((i++)).parquet"; done \
+  < <(find ../shared/agibot_samples -name '*.parquet' -size -4M -print0 2>/dev/null)
 
 # ---- Runs ------------------------------------------------------------------------------------
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0}

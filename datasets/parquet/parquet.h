@@ -276,7 +276,8 @@ struct WriterOptions {
   /// kUncompressed, kSnappy, kGzip or kZstd.
   Codec codec = Codec::kSnappy;
   /// Dictionary encoding: each column chunk gets a PLAIN dictionary page and RLE_DICTIONARY data
-  /// pages (booleans: RLE data pages, no dictionary). false: PLAIN data pages.
+  /// pages (booleans: RLE data pages, no dictionary); a chunk whose dictionary would pass 1 MiB
+  /// gets PLAIN pages instead, as Arrow falls back. false: PLAIN data pages.
   bool dictionary = false;
   /// 1: DATA_PAGE (v1) pages; 2: DATA_PAGE_V2 pages (levels stored uncompressed).
   int data_page_version = 1;

@@ -337,6 +337,7 @@ class ColumnReader {
   ColumnReader(const internal::FileState& f, const ColumnInfo& c) : f_(f), c_(c) {}
 
   Decoded<P> ReadAll() {
+    Reserve();
     for (size_t g = 0; g < f_.md.row_groups.size(); ++g) ReadChunk(static_cast<int>(g));
     return std::move(out_);
   }
@@ -355,6 +356,23 @@ class ColumnReader {
            "more");
     }
     decoded_bytes_ += bytes;
+  }
+
+  /// Room for the levels and values the footer declares (growing page by page reallocates and
+  /// faults in fresh pages several times over). Only a hint: bounded by the chunks' bytes, so a
+  /// footer that declares billions of values reserves nothing unusual.
+  void Reserve() {
+    int64_t levels = 0, bytes = 0;
+    for (const RowGroupMeta& rg : f_.md.row_groups) {
+      const ColumnChunkMeta& m = rg.columns[c_.column_index];
+      levels += std::max<int64_t>(0, m.num_values);
+      bytes += std::max<int64_t>(0, m.total_compressed_size);
+    }
+    const int64_t cap = std::min<int64_t>(bytes * 16, f_.options.max_decoded_bytes / 16);
+    const size_t n = static_cast<size_t>(std::max<int64_t>(0, std::min(levels, cap)));
+    if (c_.max_definition_level > 0) out_.def.reserve(n);
+    if (c_.max_repetition_level > 0) out_.rep.reserve(n);
+    if constexpr (!std::is_same_v<P, std::string>) out_.values.reserve(n);
   }
 
   void ReadChunk(int g) {

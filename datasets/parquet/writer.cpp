@@ -23,6 +23,7 @@ using internal::PageHeader;
 
 constexpr char kWriter[] = "parquet writer";
 constexpr int64_t kPageTargetBytes = 1 << 20;
+constexpr int64_t kDictionaryLimitBytes = 1 << 20;  // Arrow's dictionary_pagesize_limit
 
 using ValueStore = std::variant<std::vector<uint8_t>, std::vector<int32_t>, std::vector<int64_t>,
                                 std::vector<float>, std::vector<double>, std::vector<std::string>>;
@@ -164,9 +165,9 @@ class ChunkWriter {
     if (c_.is_list) m.path_in_schema = {c_.name, "list", "element"};
     m.codec = static_cast<int32_t>(o_.codec);
     m.num_values = static_cast<int64_t>(num_levels_);
-    const bool dict = o_.dictionary && c_.type != Type::kBoolean;
+    bool dict = o_.dictionary && c_.type != Type::kBoolean;
     const bool rle_bool = o_.dictionary && c_.type == Type::kBoolean;
-    if (dict) BuildDictionary();
+    if (dict) dict = BuildDictionary();
     bool first = true;
     auto put_page = [&](const PageHeader& h, const std::string& body) {
       const std::string header = internal::SerializePageHeader(h);
@@ -316,15 +317,31 @@ class ChunkWriter {
     }
   }
 
-  void BuildDictionary() {
+  /// The chunk's dictionary in first-seen order and each value's index; false (PLAIN pages
+  /// instead) when its PLAIN page would pass kDictionaryLimitBytes, as Arrow falls back.
+  bool BuildDictionary() {
     std::unordered_map<typename DictionaryKey<P>::type, uint32_t> index;
     indices_.reserve(values_.size());
+    int64_t bytes = 0;
     for (const P& v : values_) {
       auto [it, added] =
           index.emplace(DictionaryKey<P>::Of(v), static_cast<uint32_t>(dictionary_.size()));
-      if (added) dictionary_.push_back(v);
+      if (added) {
+        dictionary_.push_back(v);
+        if constexpr (std::is_same_v<P, std::string>) {
+          bytes += 4 + static_cast<int64_t>(v.size());
+        } else {
+          bytes += static_cast<int64_t>(sizeof(P));
+        }
+        if (bytes > kDictionaryLimitBytes) {
+          dictionary_.clear();
+          indices_.clear();
+          return false;
+        }
+      }
       indices_.push_back(it->second);
     }
+    return true;
   }
 
   /// The row after the last one of the page that starts at `row`.

@@ -24,8 +24,8 @@ class VarintProtocol : public apache::thrift::protocol::TCompactProtocolT<Transp
 
 std::shared_ptr<apache::thrift::TConfiguration> Config() {
   return std::make_shared<apache::thrift::TConfiguration>(
-      std::numeric_limits<int>::max(), apache::thrift::TConfiguration::DEFAULT_MAX_FRAME_SIZE,
-      apache::thrift::TConfiguration::DEFAULT_RECURSION_DEPTH);
+      std::numeric_limits<int>::max(), int{apache::thrift::TConfiguration::DEFAULT_MAX_FRAME_SIZE},
+      int{apache::thrift::TConfiguration::DEFAULT_RECURSION_DEPTH});
 }
 
 }  // namespace

@@ -28,9 +28,10 @@ namespace tt = apache::thrift::protocol;
 
 std::shared_ptr<TConfiguration> ReadConfig() {
   // The buffer bounds what is read; thrift's own message-size cap (100 MB) is not needed on top.
+  // int{...}: copies of thrift's in-class constants (they have no out-of-line definition).
   return std::make_shared<TConfiguration>(std::numeric_limits<int>::max(),
-                                          TConfiguration::DEFAULT_MAX_FRAME_SIZE,
-                                          TConfiguration::DEFAULT_RECURSION_DEPTH);
+                                          int{TConfiguration::DEFAULT_MAX_FRAME_SIZE},
+                                          int{TConfiguration::DEFAULT_RECURSION_DEPTH});
 }
 
 const char* WireTypeName(TType t) {
