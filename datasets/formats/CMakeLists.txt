@@ -16,6 +16,7 @@ idm_add_library(NAME formats
     sequential_video.cpp
     episode_source.cpp
     agibot_source.cpp
+    dataset_summary.cpp
   PUBLIC_DEPS idm::geometry ${OpenCV_LIBS}
   PRIVATE_DEPS spdlog::spdlog ${HDF5_C_LIBRARIES})
 target_include_directories(idm_formats PUBLIC ${OpenCV_INCLUDE_DIRS})

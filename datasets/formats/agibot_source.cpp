@@ -48,6 +48,33 @@ class AgibotSource final : public EpisodeSource {
     return CheckEpisode(ref, Options());
   }
 
+  std::optional<CameraCalibration> ReadCamera(const EpisodeRef& ref) const override {
+    if (ref.camera_path.empty()) return std::nullopt;
+    return ReadCameraCalibration(ref.camera_path, Options().camera_name);
+  }
+
+  bool Has(const EpisodeRef& ref, EpisodePart part) const override {
+    std::error_code ec;
+    switch (part) {
+      case EpisodePart::kLabels:
+        return fs::is_regular_file(ref.proprio_path, ec);
+      case EpisodePart::kFrames:
+        return fs::is_regular_file(ref.video_path, ec);
+      case EpisodePart::kMasks: {
+        // robot_mask.h5 or <frame>.png files (ReadMasks' two forms).
+        const fs::path dir = MaskDir(ref);
+        if (fs::is_regular_file(dir / "robot_mask.h5", ec)) return true;
+        for (const auto& e : fs::directory_iterator(dir, ec)) {
+          if (e.path().extension() == ".png" || e.path().extension() == ".PNG") return true;
+        }
+        return false;
+      }
+      case EpisodePart::kCamera:
+        return !ref.camera_path.empty();
+    }
+    return false;
+  }
+
   std::string Where(const EpisodeRef& ref, EpisodePart part) const override {
     switch (part) {
       case EpisodePart::kLabels:
@@ -55,8 +82,7 @@ class AgibotSource final : public EpisodeSource {
       case EpisodePart::kFrames:
         return ref.video_path;
       case EpisodePart::kMasks:
-        if (!ref.mask_dir.empty()) return ref.mask_dir;
-        return (fs::path(ref.video_path).parent_path().parent_path() / Options().masks).string();
+        return MaskDir(ref);
       case EpisodePart::kCamera:
         return ref.camera_path;
     }
@@ -66,6 +92,13 @@ class AgibotSource final : public EpisodeSource {
   std::string VideoFile(const EpisodeRef& ref) const override {
     std::error_code ec;
     return fs::is_regular_file(ref.video_path, ec) ? ref.video_path : "";
+  }
+
+ private:
+  // ReadMasks' folder: ref.mask_dir, else Options().masks beside the video's folder.
+  std::string MaskDir(const EpisodeRef& ref) const {
+    if (!ref.mask_dir.empty()) return ref.mask_dir;
+    return (fs::path(ref.video_path).parent_path().parent_path() / Options().masks).string();
   }
 };
 

@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <mutex>
 
+#include <opencv2/core.hpp>
+
 #include "common/error.h"
 
 namespace idm {
@@ -76,6 +78,32 @@ std::vector<EpisodeRef> EpisodeSource::InSplit(const std::string& split) const {
   }
   return out;
 }
+
+std::vector<EpisodeRef> EpisodeSource::CompleteInSplit(const std::string& split) const {
+  std::vector<EpisodeRef> out;
+  for (const EpisodeRef& r : episodes_) {
+    if (r.complete && (split.empty() || r.split == split)) out.push_back(r);
+  }
+  return out;
+}
+
+std::vector<DatasetProblem> EpisodeSource::Check(const EpisodeRef& ref) const {
+  try {
+    Read(ref);
+    ReadFrames(ref);
+    ReadMasks(ref);
+  } catch (const InputError& e) {
+    return {{e.file(), e.field(), -1, e.expected(), e.found()}};
+  }
+  return {};
+}
+
+std::optional<CameraCalibration> EpisodeSource::ReadCamera(const EpisodeRef& ref) const {
+  if (!Has(ref, EpisodePart::kCamera)) return std::nullopt;
+  return Read(ref).camera;
+}
+
+std::string EpisodeSource::VideoFile(const EpisodeRef&) const { return ""; }
 
 void RegisterDatasetFormat(DatasetFormat format) {
   IDM_ASSERT(format.detect && format.open, "a dataset format needs detect and open");

@@ -11,12 +11,18 @@
 //   ReadFrames  every frame (BGR CV_8UC3) in memory; OpenFrames: front to back, one in memory
 //   ReadMasks   the robot masks (CV_8UC1, 0 = background, link id or 255 = robot), empty if none
 //   Check       every problem found (empty = fine), for `idm dataset check`
+//   ReadCamera  the calibration alone (nullopt when the episode has none)
+//   Has         whether the episode holds a part (labels, frames, masks, calibration)
 //   Where       the file or folder that holds a part, for messages and listings
 //   VideoFile   the episode's frames as a video file of its own, when the format stores them so
+//
+// A new format implements Format, Read, ReadLabels, ReadFrames, OpenFrames, ReadMasks, Has and
+// Where; Check, ReadCamera and VideoFile have defaults built on those.
 #pragma once
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,16 +66,34 @@ class EpisodeSource {
   const EpisodeRef& Find(const std::string& task, const std::string& episode) const;
   /// Episodes whose split is `split` ("" = all).
   std::vector<EpisodeRef> InSplit(const std::string& split) const;
+  /// The complete episodes (EpisodeRef::complete) of `split` ("" = all), in the dataset's order:
+  /// what train, eval and the references read.
+  std::vector<EpisodeRef> CompleteInSplit(const std::string& split) const;
 
+  /// Labels, calibration and extras of an episode, checked as the header says (episode.h
+  /// ReadEpisode for AgiBot). Throws InputError.
   virtual Episode Read(const EpisodeRef& ref) const = 0;
+  /// The labels alone (states, actions, timestamps, fps, extras; no camera), with the episode's
+  /// task and episode ids. Throws InputError, also when the episode has no labels.
   virtual Episode ReadLabels(const EpisodeRef& ref) const = 0;
   virtual std::vector<cv::Mat> ReadFrames(const EpisodeRef& ref) const = 0;
   virtual std::unique_ptr<FrameStream> OpenFrames(const EpisodeRef& ref) const = 0;
+  /// Empty when the episode has no masks (under Options().masks for AgiBot).
   virtual std::vector<cv::Mat> ReadMasks(const EpisodeRef& ref) const = 0;
-  virtual std::vector<DatasetProblem> Check(const EpisodeRef& ref) const = 0;
+  /// Every problem found (empty = fine). Default: Read, ReadFrames and ReadMasks, the first
+  /// InputError as the one problem.
+  virtual std::vector<DatasetProblem> Check(const EpisodeRef& ref) const;
+  /// The calibration, nullopt when the episode has none; InputError when it cannot be read.
+  /// Default: Read(ref).camera when Has(ref, kCamera).
+  virtual std::optional<CameraCalibration> ReadCamera(const EpisodeRef& ref) const;
+  /// Whether the episode holds `part` (the labels' file exists, the frames, any mask, a
+  /// calibration), without reading it.
+  virtual bool Has(const EpisodeRef& ref, EpisodePart part) const = 0;
+  /// The file or folder holding `part` (for messages; it may not exist).
   virtual std::string Where(const EpisodeRef& ref, EpisodePart part) const = 0;
   /// "" when the frames are not one file of their own (e.g. many episodes per video file).
-  virtual std::string VideoFile(const EpisodeRef& ref) const = 0;
+  /// Default "".
+  virtual std::string VideoFile(const EpisodeRef& ref) const;
 
  protected:
   EpisodeSource(std::string root, DatasetOptions options, std::vector<EpisodeRef> episodes)
@@ -84,8 +108,8 @@ class EpisodeSource {
 /// One dataset format: a name, a sentence saying what is looked for (error messages), a test of
 /// whether a folder is in the format, and how to open it.
 struct DatasetFormat {
-  std::string name;         ///< "agibot", used by --format
-  std::string looked_for;   ///< e.g. "task_info/, observations/ or proprio_stats/ (AgiBot World)"
+  std::string name;        ///< "agibot", used by --format
+  std::string looked_for;  ///< e.g. "task_info/, observations/ or proprio_stats/ (AgiBot World)"
   std::function<bool(const std::string& root)> detect;
   std::function<std::unique_ptr<EpisodeSource>(const std::string& root,
                                                const DatasetOptions& options)>

@@ -8,6 +8,7 @@
 #include "common/io.h"
 #include "datasets/formats/agibot_layout.h"
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "datasets/formats/hdf5_util.h"
 
 namespace idm {
@@ -291,9 +292,9 @@ int CheckPredictionsAgainstDataset(const Predictions& p, const std::string& pred
                                    const std::string& dataset_root) {
   DatasetOptions options;
   options.require_video = false;
-  const auto refs = ListEpisodes(dataset_root, options);
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(dataset_root, options);
   std::map<std::pair<std::string, std::string>, const EpisodeRef*> by_key;
-  for (const auto& r : refs) by_key[{r.task, r.episode}] = &r;
+  for (const auto& r : source->Episodes()) by_key[{r.task, r.episode}] = &r;
   for (int e = 0; e < p.NumEpisodes(); ++e) {
     const auto it = by_key.find({p.episode_task[e], p.episode_id[e]});
     if (it == by_key.end()) {
@@ -304,7 +305,7 @@ int CheckPredictionsAgainstDataset(const Predictions& p, const std::string& pred
     }
     const auto [begin, end] = p.EpisodeRows(e);
     if (end > begin) {
-      const Episode proprio = ReadProprio(it->second->proprio_path);
+      const Episode proprio = source->ReadLabels(*it->second);
       const int last = p.frame[end - 1];
       if (last >= proprio.NumFrames()) {
         ThrowInputError(pred_path, "frames/frame",

@@ -78,8 +78,9 @@ void WritePredictions(const std::string& path, const Predictions& predictions);
 /// InputError(path, key, ...) for a missing key, wrong shape or another format version.
 Predictions ReadPredictions(const std::string& path);
 
-/// Checks that every episode of `predictions` exists in the dataset at `dataset_root` and that
-/// its frame indices are inside the episode: a predictions file from another dataset fails with
+/// Checks that every episode of `predictions` exists in the dataset at `dataset_root` (opened by
+/// OpenDataset: a folder in no known format is an InputError naming it) and that its frame
+/// indices are inside the episode: a predictions file from another dataset fails with
 /// InputError(pred_path, "episodes", ...). Returns the number of matched episodes.
 int CheckPredictionsAgainstDataset(const Predictions& predictions, const std::string& pred_path,
                                    const std::string& dataset_root);

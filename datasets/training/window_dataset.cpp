@@ -82,18 +82,21 @@ void PrepareFrame(const cv::Mat& bgr, const cv::Mat& mask, int width, int height
   for (size_t i = 0; i < px; ++i) mask_out[i] = m.data[i] != 0;
 }
 
-CachedEpisode DecodeEpisode(const EpisodeRef& ref, const WindowOptions& options) {
-  const Episode e = ReadEpisode(ref, options.dataset);
-  std::vector<cv::Mat> frames = ReadVideo(ref.video_path);
+CachedEpisode DecodeEpisode(const EpisodeSource& source, const EpisodeRef& ref,
+                            const WindowOptions& options) {
+  const Episode e = source.Read(ref);
+  std::vector<cv::Mat> frames = source.ReadFrames(ref);
   std::vector<cv::Mat> masks;
-  if (options.use_masks) masks = ReadMasks(ref, options.dataset);
+  if (options.use_masks) masks = source.ReadMasks(ref);
   const int T = e.NumFrames();
   if (static_cast<int>(frames.size()) < T) {
-    ThrowInputError(ref.video_path, "frames", "at least " + std::to_string(T) + " (proprio length)",
+    ThrowInputError(source.Where(ref, EpisodePart::kFrames), "frames",
+                    "at least " + std::to_string(T) + " (proprio length)",
                     std::to_string(frames.size()));
   }
   if (!masks.empty() && static_cast<int>(masks.size()) < T) {
-    ThrowInputError(ref.mask_dir, "masks", std::to_string(T), std::to_string(masks.size()));
+    ThrowInputError(source.Where(ref, EpisodePart::kMasks), "masks", std::to_string(T),
+                    std::to_string(masks.size()));
   }
   CachedEpisode c;
   c.task = e.task;
@@ -108,8 +111,8 @@ CachedEpisode DecodeEpisode(const EpisodeRef& ref, const WindowOptions& options)
     PrepareFrame(frames[t], masks.empty() ? cv::Mat() : masks[t], c.width, c.height,
                  c.rgb.data() + px * 3 * t, c.mask.data() + px * t);
   }
-  const Eigen::MatrixXf a =
-      e.Actions(options.dataset.gripper, options.from_action, options.dataset.action_gripper);
+  const DatasetOptions& dataset = source.Options();
+  const Eigen::MatrixXf a = e.Actions(dataset.gripper, options.from_action, dataset.action_gripper);
   c.actions.resize(static_cast<size_t>(T) * kActionDim);
   for (int t = 0; t < T; ++t)
     for (int d = 0; d < kActionDim; ++d)
@@ -133,18 +136,23 @@ WindowDataset WindowDataset::Load(const std::string& root, const std::string& sp
                                   const WindowOptions& options,
                                   const std::function<void(int64_t, int64_t)>& progress) {
   options.Check();
-  std::vector<EpisodeRef> refs;
-  for (const EpisodeRef& r : ListEpisodes(root, options.dataset)) {
-    if (r.complete && (split.empty() || r.split == split)) refs.push_back(r);
-  }
+  return Load(*OpenDataset(root, options.dataset, options.format), split, options, progress);
+}
+
+WindowDataset WindowDataset::Load(const EpisodeSource& source, const std::string& split,
+                                  const WindowOptions& options,
+                                  const std::function<void(int64_t, int64_t)>& progress) {
+  options.Check();
+  const std::vector<EpisodeRef> refs = source.CompleteInSplit(split);
   if (refs.empty()) {
-    ThrowInputError(root, "episodes", "complete episodes of split '" + split + "'", "none");
+    ThrowInputError(source.Root(), "episodes", "complete episodes of split '" + split + "'",
+                    "none");
   }
   std::vector<CachedEpisode> episodes(refs.size());
   std::atomic<int64_t> done{0};
   std::mutex progress_mutex;
   ParallelFor(static_cast<int>(refs.size()), options.workers, [&](int i) {
-    episodes[i] = DecodeEpisode(refs[i], options);
+    episodes[i] = DecodeEpisode(source, refs[i], options);
     const int64_t d = ++done;
     if (progress) {
       std::lock_guard<std::mutex> lock(progress_mutex);

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 
 namespace idm {
 
@@ -41,7 +42,10 @@ struct WindowOptions {
   bool from_action = false;   ///< targets from action/* instead of state/*
   int workers = 2;            ///< decoding threads
   uint64_t seed = 0;
+  /// How Load(root, ...) opens the dataset (masks folder, gripper mappings, ...). Loading from
+  /// an EpisodeSource reads with the source's own Options() instead.
   DatasetOptions dataset;
+  std::string format;  ///< the DatasetFormat Load(root, ...) opens ("" = detect)
   AugmentOptions augment;
   /// Throws InputError naming the field when a value is out of range.
   void Check() const;
@@ -73,9 +77,13 @@ struct WindowBatch {
 
 class WindowDataset {
  public:
-  /// Decodes every complete episode of `split` ("" = all) under `root` with `options.workers`
+  /// Decodes every complete episode of `split` ("" = all) of `source` with `options.workers`
   /// threads. `progress(done, total)` is called after each episode. Throws InputError naming the
-  /// episode when one cannot be read.
+  /// episode when one cannot be read, and naming the root when the split has none.
+  static WindowDataset Load(const EpisodeSource& source, const std::string& split,
+                            const WindowOptions& options,
+                            const std::function<void(int64_t, int64_t)>& progress = {});
+  /// Load(*OpenDataset(root, options.dataset, options.format), split, options, progress).
   static WindowDataset Load(const std::string& root, const std::string& split,
                             const WindowOptions& options,
                             const std::function<void(int64_t, int64_t)>& progress = {});
@@ -118,8 +126,11 @@ class WindowDataset {
 void PrepareFrame(const cv::Mat& bgr, const cv::Mat& mask, int width, int height, uint8_t* rgb_out,
                   uint8_t* mask_out);
 
-/// Decodes one episode into the cache form (resized to options.width x options.height if set).
-CachedEpisode DecodeEpisode(const EpisodeRef& ref, const WindowOptions& options);
+/// Decodes one episode of `source` into the cache form (resized to options.width x
+/// options.height if set; targets through source.Options()'s gripper mappings). Throws
+/// InputError naming the file when the frames or masks are fewer than the labels.
+CachedEpisode DecodeEpisode(const EpisodeSource& source, const EpisodeRef& ref,
+                            const WindowOptions& options);
 
 /// Background batch assembly: `workers` threads build the batches of one epoch in order, at most
 /// `prefetch` ahead. Next() returns false at the end of the epoch.

@@ -26,12 +26,18 @@ void ReferenceOptions::Check() const {
 
 std::vector<float> MeanTrainingPose(const std::string& root, const std::string& split,
                                     const DatasetOptions& options, int64_t* frames, int* episodes) {
+  return MeanTrainingPose(*OpenDataset(root, options), split, frames, episodes);
+}
+
+std::vector<float> MeanTrainingPose(const EpisodeSource& source, const std::string& split,
+                                    int64_t* frames, int* episodes) {
+  const DatasetOptions& options = source.Options();
+  const std::string& root = source.Root();
   std::vector<double> sum(kActionDim, 0.0);
   int64_t n = 0;
   int used = 0;
-  for (const EpisodeRef& r : ListEpisodes(root, options)) {
-    if (!r.complete || (!split.empty() && r.split != split)) continue;
-    const Episode e = ReadProprio(r.proprio_path);
+  for (const EpisodeRef& r : source.CompleteInSplit(split)) {
+    const Episode e = source.ReadLabels(r);
     // The targets a model trains on: the state, grippers normalised (WindowOptions defaults).
     const Eigen::MatrixXf a = e.Actions(options.gripper, false, options.action_gripper);
     for (int t = 0; t < a.rows(); ++t)
@@ -89,12 +95,10 @@ EvalResult EvaluateConstantReference(const ReferenceOptions& o,
   wo.dataset.masks = o.masks;
   int64_t train_frames = 0;
   int train_episodes = 0;
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(o.data, wo.dataset);
   const std::vector<float> pose =
-      MeanTrainingPose(o.data, o.train_split, wo.dataset, &train_frames, &train_episodes);
-  std::vector<EpisodeRef> refs;
-  for (const EpisodeRef& r : ListEpisodes(o.data, wo.dataset)) {
-    if (r.complete && (o.split.empty() || r.split == o.split)) refs.push_back(r);
-  }
+      MeanTrainingPose(*source, o.train_split, &train_frames, &train_episodes);
+  const std::vector<EpisodeRef> refs = source->CompleteInSplit(o.split);
   if (refs.empty()) {
     ThrowInputError(o.data, "split", "episodes in split '" + o.split + "'", "none");
   }
@@ -115,7 +119,7 @@ EvalResult EvaluateConstantReference(const ReferenceOptions& o,
     for (size_t i = 0; i < n; ++i) {
       threads.emplace_back([&, i] {
         try {
-          batch[i] = DecodeEpisode(refs[b + i], wo);
+          batch[i] = DecodeEpisode(*source, refs[b + i], wo);
         } catch (...) {
           errors[i] = std::current_exception();
         }

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "diagnostics/metrics.h"
 #include "libidm/eval/evaluate.h"
 
@@ -35,9 +36,12 @@ struct ReferenceOptions {
 };
 
 /// The mean training pose: per-dimension mean (16 values, control units, grippers normalised by
-/// options.gripper) of the state actions of every frame of the complete episodes of `split`
-/// under `root` (proprioception only, no video). *frames, *episodes (optional) get the counts.
+/// the source's options.gripper) of the state actions of every frame of the complete episodes
+/// of `split` (labels only, no video). *frames, *episodes (optional) get the counts.
 /// Throws InputError(root, "split", ...) when the split has no frames.
+std::vector<float> MeanTrainingPose(const EpisodeSource& source, const std::string& split,
+                                    int64_t* frames = nullptr, int* episodes = nullptr);
+/// MeanTrainingPose(*OpenDataset(root, options), ...).
 std::vector<float> MeanTrainingPose(const std::string& root, const std::string& split,
                                     const DatasetOptions& options = {}, int64_t* frames = nullptr,
                                     int* episodes = nullptr);

@@ -26,6 +26,7 @@
 #include "common/io.h"
 #include "common/output_lock.h"
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "datasets/formats/mask_occupancy.h"
 #include "datasets/training/window_dataset.h"
 #include "geometry/builtin_robot.h"
@@ -89,16 +90,14 @@ struct DecodedEpisode {
   std::array<int64_t, 256> histogram{};  ///< raw mask values over the episode
 };
 
-DecodedEpisode DecodeLinkEpisode(const EpisodeRef& ref, const DatasetOptions& dataset, int width,
+DecodedEpisode DecodeLinkEpisode(const EpisodeSource& source, const EpisodeRef& ref, int width,
                                  int height, const SegmentationClasses& classes) {
-  const Episode e = ReadEpisode(ref, dataset);
-  const std::vector<cv::Mat> frames = ReadVideo(ref.video_path);
-  const std::vector<cv::Mat> masks = ReadMasks(ref, dataset);
+  const DatasetOptions& dataset = source.Options();
+  const Episode e = source.Read(ref);
+  const std::vector<cv::Mat> frames = source.ReadFrames(ref);
+  const std::vector<cv::Mat> masks = source.ReadMasks(ref);
   const int T = e.NumFrames();
-  const std::string mask_dir =
-      ref.mask_dir.empty()
-          ? (fs::path(ref.video_path).parent_path().parent_path() / dataset.masks).string()
-          : ref.mask_dir;
+  const std::string mask_dir = source.Where(ref, EpisodePart::kMasks);
   if (masks.empty()) {
     ThrowInputError(mask_dir, "masks",
                     "link-ID robot masks (" + dataset.masks +
@@ -106,7 +105,8 @@ DecodedEpisode DecodeLinkEpisode(const EpisodeRef& ref, const DatasetOptions& da
                     "no masks");
   }
   if (static_cast<int>(frames.size()) < T) {
-    ThrowInputError(ref.video_path, "frames", "at least " + std::to_string(T) + " (proprio length)",
+    ThrowInputError(source.Where(ref, EpisodePart::kFrames), "frames",
+                    "at least " + std::to_string(T) + " (proprio length)",
                     std::to_string(frames.size()));
   }
   if (static_cast<int>(masks.size()) < T) {
@@ -583,8 +583,9 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   // Episodes: the split only; a deterministic share (smallest id hashes) held out.
   DatasetOptions dataset;
   dataset.masks = o.masks;
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(o.data, dataset);
   std::vector<EpisodeRef> refs;
-  for (const EpisodeRef& r : ListEpisodes(o.data, dataset)) {
+  for (const EpisodeRef& r : source->Episodes()) {
     if (r.complete && r.split == o.split) refs.push_back(r);
   }
   if (refs.empty()) {
@@ -633,7 +634,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
       pool.emplace_back([&] {
         for (size_t i = next++; i < refs.size(); i = next++) {
           try {
-            decoded[i] = DecodeLinkEpisode(refs[i], dataset, o.width, o.height, classes);
+            decoded[i] = DecodeLinkEpisode(*source, refs[i], o.width, o.height, classes);
           } catch (...) {
             std::lock_guard<std::mutex> lock(mu);
             if (!error) error = std::current_exception();

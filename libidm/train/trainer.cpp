@@ -209,10 +209,8 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   wo.Check();
 
   // The split's episodes, the validation ones carved out by id (never another split).
-  std::vector<EpisodeRef> refs;
-  for (const EpisodeRef& r : ListEpisodes(options.data, wo.dataset)) {
-    if (r.complete && (options.split.empty() || r.split == options.split)) refs.push_back(r);
-  }
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(options.data, wo.dataset);
+  const std::vector<EpisodeRef> refs = source->CompleteInSplit(options.split);
   if (refs.empty()) {
     ThrowInputError(options.data, "episodes", "complete episodes of split '" + options.split + "'",
                     "none");
@@ -223,7 +221,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     std::atomic<int64_t> done{0};
     std::mutex progress_mutex;
     ParallelFor(static_cast<int>(refs.size()), options.workers, [&](int i) {
-      decoded[static_cast<size_t>(i)] = DecodeEpisode(refs[static_cast<size_t>(i)], wo);
+      decoded[static_cast<size_t>(i)] = DecodeEpisode(*source, refs[static_cast<size_t>(i)], wo);
       const int64_t d = ++done;
       if (cb.on_decode) {
         std::lock_guard<std::mutex> lock(progress_mutex);

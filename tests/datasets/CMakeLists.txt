@@ -10,6 +10,9 @@ idm_add_test(NAME datasets
 idm_add_test(NAME synth SRCS synth_test.cpp trajectory_test.cpp mask_corruption_test.cpp
   DEPS idm::synth TORCH_FREE)
 idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::training ${OpenCV_LIBS} TORCH_FREE)
+# The dataset interface: OpenDataset, its errors, and a format the test registers (read by the
+# window pipeline: the recipe of docs/EXTENDING.md).
+idm_add_test(NAME episode_source SRCS episode_source_test.cpp DEPS idm::training ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::formats ${OpenCV_LIBS} TORCH_FREE)
