@@ -10,6 +10,9 @@ idm_add_library(NAME diagnostics
     figures_occupancy.cpp
     figures_episode.cpp
     figures_gallery.cpp
+    overlay_pipeline.cpp
+    render_episode.cpp
+    report.cpp
     make_figures.cpp
     metrics.cpp
     link_orientation.cpp

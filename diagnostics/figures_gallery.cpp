@@ -4,21 +4,20 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <set>
 #include <string>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
 
 #include "common/error.h"
 #include "common/io.h"
+#include "datasets/formats/episode_source.h"
 #include "diagnostics/figure_common.h"
 #include "diagnostics/figures.h"
-#include "geometry/action_layout.h"
-#include "geometry/builtin_robot.h"
-#include "geometry/kinematics.h"
+#include "diagnostics/overlay_pipeline.h"
 #include "viz/overlay.h"
 
 namespace idm::diagnostics {
@@ -114,35 +113,21 @@ Gallery GalleryFigure(const EvalInput& ev, const std::string& data, const RobotM
   for (int64_t r : heavy) by_episode[p.episode[r]].push_back(r);
   std::map<int64_t, cv::Mat> tile_of;
   int overlays = 0, plain = 0;
-  const ActionLayout layout = DetectActionLayout(model);
-  const Eigen::VectorXd q_base = DefaultBasePose(model);
-  const std::vector<int> arm_links = viz::ArmLinks(model, layout);
-  KinematicsData gt_data(model), pred_data(model);
-  viz::OverlayOptions oo;
+  const OverlayRobot robot(model);
+  PosedArms arms(model);
   ProgressReporter bar(progress, "gallery " + ev.label, "frames",
                        static_cast<int64_t>(heavy.size()));
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(data, go.dataset);
   for (auto& [e, rows] : by_episode) {
     std::sort(rows.begin(), rows.end(),
               [&](int64_t a, int64_t b) { return p.frame[a] < p.frame[b]; });
-    const EpisodeRef ref = EpisodeRefFor(data, p.episode_task[e], p.episode_id[e], go.dataset);
-    const Episode episode = ReadEpisode(ref, go.dataset);
-    const std::vector<cv::Mat> masks = ReadMasks(ref, go.dataset);
-    cv::VideoCapture cap(ref.video_path, cv::CAP_FFMPEG);
-    if (!cap.isOpened()) {
-      ThrowInputError(ref.video_path, "", "a readable video", "cannot open it");
-    }
-    int current = -1;
-    cv::Mat image;
+    const EpisodeRef& ref = source->Find(p.episode_task[e], p.episode_id[e]);
+    const Episode episode = source->Read(ref);
+    const std::vector<cv::Mat> masks = source->ReadMasks(ref);
+    const std::unique_ptr<FrameStream> video = source->OpenFrames(ref);
     for (int64_t r : rows) {
-      while (current < p.frame[r]) {
-        if (!cap.read(image)) {
-          ThrowInputError(ref.video_path, "frame " + std::to_string(p.frame[r]),
-                          "a decoded frame (the predictions name it)",
-                          "the video ends after " + std::to_string(current + 1) + " frames");
-        }
-        ++current;
-      }
       const int frame = p.frame[r];
+      const cv::Mat& image = video->Frame(frame);
       const int rank = static_cast<int>(std::find(heavy.begin(), heavy.end(), r) - heavy.begin());
       cv::Mat mask;
       if (frame < static_cast<int>(masks.size())) mask = masks[frame];
@@ -162,23 +147,11 @@ Gallery GalleryFigure(const EvalInput& ev, const std::string& data, const RobotM
         }
       }
       if (rs->renderer && episode.camera) {
-        const int scale = std::clamp((240 + image.rows - 1) / image.rows, 1, 8);
-        Camera camera = episode.camera->CameraAt(frame);
-        camera.intrinsics = camera.intrinsics.Scaled(image.cols, image.rows)
-                                .Scaled(image.cols * scale, image.rows * scale);
-        const Eigen::VectorXd pred_a =
-            Eigen::Map<const Eigen::VectorXf>(p.pred.data() + r * p.action_dim, p.action_dim)
-                .cast<double>();
-        const Eigen::VectorXd gt_a =
-            Eigen::Map<const Eigen::VectorXf>(p.gt.data() + r * p.action_dim, p.action_dim)
-                .cast<double>();
-        ForwardKinematics(model, layout.QFromAction(model, pred_a, q_base), &pred_data);
-        ForwardKinematics(model, layout.QFromAction(model, gt_a, q_base), &gt_data);
-        oo.outline_px = std::max(1, scale / 3);
-        const viz::OverlayResult overlay = viz::ComposeOverlay(
-            *rs->renderer, image, camera, viz::ArmInstances(model, gt_data, arm_links, oo.gt_rgb),
-            viz::ArmInstances(model, pred_data, arm_links, oo.pred_rgb), oo);
-        tile_of[r] = viz::ComposePanel(overlay.image, mask, lines, nullptr, oo);
+        const int D = p.action_dim;
+        const OverlayFrame drawn =
+            RenderOverlayFrame(*rs->renderer, robot, episode.camera->CameraAt(frame), image,
+                               p.gt.data() + r * D, p.pred.data() + r * D, D, {}, &arms);
+        tile_of[r] = viz::ComposePanel(drawn.overlay.image, mask, lines, nullptr, drawn.options);
         ++overlays;
       } else {
         tile_of[r] = FrameMaskTile(image, mask, lines);

@@ -4,8 +4,10 @@
 // twice for one eval frame, once with the true joint state (green, translucent) and once with the
 // model's prediction (red), renders both arms offscreen with the episode's camera and blends them
 // over the video frame (viz/overlay.h ComposeOverlay), next to the frame's mask and a caption
-// (ComposePanel). The frame is the one with the largest L1 error among frames where the arm is at
-// least 2 % of the image (so there is something to see), i.e. the worst visible case.
+// (ComposePanel), through the pipeline `idm render`, `idm report` and the gallery figures use
+// (diagnostics/overlay_pipeline.h). The frame is the one with the largest L1 error among frames
+// where the arm is at least 2 % of the image (so there is something to see), i.e. the worst
+// visible case.
 //
 // Reading the picture: where green and red coincide the prediction is right; a red arm off the
 // green one shows the joints that are wrong. Under heavy truncation most of the green arm is
@@ -14,11 +16,10 @@
 // Run: build/bin/nb_render [--data DIR] [--full] [--scale 4] [--out DIR]
 #include <opencv2/imgcodecs.hpp>
 
-#include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "datasets/formats/predictions.h"
-#include "geometry/action_layout.h"
+#include "diagnostics/overlay_pipeline.h"
 #include "geometry/builtin_robot.h"
-#include "geometry/kinematics.h"
 #include "libidm/eval/evaluate.h"
 #include "libidm/train/trainer.h"
 #include "notebooks_cpp/notebook_util.h"
@@ -67,38 +68,30 @@ int main(int argc, char** argv) {
               << "), summed L1 " << Fixed(worst, 3) << "\n";
 
     Section("3. Pose both arms and render");
-    const EpisodeRef ref = EpisodeRefFor(data, task, id);
-    const Episode episode = ReadEpisode(ref);
-    const std::vector<cv::Mat> video = ReadVideo(ref.video_path);
-    const std::vector<cv::Mat> masks = ReadMasks(ref);
+    const std::unique_ptr<EpisodeSource> source = OpenDataset(data);
+    const EpisodeRef& ref = source->Find(task, id);
+    const Episode episode = source->Read(ref);
+    const std::vector<cv::Mat> video = source->ReadFrames(ref);
+    const std::vector<cv::Mat> masks = source->ReadMasks(ref);
     check.That(episode.camera.has_value(), "the episode has a camera calibration");
     check.That(frame < static_cast<int>(video.size()), "the video holds the frame");
     if (!episode.camera || frame >= static_cast<int>(video.size())) return check.ExitCode();
 
+    // The overlay pipeline (diagnostics/overlay_pipeline.h): both arms posed from the action rows
+    // (layout + home pose, FK), rendered with the episode camera at `scale` x the video size.
     const RobotModel robot = LoadRobot(robot_spec);
-    const ActionLayout layout = DetectActionLayout(robot);
-    const Eigen::VectorXd q_base = DefaultBasePose(robot);
-    KinematicsData gt_data(robot), pred_data(robot);
-    const Eigen::VectorXd gt_a =
-        Eigen::Map<const Eigen::VectorXf>(p.gt.data() + row * D, D).cast<double>();
-    const Eigen::VectorXd pred_a =
-        Eigen::Map<const Eigen::VectorXf>(p.pred.data() + row * D, D).cast<double>();
-    ForwardKinematics(robot, layout.QFromAction(robot, gt_a, q_base), &gt_data);
-    ForwardKinematics(robot, layout.QFromAction(robot, pred_a, q_base), &pred_data);
-
+    const diagnostics::OverlayRobot overlay_robot(robot);
+    const std::vector<int>& arm_links = overlay_robot.arm_links();
+    diagnostics::PosedArms arms(robot);
+    diagnostics::OverlayFrameOptions frame_options;
+    frame_options.scale = scale;
     const cv::Mat& image = video[static_cast<size_t>(frame)];
-    Camera camera = episode.camera->CameraAt(frame);
-    camera.intrinsics = camera.intrinsics.Scaled(image.cols, image.rows)
-                            .Scaled(image.cols * scale, image.rows * scale);
-    const std::vector<int> arm_links = viz::ArmLinks(robot, layout);
-    viz::OverlayOptions overlay_options;
-    overlay_options.outline_px = std::max(1, scale / 3);
     viz::OffscreenRenderer renderer;
     std::cout << "  renderer: " << renderer.DeviceDescription() << "\n";
-    const viz::OverlayResult overlay = viz::ComposeOverlay(
-        renderer, image, camera,
-        viz::ArmInstances(robot, gt_data, arm_links, overlay_options.gt_rgb),
-        viz::ArmInstances(robot, pred_data, arm_links, overlay_options.pred_rgb), overlay_options);
+    const diagnostics::OverlayFrame drawn = diagnostics::RenderOverlayFrame(
+        renderer, overlay_robot, episode.camera->CameraAt(frame), image, p.gt.data() + row * D,
+        p.pred.data() + row * D, D, frame_options, &arms);
+    const viz::OverlayResult& overlay = drawn.overlay;
     const int gt_px = cv::countNonZero(overlay.gt_id), pred_px = cv::countNonZero(overlay.pred_id);
     std::cout << "  ground-truth arm covers " << gt_px << " px, predicted arm " << pred_px
               << " px of the " << overlay.image.cols << "x" << overlay.image.rows << " render\n";
@@ -107,18 +100,17 @@ int main(int argc, char** argv) {
                "the overlay has the scaled video size");
 
     // Per-link origin error between the two poses, for the caption.
-    const std::vector<double> err = viz::LinkOriginErrors(gt_data, pred_data);
     double mean_mm = 0, max_mm = 0;
     for (int l : arm_links) {
-      mean_mm += 1000 * err[l] / arm_links.size();
-      max_mm = std::max(max_mm, 1000 * err[l]);
+      mean_mm += arms.link_error_mm[l] / arm_links.size();
+      max_mm = std::max(max_mm, arms.link_error_mm[l]);
     }
     const std::vector<std::string> lines = {
         task + "/" + id + " frame " + std::to_string(frame) + ", model " + p.model,
         "arm link origin error: mean " + Fixed(mean_mm, 1) + " mm, max " + Fixed(max_mm, 1) + " mm",
         "occupancy " + Pct(p.occupancy[row]) + " %, summed L1 " + Fixed(worst, 3)};
     const cv::Mat mask = frame < static_cast<int>(masks.size()) ? masks[frame] : cv::Mat();
-    const cv::Mat panel = viz::ComposePanel(overlay.image, mask, lines, nullptr, overlay_options);
+    const cv::Mat panel = viz::ComposePanel(overlay.image, mask, lines, nullptr, drawn.options);
     std::cout << "  arm link origin error: mean " << Fixed(mean_mm, 1) << " mm, max "
               << Fixed(max_mm, 1) << " mm\n";
 
