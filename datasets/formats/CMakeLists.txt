@@ -17,8 +17,10 @@ idm_add_library(NAME formats
     episode_source.cpp
     agibot_source.cpp
     dataset_summary.cpp
+    lerobot.cpp
+    lerobot_source.cpp
   PUBLIC_DEPS idm::geometry ${OpenCV_LIBS}
-  PRIVATE_DEPS spdlog::spdlog ${HDF5_C_LIBRARIES})
+  PRIVATE_DEPS idm::parquet spdlog::spdlog ${HDF5_C_LIBRARIES})
 target_include_directories(idm_formats PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(idm_formats PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(idm_formats PRIVATE ${HDF5_C_DEFINITIONS})

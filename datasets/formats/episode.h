@@ -112,6 +112,11 @@ struct DatasetOptions {
   /// of another robot, or corrupt) is a problem; 0 = not checked. Binary masks (every robot pixel
   /// 1, or every one 255) pass.
   int mask_link_count = 0;
+  /// LeRobot (lerobot.h): the video feature whose frames are read ("" = observation.images.
+  /// top_head when the dataset has it, else the first video feature), and the label mapping
+  /// JSON (feature + index -> toolkit state/action dims; "" = recognised from info.json's names).
+  std::string lerobot_camera_key;
+  std::string lerobot_mapping;
 };
 
 /// An episode reference: where its files are (paths whether or not the files exist, except

@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/error.h"
+#include "datasets/formats/lerobot.h"
 
 namespace idm {
 
@@ -36,6 +37,8 @@ struct FormatTable {
   FormatTable() {
     formats.push_back({"agibot", "task_info/, observations/ or proprio_stats/ (AgiBot World)",
                        IsAgibot, OpenAgibot});
+    formats.push_back({"lerobot", "meta/info.json (LeRobot v2.0, v2.1, v3.0)",
+                       lerobot::IsLeRobotRoot, OpenLeRobotDataset});
   }
 };
 

@@ -13,6 +13,9 @@ idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::training ${Open
 # The dataset interface: OpenDataset, its errors, and a format the test registers (read by the
 # window pipeline: the recipe of docs/EXTENDING.md).
 idm_add_test(NAME episode_source SRCS episode_source_test.cpp DEPS idm::training ${OpenCV_LIBS} TORCH_FREE)
+# LeRobot v2.0/v2.1/v3.0 behind the dataset interface: the real A2D sample (skips without
+# ../shared) and datasets the test writes with parquet::Writer and mp4v.
+idm_add_test(NAME lerobot SRCS lerobot_test.cpp DEPS idm::formats idm::parquet ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::formats ${OpenCV_LIBS} TORCH_FREE)
