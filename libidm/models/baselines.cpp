@@ -130,10 +130,10 @@ AnyPosImpl::AnyPosImpl(const ModelConfig& config, const std::string& source)
     : IdmModelImpl(config) {
   feature_level_ = FeatureLevel(config);
   encoder_ = register_module("encoder", MakeEncoder(BaselineEncoderConfig(config), source));
-  const int64_t c = config.baseline.anypos_channels;
+  const int64_t c = config.anypos.channels;
   reduce_ = register_module("reduce", nn::Conv2d(nn::Conv2dOptions(encoder_->channels(), c, 1)));
-  for (size_t i = 0; i < config.baseline.anypos_dilations.size(); ++i) {
-    const int d = config.baseline.anypos_dilations[i];
+  for (size_t i = 0; i < config.anypos.dilations.size(); ++i) {
+    const int d = config.anypos.dilations[i];
     dilated_.push_back(
         register_module("dilated" + std::to_string(i),
                         nn::Conv2d(nn::Conv2dOptions(c, c, 3).padding(d).dilation(d))));
@@ -141,7 +141,7 @@ AnyPosImpl::AnyPosImpl(const ModelConfig& config, const std::string& source)
   merge_ = register_module(
       "merge", nn::Conv2d(nn::Conv2dOptions(c * static_cast<int64_t>(dilated_.size()), c, 1)));
   deform_ = register_module("deform", DeformConv2d(c, c, 3));
-  const int64_t desc = 4 * c * config.baseline.anypos_profile;
+  const int64_t desc = 4 * c * config.anypos.profile;
   mlp_ = register_module("mlp", MakeMlp(desc, config.head_hidden, config.action_dim));
 }
 
@@ -167,7 +167,7 @@ torch::Tensor AnyPosImpl::Decode(const torch::Tensor& grid) {
     const torch::Tensor r = RotateGrid(g, -th), m = RotateGrid(ones, -th);
     const torch::Tensor profile = r.sum(3) / m.sum(3).clamp_min(1e-6);  // [N,C,h]
     parts.push_back(F::adaptive_avg_pool1d(
-                        profile, F::AdaptiveAvgPool1dFuncOptions(config().baseline.anypos_profile))
+                        profile, F::AdaptiveAvgPool1dFuncOptions(config().anypos.profile))
                         .flatten(1));
   }
   return torch::cat(parts, 1);
@@ -184,7 +184,7 @@ ModelOutput AnyPosImpl::Head(const FrameFeatures& window) {
 // ---- Vidar -------------------------------------------------------------------------------------
 
 VidarImpl::VidarImpl(const ModelConfig& config, const std::string& source) : IdmModelImpl(config) {
-  const int64_t w = config.baseline.vidar_unet_width;
+  const int64_t w = config.vidar.unet_width;
   feature_level_ = FeatureLevel(config);
   if (feature_level_) {
     // The image-space U-Net cannot run on cached features: a cell mask from the grid instead.
@@ -255,13 +255,13 @@ ModelOutput VidarImpl::Head(const FrameFeatures& window) {
     ModelOutput out;
     out.actions = mlp_->forward((grid * m).mean({2, 3}).view({b, k, -1}));
     const torch::Tensor kept = soft.mean({1, 2, 3}).view({b, k});  // L1 of the soft cell mask
-    out.aux_losses["mask_sparsity"] = config().baseline.vidar_sparsity_weight * kept.mean();
+    out.aux_losses["mask_sparsity"] = config().vidar.sparsity_weight * kept.mean();
     out.extras["mask_ratio"] = kept;
     return out;
   }
   ModelOutput out = PerFrameHead(mlp_, window);
   if (window.aux.defined()) {
-    out.aux_losses["mask_sparsity"] = config().baseline.vidar_sparsity_weight * window.aux.mean();
+    out.aux_losses["mask_sparsity"] = config().vidar.sparsity_weight * window.aux.mean();
     out.extras["mask_ratio"] = window.aux;  // [B,K]
   }
   return out;

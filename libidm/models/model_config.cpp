@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <optional>
 #include <set>
+#include <tuple>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -28,44 +30,176 @@ bool Contains(const std::vector<std::string>& v, const std::string& s) {
   return std::find(v.begin(), v.end(), s) != v.end();
 }
 
-std::string Joined(const std::vector<std::string>& v) {
-  std::string r;
-  for (size_t i = 0; i < v.size(); ++i) r += (i ? ", " : "") + v[i];
-  return r;
+
+
+// ---- The field table -------------------------------------------------------------------------
+// Each config struct lists its fields once, as (JSON name, pointer to member); FromJson, ToJson,
+// operator== and ModelConfigFieldNames are generated from these lists. A field whose type has a
+// list of its own (encoder, dfa, ...) is a JSON sub-object.
+
+template <class S, class T>
+struct Field {
+  const char* name;
+  T S::*member;
+};
+template <class S, class T>
+constexpr Field<S, T> F(const char* name, T S::*member) {
+  return {name, member};
+}
+
+template <class S>
+struct Fields;  // Fields<S>::kAll: a std::tuple of Field<S, .>
+
+template <>
+struct Fields<EncoderConfig> {
+  using S = EncoderConfig;
+  static constexpr auto kAll = std::make_tuple(
+      F("type", &S::type), F("width", &S::width), F("stages", &S::stages),
+      F("channels", &S::channels), F("global_channels", &S::global_channels),
+      F("depth", &S::depth), F("output_stride", &S::output_stride), F("path", &S::path),
+      F("grid", &S::grid), F("trainable", &S::trainable));
+};
+template <>
+struct Fields<DfaConfig> {
+  using S = DfaConfig;
+  static constexpr auto kAll = std::make_tuple(
+      F("angles", &S::angles), F("channels_per_direction", &S::channels_per_direction),
+      F("extractor", &S::extractor), F("kernel_size", &S::kernel_size), F("tau", &S::tau),
+      F("pool_grid", &S::pool_grid));
+};
+template <>
+struct Fields<FusionConfig> {
+  using S = FusionConfig;
+  static constexpr auto kAll =
+      std::make_tuple(F("hidden", &S::hidden), F("beta_init", &S::beta_init),
+                      F("beta_learnable", &S::beta_learnable), F("max_offset", &S::max_offset));
+};
+template <>
+struct Fields<TcnConfig> {
+  using S = TcnConfig;
+  static constexpr auto kAll = std::make_tuple(
+      F("hidden", &S::hidden), F("kernel_size", &S::kernel_size), F("dilations", &S::dilations),
+      F("beta_init", &S::beta_init), F("beta_learnable", &S::beta_learnable));
+};
+template <>
+struct Fields<AnyPosConfig> {
+  using S = AnyPosConfig;
+  static constexpr auto kAll = std::make_tuple(
+      F("dilations", &S::dilations), F("channels", &S::channels), F("profile", &S::profile));
+};
+template <>
+struct Fields<VidarConfig> {
+  using S = VidarConfig;
+  static constexpr auto kAll =
+      std::make_tuple(F("unet_width", &S::unet_width), F("sparsity_weight", &S::sparsity_weight));
+};
+template <>
+struct Fields<ModelConfig> {
+  using S = ModelConfig;
+  static constexpr auto kAll = std::make_tuple(
+      F("model", &S::model), F("preset", &S::preset), F("image_height", &S::image_height),
+      F("image_width", &S::image_width), F("window", &S::window), F("action_dim", &S::action_dim),
+      F("head_hidden", &S::head_hidden), F("use_mask", &S::use_mask), F("use_dfa", &S::use_dfa),
+      F("use_fusion", &S::use_fusion), F("use_tcn", &S::use_tcn), F("encoder", &S::encoder),
+      F("dfa", &S::dfa), F("fusion", &S::fusion), F("tcn", &S::tcn), F("anypos", &S::anypos),
+      F("vidar", &S::vidar));
+};
+
+template <class T, class = void>
+struct HasFields : std::false_type {};
+template <class T>
+struct HasFields<T, std::void_t<decltype(Fields<T>::kAll)>> : std::true_type {};
+
+template <class S, class Fn>
+void ForEachField(Fn&& fn) {
+  std::apply([&](const auto&... f) { (fn(f), ...); }, Fields<S>::kAll);
+}
+
+template <class S>
+bool EqualFields(const S& a, const S& b) {
+  bool equal = true;
+  ForEachField<S>([&](const auto& f) {
+    using T = std::decay_t<decltype(a.*(f.member))>;
+    if constexpr (HasFields<T>::value) {
+      equal = equal && EqualFields(a.*(f.member), b.*(f.member));
+    } else {
+      equal = equal && a.*(f.member) == b.*(f.member);
+    }
+  });
+  return equal;
+}
+
+template <class S>
+void ReadFields(StrictObject& o, S* s) {
+  ForEachField<S>([&](const auto& f) {
+    auto& value = s->*(f.member);
+    using T = std::decay_t<decltype(value)>;
+    if constexpr (HasFields<T>::value) {
+      bool present = false;
+      StrictObject sub = o.Sub(f.name, &present);
+      ReadFields(sub, &value);
+      sub.Finish();
+    } else {
+      o.Get(f.name, &value);
+    }
+  });
+}
+
+template <class S>
+json WriteFields(const S& s) {
+  json j = json::object();
+  ForEachField<S>([&](const auto& f) {
+    const auto& value = s.*(f.member);
+    using T = std::decay_t<decltype(value)>;
+    if constexpr (HasFields<T>::value) {
+      j[f.name] = WriteFields(value);
+    } else {
+      j[f.name] = value;
+    }
+  });
+  return j;
+}
+
+template <class S>
+void FieldNames(const std::string& prefix, std::vector<std::string>* out) {
+  ForEachField<S>([&](const auto& f) {
+    using T = std::decay_t<decltype(std::declval<const S&>().*(f.member))>;
+    if constexpr (HasFields<T>::value) {
+      FieldNames<T>(prefix + f.name + ".", out);
+    } else {
+      out->push_back(prefix + f.name);
+    }
+  });
+}
+
+// Configs written before anypos / vidar had their own objects: {"baseline": {"anypos_channels":
+// 64, "vidar_unet_width": 8, ...}}.
+void ReadLegacyBaseline(StrictObject& root, ModelConfig* c) {
+  bool present = false;
+  StrictObject b = root.Sub("baseline", &present);
+  if (!present) return;
+  b.Get("anypos_dilations", &c->anypos.dilations);
+  b.Get("anypos_channels", &c->anypos.channels);
+  b.Get("anypos_profile", &c->anypos.profile);
+  b.Get("vidar_unet_width", &c->vidar.unet_width);
+  b.Get("vidar_sparsity_weight", &c->vidar.sparsity_weight);
+  b.Finish();
 }
 
 }  // namespace
 
-bool EncoderConfig::operator==(const EncoderConfig& o) const {
-  return type == o.type && width == o.width && stages == o.stages && channels == o.channels &&
-         global_channels == o.global_channels && depth == o.depth &&
-         output_stride == o.output_stride && path == o.path && grid == o.grid &&
-         trainable == o.trainable;
-}
-bool DfaConfig::operator==(const DfaConfig& o) const {
-  return angles == o.angles && channels_per_direction == o.channels_per_direction &&
-         extractor == o.extractor && kernel_size == o.kernel_size && tau == o.tau &&
-         pool_grid == o.pool_grid;
-}
-bool FusionConfig::operator==(const FusionConfig& o) const {
-  return hidden == o.hidden && beta_init == o.beta_init && beta_learnable == o.beta_learnable &&
-         max_offset == o.max_offset;
-}
-bool TcnConfig::operator==(const TcnConfig& o) const {
-  return hidden == o.hidden && kernel_size == o.kernel_size && dilations == o.dilations &&
-         beta_init == o.beta_init && beta_learnable == o.beta_learnable;
-}
-bool BaselineConfig::operator==(const BaselineConfig& o) const {
-  return anypos_dilations == o.anypos_dilations && anypos_channels == o.anypos_channels &&
-         anypos_profile == o.anypos_profile && vidar_unet_width == o.vidar_unet_width &&
-         vidar_sparsity_weight == o.vidar_sparsity_weight;
-}
-bool ModelConfig::operator==(const ModelConfig& o) const {
-  return model == o.model && preset == o.preset && image_height == o.image_height &&
-         image_width == o.image_width && window == o.window && action_dim == o.action_dim &&
-         head_hidden == o.head_hidden && use_mask == o.use_mask && use_dfa == o.use_dfa &&
-         use_fusion == o.use_fusion && use_tcn == o.use_tcn && encoder == o.encoder &&
-         dfa == o.dfa && fusion == o.fusion && tcn == o.tcn && baseline == o.baseline;
+bool EncoderConfig::operator==(const EncoderConfig& o) const { return EqualFields(*this, o); }
+bool DfaConfig::operator==(const DfaConfig& o) const { return EqualFields(*this, o); }
+bool FusionConfig::operator==(const FusionConfig& o) const { return EqualFields(*this, o); }
+bool TcnConfig::operator==(const TcnConfig& o) const { return EqualFields(*this, o); }
+bool AnyPosConfig::operator==(const AnyPosConfig& o) const { return EqualFields(*this, o); }
+bool VidarConfig::operator==(const VidarConfig& o) const { return EqualFields(*this, o); }
+bool ModelConfig::operator==(const ModelConfig& o) const { return EqualFields(*this, o); }
+
+std::vector<std::string> ModelConfigFieldNames() {
+  std::vector<std::string> out;
+  FieldNames<ModelConfig>("", &out);
+  return out;
 }
 
 const std::vector<std::string>& PresetNames() {
@@ -80,7 +214,7 @@ bool ModelConfig::IsStableIdmFamily() const {
 ModelConfig MakePresetConfig(const std::string& model, const std::string& preset) {
   const ModelInfo info = ModelInfoOf(model, "model config", "model");
   Require(Contains(PresetNames(), preset), "model config", "preset",
-          "one of " + Joined(PresetNames()), "'" + preset + "'");
+          "one of " + JoinList(PresetNames()), "'" + preset + "'");
   ModelConfig c = info.preset(model, preset);
   IDM_ASSERT(c.model == model && c.preset == preset, "the preset function of model '" + model +
                                                          "' set model/preset to '" + c.model +
@@ -90,7 +224,7 @@ ModelConfig MakePresetConfig(const std::string& model, const std::string& preset
 
 ModelConfig StableIdmPresetConfig(const std::string& model, const std::string& preset) {
   Require(Contains(PresetNames(), preset), "model config", "preset",
-          "one of " + Joined(PresetNames()), "'" + preset + "'");
+          "one of " + JoinList(PresetNames()), "'" + preset + "'");
   ModelConfig c;
   c.model = model;
   c.preset = preset;
@@ -139,7 +273,7 @@ ModelConfig StableIdmPresetConfig(const std::string& model, const std::string& p
 
 ModelConfig BaselinePresetConfig(const std::string& model, const std::string& preset) {
   Require(Contains(PresetNames(), preset), "model config", "preset",
-          "one of " + Joined(PresetNames()), "'" + preset + "'");
+          "one of " + JoinList(PresetNames()), "'" + preset + "'");
   ModelConfig c;
   c.model = model;
   c.preset = preset;
@@ -154,15 +288,15 @@ ModelConfig BaselinePresetConfig(const std::string& model, const std::string& pr
     c.image_height = c.image_width = 224;
     c.encoder.depth = 50;
     c.head_hidden = 512;
-    c.baseline.anypos_channels = 256;
-    c.baseline.vidar_unet_width = 32;
+    c.anypos.channels = 256;
+    c.vidar.unet_width = 32;
   } else {
     c.image_height = c.image_width = 96;
     c.encoder.depth = 18;
     c.encoder.width = 32;
     c.head_hidden = 128;
-    c.baseline.anypos_channels = 64;
-    c.baseline.vidar_unet_width = 8;
+    c.anypos.channels = 64;
+    c.vidar.unet_width = 8;
   }
   c.encoder.channels = c.encoder.global_channels = 0;  // derived from the ResNet
   if (preset == "tiny") {
@@ -171,16 +305,16 @@ ModelConfig BaselinePresetConfig(const std::string& model, const std::string& pr
     c.window = 4;
     c.head_hidden = 16;
     c.encoder.width = 8;
-    c.baseline.anypos_channels = 8;
-    c.baseline.anypos_profile = 2;
-    c.baseline.vidar_unet_width = 4;
+    c.anypos.channels = 8;
+    c.anypos.profile = 2;
+    c.vidar.unet_width = 4;
   }
   return c;
 }
 
 void ModelConfig::Check(const std::string& source) const {
   const ModelInfo info = ModelInfoOf(model, source, "model");
-  Require(Contains(PresetNames(), preset), source, "preset", "one of " + Joined(PresetNames()),
+  Require(Contains(PresetNames(), preset), source, "preset", "one of " + JoinList(PresetNames()),
           "'" + preset + "'");
   // Upper bounds too: a model.json of 100000 x 100000 px (or a width of 10^9) used to end in a
   // bare std::bad_alloc; these are far above any preset (paper: 518 px, 1536 channels).
@@ -202,13 +336,13 @@ void ModelConfig::Check(const std::string& source) const {
            {"fusion.hidden", fusion.hidden},
            {"tcn.hidden", tcn.hidden},
            {"tcn.kernel_size", tcn.kernel_size},
-           {"baseline.anypos_channels", baseline.anypos_channels},
-           {"baseline.anypos_profile", baseline.anypos_profile},
-           {"baseline.vidar_unet_width", baseline.vidar_unet_width}}) {
+           {"anypos.channels", anypos.channels},
+           {"anypos.profile", anypos.profile},
+           {"vidar.unet_width", vidar.unet_width}}) {
     Require(value <= 65536, source, field, "at most 65536", ToString(value));
   }
   const std::optional<EncoderInfo> encoder_info = FindEncoderInfo(encoder.type);
-  Require(encoder_info.has_value(), source, "encoder.type", "one of " + Joined(EncoderTypes()),
+  Require(encoder_info.has_value(), source, "encoder.type", "one of " + JoinList(EncoderTypes()),
           "'" + encoder.type + "'");
   if (encoder_info->check) encoder_info->check(encoder, source);
   Require(dfa.angles >= 1, source, "dfa.angles", ">= 1", ToString(dfa.angles));
@@ -233,18 +367,14 @@ void ModelConfig::Check(const std::string& source) const {
   Require(tcn.beta_init >= 0, source, "tcn.beta_init", ">= 0", ToString(tcn.beta_init));
   Require(!(tcn.beta_learnable && tcn.beta_init <= 0), source, "tcn.beta_init",
           "> 0 when tcn.beta_learnable (beta = softplus(rho))", ToString(tcn.beta_init));
-  Require(!baseline.anypos_dilations.empty(), source, "baseline.anypos_dilations",
-          "a non-empty array", "[]");
-  for (int d : baseline.anypos_dilations)
-    Require(d >= 1, source, "baseline.anypos_dilations", "dilations >= 1", ToString(d));
-  Require(baseline.anypos_channels >= 1, source, "baseline.anypos_channels", ">= 1",
-          ToString(baseline.anypos_channels));
-  Require(baseline.anypos_profile >= 1, source, "baseline.anypos_profile", ">= 1",
-          ToString(baseline.anypos_profile));
-  Require(baseline.vidar_unet_width >= 1, source, "baseline.vidar_unet_width", ">= 1",
-          ToString(baseline.vidar_unet_width));
-  Require(baseline.vidar_sparsity_weight >= 0, source, "baseline.vidar_sparsity_weight", ">= 0",
-          ToString(baseline.vidar_sparsity_weight));
+  Require(!anypos.dilations.empty(), source, "anypos.dilations", "a non-empty array", "[]");
+  for (int d : anypos.dilations)
+    Require(d >= 1, source, "anypos.dilations", "dilations >= 1", ToString(d));
+  Require(anypos.channels >= 1, source, "anypos.channels", ">= 1", ToString(anypos.channels));
+  Require(anypos.profile >= 1, source, "anypos.profile", ">= 1", ToString(anypos.profile));
+  Require(vidar.unet_width >= 1, source, "vidar.unet_width", ">= 1", ToString(vidar.unet_width));
+  Require(vidar.sparsity_weight >= 0, source, "vidar.sparsity_weight", ">= 0",
+          ToString(vidar.sparsity_weight));
   if (info.check) info.check(*this, source);
 }
 
@@ -255,117 +385,15 @@ ModelConfig ModelConfigFromJson(const nlohmann::json& j, const std::string& sour
   root.Get("preset", &preset);
   ModelInfoOf(model, source, "model");  // an unknown name lists the registered ones
   if (!Contains(PresetNames(), preset))
-    ThrowInputError(source, "preset", "one of " + Joined(PresetNames()), "'" + preset + "'");
+    ThrowInputError(source, "preset", "one of " + JoinList(PresetNames()), "'" + preset + "'");
   ModelConfig c = MakePresetConfig(model, preset);
-  root.Get("image_height", &c.image_height);
-  root.Get("image_width", &c.image_width);
-  root.Get("window", &c.window);
-  root.Get("action_dim", &c.action_dim);
-  root.Get("head_hidden", &c.head_hidden);
-  root.Get("use_mask", &c.use_mask);
-  root.Get("use_dfa", &c.use_dfa);
-  root.Get("use_fusion", &c.use_fusion);
-  root.Get("use_tcn", &c.use_tcn);
-  bool present = false;
-  {
-    StrictObject e = root.Sub("encoder", &present);
-    e.Get("type", &c.encoder.type);
-    e.Get("width", &c.encoder.width);
-    e.Get("stages", &c.encoder.stages);
-    e.Get("channels", &c.encoder.channels);
-    e.Get("global_channels", &c.encoder.global_channels);
-    e.Get("depth", &c.encoder.depth);
-    e.Get("output_stride", &c.encoder.output_stride);
-    e.Get("path", &c.encoder.path);
-    e.Get("grid", &c.encoder.grid);
-    e.Get("trainable", &c.encoder.trainable);
-    e.Finish();
-  }
-  {
-    StrictObject d = root.Sub("dfa", &present);
-    d.Get("angles", &c.dfa.angles);
-    d.Get("channels_per_direction", &c.dfa.channels_per_direction);
-    d.Get("extractor", &c.dfa.extractor);
-    d.Get("kernel_size", &c.dfa.kernel_size);
-    d.Get("tau", &c.dfa.tau);
-    d.Get("pool_grid", &c.dfa.pool_grid);
-    d.Finish();
-  }
-  {
-    StrictObject f = root.Sub("fusion", &present);
-    f.Get("hidden", &c.fusion.hidden);
-    f.Get("beta_init", &c.fusion.beta_init);
-    f.Get("beta_learnable", &c.fusion.beta_learnable);
-    f.Get("max_offset", &c.fusion.max_offset);
-    f.Finish();
-  }
-  {
-    StrictObject t = root.Sub("tcn", &present);
-    t.Get("hidden", &c.tcn.hidden);
-    t.Get("kernel_size", &c.tcn.kernel_size);
-    t.Get("dilations", &c.tcn.dilations);
-    t.Get("beta_init", &c.tcn.beta_init);
-    t.Get("beta_learnable", &c.tcn.beta_learnable);
-    t.Finish();
-  }
-  {
-    StrictObject b = root.Sub("baseline", &present);
-    b.Get("anypos_dilations", &c.baseline.anypos_dilations);
-    b.Get("anypos_channels", &c.baseline.anypos_channels);
-    b.Get("anypos_profile", &c.baseline.anypos_profile);
-    b.Get("vidar_unet_width", &c.baseline.vidar_unet_width);
-    b.Get("vidar_sparsity_weight", &c.baseline.vidar_sparsity_weight);
-    b.Finish();
-  }
+  ReadFields(root, &c);  // model and preset again: the same values
+  ReadLegacyBaseline(root, &c);
   root.Finish();
   c.Check(source);
   return c;
 }
 
-nlohmann::json ModelConfigToJson(const ModelConfig& c) {
-  json j;
-  j["model"] = c.model;
-  j["preset"] = c.preset;
-  j["image_height"] = c.image_height;
-  j["image_width"] = c.image_width;
-  j["window"] = c.window;
-  j["action_dim"] = c.action_dim;
-  j["head_hidden"] = c.head_hidden;
-  j["use_mask"] = c.use_mask;
-  j["use_dfa"] = c.use_dfa;
-  j["use_fusion"] = c.use_fusion;
-  j["use_tcn"] = c.use_tcn;
-  j["encoder"] = {{"type", c.encoder.type},
-                  {"width", c.encoder.width},
-                  {"stages", c.encoder.stages},
-                  {"channels", c.encoder.channels},
-                  {"global_channels", c.encoder.global_channels},
-                  {"depth", c.encoder.depth},
-                  {"output_stride", c.encoder.output_stride},
-                  {"path", c.encoder.path},
-                  {"grid", c.encoder.grid},
-                  {"trainable", c.encoder.trainable}};
-  j["dfa"] = {{"angles", c.dfa.angles},
-              {"channels_per_direction", c.dfa.channels_per_direction},
-              {"extractor", c.dfa.extractor},
-              {"kernel_size", c.dfa.kernel_size},
-              {"tau", c.dfa.tau},
-              {"pool_grid", c.dfa.pool_grid}};
-  j["fusion"] = {{"hidden", c.fusion.hidden},
-                 {"beta_init", c.fusion.beta_init},
-                 {"beta_learnable", c.fusion.beta_learnable},
-                 {"max_offset", c.fusion.max_offset}};
-  j["tcn"] = {{"hidden", c.tcn.hidden},
-              {"kernel_size", c.tcn.kernel_size},
-              {"dilations", c.tcn.dilations},
-              {"beta_init", c.tcn.beta_init},
-              {"beta_learnable", c.tcn.beta_learnable}};
-  j["baseline"] = {{"anypos_dilations", c.baseline.anypos_dilations},
-                   {"anypos_channels", c.baseline.anypos_channels},
-                   {"anypos_profile", c.baseline.anypos_profile},
-                   {"vidar_unet_width", c.baseline.vidar_unet_width},
-                   {"vidar_sparsity_weight", c.baseline.vidar_sparsity_weight}};
-  return j;
-}
+nlohmann::json ModelConfigToJson(const ModelConfig& c) { return WriteFields(c); }
 
 }  // namespace idm

@@ -73,14 +73,19 @@ struct TcnConfig {
   bool operator==(const TcnConfig& o) const;
 };
 
-/// Baseline-specific settings.
-struct BaselineConfig {
-  std::vector<int> anypos_dilations = {1, 2, 3, 6};  ///< AnyPos parallel dilated convs
-  int anypos_channels = 128;                         ///< AnyPos decoder width
-  int anypos_profile = 4;                            ///< AnyPos: bins per directional profile
-  int vidar_unet_width = 16;                         ///< Vidar mask U-Net base width
-  double vidar_sparsity_weight = 0.01;               ///< Vidar: weight of mean(mask) aux loss
-  bool operator==(const BaselineConfig& o) const;
+/// AnyPos baseline: its direction-aware decoder (docs/MODELS.md "Baselines").
+struct AnyPosConfig {
+  std::vector<int> dilations = {1, 2, 3, 6};  ///< parallel dilated 3x3 convs
+  int channels = 128;                         ///< decoder width
+  int profile = 4;                            ///< bins per directional profile
+  bool operator==(const AnyPosConfig& o) const;
+};
+
+/// Vidar baseline: masked IDM with a learned soft mask.
+struct VidarConfig {
+  int unet_width = 16;            ///< mask U-Net base width
+  double sparsity_weight = 0.01;  ///< weight of the mean(mask) auxiliary loss
+  bool operator==(const VidarConfig& o) const;
 };
 
 struct ModelConfig {
@@ -102,7 +107,8 @@ struct ModelConfig {
   DfaConfig dfa;
   FusionConfig fusion;
   TcnConfig tcn;
-  BaselineConfig baseline;
+  AnyPosConfig anypos;  ///< used by the anypos model only
+  VidarConfig vidar;    ///< used by the vidar model only
 
   bool operator==(const ModelConfig& o) const;
   bool operator!=(const ModelConfig& o) const { return !(*this == o); }
@@ -127,9 +133,16 @@ ModelConfig MakePresetConfig(const std::string& model, const std::string& preset
 
 /// Reads a config: {"model": name, "preset": "cpu"|"paper", ...overrides}. Fields not given keep
 /// the preset's value. Unknown or mistyped fields throw InputError(source, "dfa.angles", ...).
+/// The flat "baseline" object of configs written before the per-model sub-objects
+/// ({"anypos_channels": ..., "vidar_unet_width": ...}) is read into anypos / vidar.
 ModelConfig ModelConfigFromJson(const nlohmann::json& j,
                                 const std::string& source = "model config");
 /// Every field, so that ModelConfigFromJson(ModelConfigToJson(c)) == c.
 nlohmann::json ModelConfigToJson(const ModelConfig& config);
+
+/// Every field of ModelConfig as its dotted JSON name ("encoder.width", "anypos.dilations"), in
+/// the order ModelConfigToJson writes them: the one field table that FromJson, ToJson and ==
+/// are made from.
+std::vector<std::string> ModelConfigFieldNames();
 
 }  // namespace idm

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "libidm/models/model_config.h"
 #include "common/io.h"
 #include "libidm/train/trainer.h"
 
@@ -82,8 +83,13 @@ void CheckJsonMatches(const nlohmann::json& recorded, const nlohmann::json& now,
 void CheckModelConfigMatches(const std::string& recorded, const std::string& now_config,
                              const std::string& source) {
   if (recorded.empty()) return;
-  const nlohmann::json was = nlohmann::json::parse(recorded);
+  nlohmann::json was = nlohmann::json::parse(recorded);
   const nlohmann::json now = nlohmann::json::parse(now_config);
+  // A checkpoint written before anypos / vidar had their own objects records {"baseline": ...}:
+  // compared in today's form (the same values under their new names).
+  if (was.is_object() && was.contains("baseline")) {
+    was = ModelConfigToJson(ModelConfigFromJson(was, source));
+  }
   // Another model altogether is the most telling difference: named first.
   if (was.contains("model") && now.contains("model") && was["model"] != now["model"]) {
     ThrowInputError(

@@ -73,7 +73,7 @@ TEST(Baselines, AreSingleFrame) {
 TEST(Vidar, ExposesTheMaskSparsityLoss) {
   torch::manual_seed(13);
   ModelConfig c = TinyConfig("vidar");
-  c.baseline.vidar_sparsity_weight = 0.5;
+  c.vidar.sparsity_weight = 0.5;
   auto model = MakeModel(c).module;
   torch::Tensor images, masks;
   RandomClip(2, 4, 32, 32, &images, &masks);

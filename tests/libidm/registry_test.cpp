@@ -64,7 +64,8 @@ TEST(ModelRegistry, BuiltinsInTheirOrderWithTheirRows) {
 
 // The presets moved from one if-chain into the registry's preset functions: every built-in
 // model x preset is still the config it was (tests/libidm/data/model_presets.json, written from
-// ModelConfigToJson before the move; update it only when a preset changes on purpose).
+// ModelConfigToJson before the move, in the flat-"baseline" form of that time, which the reader
+// still takes; update it only when a preset changes on purpose).
 TEST(ModelRegistry, BuiltinPresetsUnchanged) {
   const json golden =
       ReadJsonFile(std::string(IDM_SOURCE_DIR) + "/tests/libidm/data/model_presets.json");
@@ -72,7 +73,13 @@ TEST(ModelRegistry, BuiltinPresetsUnchanged) {
   for (const auto& [model, presets] : golden.items()) {
     for (const auto& [preset, config] : presets.items()) {
       SCOPED_TRACE(model + "/" + preset);
-      EXPECT_EQ(ModelConfigToJson(MakePresetConfig(model, preset)), config);
+      EXPECT_EQ(MakePresetConfig(model, preset), ModelConfigFromJson(config));
+      json now = ModelConfigToJson(MakePresetConfig(model, preset));
+      json was = config;
+      was.erase("baseline");
+      now.erase("anypos");
+      now.erase("vidar");
+      EXPECT_EQ(now, was);  // every other field as it was, by name
     }
   }
 }
