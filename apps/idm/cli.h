@@ -66,6 +66,7 @@ int RunModels(int argc, char** argv);
 int RunAnnotate(int argc, char** argv);
 int RunDatasetInfo(int argc, char** argv);
 int RunDatasetCheck(int argc, char** argv);
+int RunDatasetShow(int argc, char** argv);
 int RunRender(int argc, char** argv);
 int RunOccupancy(int argc, char** argv);
 int RunSmooth(int argc, char** argv);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -12,6 +13,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "datasets/formats/dataset_show.h"
 #include "datasets/formats/episode_source.h"
 #include "datasets/formats/lerobot.h"
 #include "datasets/parquet/parquet.h"
@@ -503,6 +505,27 @@ TEST(LeRobotErrors, UnsupportedVersionAndCameraKey) {
   const std::string camera = ErrorOf([&] { OpenDataset(root.string(), o); });
   EXPECT_NE(camera.find("observation.images.wrist"), std::string::npos) << camera;
   EXPECT_NE(camera.find("observation.images.top_head"), std::string::npos) << camera;
+  fs::remove_all(root);
+}
+
+TEST(DatasetShow, RowsOfAV30EpisodeAsRead) {
+  const fs::path root = WriteV30("show");
+  const auto source = OpenDataset(root.string());
+  const EpisodeTable table = ShowEpisode(*source, source->Find("", "1"));
+  ASSERT_EQ(table.columns.size(), 3u + 16u);  // no action, occupancy or masks
+  EXPECT_EQ(table.columns[3], "state_left_joint1");
+  EXPECT_EQ(table.columns[18], "state_effector_right");
+  ASSERT_EQ(table.rows.size(), 7u);
+  EXPECT_EQ(table.rows[3][0], "3");
+  EXPECT_EQ(table.rows[3][1], std::to_string(std::llround(static_cast<double>(0.3f) * 1e9)));
+  EXPECT_EQ(std::stof(table.rows[3][3]), StateValue(1, 3, 2));    // left joint 1 = element 2
+  EXPECT_EQ(std::stof(table.rows[3][18]), StateValue(1, 3, 17));  // right gripper
+  std::ostringstream csv, text;
+  WriteEpisodeTable(table, csv, true);
+  WriteEpisodeTable(table, text, false);
+  EXPECT_EQ(csv.str().substr(0, 22), "frame,timestamp_ns,t_s");
+  EXPECT_NE(text.str().find("# episode 1/1 split train: 7 frames, fps 10"), std::string::npos)
+      << text.str();
   fs::remove_all(root);
 }
 
