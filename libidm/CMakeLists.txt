@@ -33,7 +33,8 @@ idm_add_library(NAME libidm
        eval/evaluate.cpp
        eval/nearest_reference.cpp
        annotate/annotate.cpp
-  PUBLIC_DEPS idm::training idm::eval_reference idm::model_registry
+       demo/demo.cpp
+  PUBLIC_DEPS idm::training idm::eval_reference idm::model_registry idm::synth
   PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}
     ${CMAKE_DL_LIBS}
   PCH <torch/torch.h> <torch/script.h>)

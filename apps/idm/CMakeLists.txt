@@ -1,7 +1,7 @@
 # The CLI: `idm <command>`. Commands live in the idm_cli library (tested in tests/apps); main.cpp
 # only dispatches.
 idm_add_library(NAME cli
-  SRCS cli.cpp progress.cpp robot_flags.cpp cmd_robot.cpp cmd_demo.cpp cmd_dataset.cpp cmd_synth.cpp
+  SRCS cli.cpp progress.cpp robot_flags.cpp dataset_flags.cpp cmd_robot.cpp cmd_demo.cpp cmd_dataset.cpp cmd_dataset_show.cpp cmd_synth.cpp
     cmd_render.cpp
     cmd_occupancy.cpp cmd_smooth.cpp
     cmd_orient.cpp cmd_geomerr.cpp

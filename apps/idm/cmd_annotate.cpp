@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/dataset_flags.h"
 #include "apps/idm/plugin_flags.h"
 #include "apps/idm/progress.h"
 #include "common/error.h"
@@ -22,8 +23,11 @@ int RunAnnotate(int argc, char** argv) {
   std::vector<std::string> plugins;
   AddPluginFlag(app, &plugins);
   app.add_option("--run", o.run, "run folder of idm train")->required();
-  app.add_option("--input", o.input, "input root (observations/<task>/<episode>/videos + masks)")
+  app.add_option("--input", o.input,
+                 "input dataset (any registered format; AgiBot: observations/<task>/<episode>/"
+                 "videos + masks)")
       ->required();
+  AddFormatFlag(app, &o.format);
   app.add_option("--out", o.out, "output root (reruns resume there)")->required();
   app.add_option("--shard", shard,
                  "i/N: this job's share (episode k goes to shard k % N), e.g. "

@@ -1,55 +1,19 @@
-// idm dataset info | check
-#include <algorithm>
-#include <cmath>
-#include <iomanip>
+// idm dataset info | check: option parsing; the work is datasets/formats/dataset_summary.h.
 #include <iostream>
-#include <map>
-#include <set>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/dataset_flags.h"
 #include "apps/idm/progress.h"
 #include "apps/idm/robot_flags.h"
 #include "common/error.h"
-#include "datasets/formats/episode.h"
+#include "datasets/formats/dataset_summary.h"
 #include "datasets/synth/synth.h"
 #include "geometry/truncation.h"
 
 namespace idm::cli {
-namespace {
-
-struct DatasetFlags {
-  std::string root;
-  DatasetOptions options;
-
-  void Add(CLI::App& app) {
-    app.add_option("dir", root, "dataset root (AgiBot World layout)")->required();
-    app.add_option("--masks", options.masks, "mask folder name under each episode")
-        ->capture_default_str();
-    app.add_option("--gripper-raw-open", options.gripper.raw_open,
-                   "raw gripper value meaning open (AgiBot releases differ)")
-        ->capture_default_str();
-    app.add_option("--gripper-raw-closed", options.gripper.raw_closed,
-                   "raw gripper value meaning closed")
-        ->capture_default_str();
-  }
-};
-
-// Per-frame arm occupancy: the toolkit's stored values, else measured from the masks.
-std::vector<float> Occupancy(const EpisodeRef& ref, const Episode& episode,
-                             const DatasetOptions& options) {
-  if (!episode.occupancy.empty()) return episode.occupancy;
-  std::vector<float> occ;
-  for (const cv::Mat& m : ReadMasks(ref, options)) {
-    occ.push_back(static_cast<float>(cv::countNonZero(m)) / static_cast<float>(m.total()));
-  }
-  return occ;
-}
-
-}  // namespace
 
 int RunDatasetInfo(int argc, char** argv) {
   CLI::App app("Summarise a dataset: episodes, tasks, frames, splits, occupancy, light/heavy",
@@ -63,69 +27,15 @@ int RunDatasetInfo(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--json", as_json, "print JSON");
   return RunApp(app, argc, argv, [&] {
-    const std::vector<EpisodeRef> refs = ListEpisodes(flags.root, flags.options);
-    std::map<std::string, int> per_split, per_task;
-    int64_t frames = 0, light = 0, heavy_frames = 0, corrupted = 0, incomplete = 0;
-    const int bins = 20;  // 0-50 % in 2.5 % steps, last bin open
-    std::vector<int64_t> hist(bins, 0);
-    Progress progress("dataset info", static_cast<int64_t>(refs.size()), "episodes");
-    for (const EpisodeRef& ref : refs) {
-      progress.Advance();
-      if (!ref.complete) {
-        ++incomplete;
-        continue;
-      }
-      const Episode e = ReadEpisode(ref, flags.options);
-      ++per_split[ref.split.empty() ? "(none)" : ref.split];
-      ++per_task[ref.task];
-      frames += e.NumFrames();
-      for (uint8_t c : e.mask_corrupted) corrupted += c != 0;
-      for (float o : Occupancy(ref, e, flags.options)) {
-        (o > heavy ? light : heavy_frames) += 1;
-        hist[std::min(bins - 1, static_cast<int>(o / 0.025f))] += 1;
-      }
-    }
+    const std::unique_ptr<EpisodeSource> source = flags.Open();
+    Progress progress("dataset info", static_cast<int64_t>(source->Episodes().size()), "episodes");
+    const DatasetSummary s =
+        DescribeDataset(*source, heavy, [&](int64_t, int64_t) { progress.Advance(); });
     progress.Finish();
-    nlohmann::json j = {{"root", flags.root},
-                        {"episodes", refs.size() - incomplete},
-                        {"incomplete_episodes", incomplete},
-                        {"tasks", per_task.size()},
-                        {"frames", frames},
-                        {"splits", per_split},
-                        {"episodes_per_task", per_task},
-                        {"heavy_threshold", heavy},
-                        {"light_frames", light},
-                        {"heavy_frames", heavy_frames},
-                        {"mask_corrupted_frames", corrupted}};
-    nlohmann::json h = nlohmann::json::array();
-    for (int b = 0; b < bins; ++b) {
-      h.push_back(
-          {{"from", 0.025 * b}, {"to", b + 1 < bins ? 0.025 * (b + 1) : 1.0}, {"frames", hist[b]}});
-    }
-    j["occupancy_histogram"] = h;
     if (as_json) {
-      std::cout << j.dump(2) << "\n";
-      return kExitOk;
-    }
-    std::cout << "dataset " << flags.root << "\n  episodes " << j["episodes"] << " (" << incomplete
-              << " incomplete), tasks " << per_task.size() << ", frames " << frames
-              << "\n  splits:";
-    for (const auto& [s, n] : per_split) std::cout << " " << s << " " << n;
-    const int64_t measured = light + heavy_frames;
-    std::cout << "\n";
-    if (measured > 0) {
-      std::cout << std::fixed << std::setprecision(1) << "  occupancy: light " << light << " ("
-                << 100.0 * light / measured << "%), heavy " << heavy_frames << " ("
-                << 100.0 * heavy_frames / measured << "%) at threshold " << 100 * heavy
-                << "%; mask-corrupted frames " << corrupted << "\n  occupancy histogram:\n";
-      const int64_t peak = std::max<int64_t>(1, *std::max_element(hist.begin(), hist.end()));
-      for (int b = 0; b < bins; ++b) {
-        std::cout << "   " << std::setw(5) << 2.5 * b << "-" << std::setw(5)
-                  << (b + 1 < bins ? 2.5 * (b + 1) : 100.0) << "% " << std::setw(7) << hist[b]
-                  << " " << std::string(static_cast<size_t>(40 * hist[b] / peak), '#') << "\n";
-      }
+      std::cout << s.ToJson().dump(2) << "\n";
     } else {
-      std::cout << "  occupancy: no masks or stored occupancy\n";
+      std::cout << s.Text();
     }
     return kExitOk;
   });
@@ -153,37 +63,16 @@ int RunDatasetCheck(int argc, char** argv) {
       robot.UseDatasetRobot(app, flags.root);
       flags.options.mask_link_count = static_cast<int>(robot.Load().links().size());
     }
-    const std::vector<EpisodeRef> refs = ListEpisodes(flags.root, flags.options);
-    int bad_episodes = 0;
-    size_t problems = 0;
-    std::vector<std::string> lines;
+    const std::unique_ptr<EpisodeSource> source = flags.Open();
     // The whole root: a synth dataset of another format version (its labels differ).
-    const std::optional<DatasetProblem> format = CheckSynthFormat(flags.root);
-    if (format) {
-      ++problems;
-      lines.push_back("dataset: " + format->Message());
-    }
-    Progress progress("dataset check", static_cast<int64_t>(refs.size()), "episodes");
-    for (const EpisodeRef& ref : refs) {
-      progress.Advance();
-      std::vector<DatasetProblem> found;
-      if (!ref.complete) {
-        found.push_back({ref.proprio_path, "COMPLETE marker", -1, "a complete episode",
-                         "an episode whose writing did not finish"});
-      } else {
-        found = CheckEpisode(ref, flags.options);
-      }
-      if (found.empty()) continue;
-      ++bad_episodes;
-      problems += found.size();
-      for (const auto& p : found)
-        lines.push_back(ref.task + "/" + ref.episode + ": " + p.Message());
-    }
+    std::vector<DatasetProblem> root_problems;
+    if (const auto format = CheckSynthFormat(flags.root)) root_problems.push_back(*format);
+    Progress progress("dataset check", static_cast<int64_t>(source->Episodes().size()), "episodes");
+    const DatasetCheck check = CheckDataset(*source, std::move(root_problems),
+                                            [&](int64_t, int64_t) { progress.Advance(); });
     progress.Finish();
-    for (const auto& l : lines) std::cout << l << "\n";
-    std::cout << refs.size() << " episodes checked, " << bad_episodes << " with problems ("
-              << problems << " problems" << (format ? ", 1 for the whole dataset" : "") << ")\n";
-    return bad_episodes == 0 && !format ? kExitOk : kExitFailure;
+    for (const std::string& line : check.Lines()) std::cout << line << "\n";
+    return check.Ok() ? kExitOk : kExitFailure;
   });
 }
 
@@ -192,8 +81,11 @@ int RunDataset(int argc, char** argv) {
       {"info", "episodes, tasks, frames, splits, occupancy histogram, light/heavy counts",
        RunDatasetInfo},
       {"check", "run every check and list each problem; exit 1 if any", RunDatasetCheck},
+      {"show", "the per-frame rows of one episode as the toolkit reads them (--csv)",
+       RunDatasetShow},
   };
-  return Dispatch(argv[0], "idm dataset: AgiBot World layout datasets", table, argc, argv);
+  return Dispatch(argv[0], "idm dataset: datasets in any registered format (--format)", table, argc,
+                  argv);
 }
 
 }  // namespace idm::cli

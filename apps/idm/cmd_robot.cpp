@@ -1,21 +1,18 @@
-// idm robot info | render | export-builtin
-#include <algorithm>
-#include <cmath>
-#include <cstdlib>
+// idm robot info | render | export-builtin: option parsing; the work is geometry/robot_summary.h,
+// viz/renderer.h and viz/image_file.h.
 #include <iomanip>
 #include <iostream>
-#include <sstream>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/core.hpp>
 
 #include "apps/idm/cli.h"
 #include "apps/idm/robot_flags.h"
 #include "common/error.h"
 #include "common/io.h"
-#include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
+#include "geometry/robot_summary.h"
+#include "viz/image_file.h"
 #include "viz/renderer.h"
 
 namespace idm::cli {
@@ -42,127 +39,11 @@ int RunRobotInfo(int argc, char** argv) {
   app.add_flag("--json", as_json, "print JSON instead of text");
   return RunApp(app, argc, argv, [&] {
     const RobotModel model = flags.Load();
-    KinematicsData data(model);
-    ForwardKinematics(model, PoseFlag(model, pose), &data);
-    const Eigen::AlignedBox3d box = PosedBounds(model, data);
-
-    nlohmann::json j;
-    j["name"] = model.name();
-    j["source"] = model.source();
-    j["num_links"] = model.links().size();
-    j["num_joints"] = model.joints().size();
-    j["dof"] = model.num_q();
-    j["root_link"] = model.links()[model.root_link()].name;
-    j["mesh_visuals"] = model.NumMeshVisuals();
-    j["meshes_loaded"] = model.NumLoadedMeshes();
-    j["triangles"] = model.NumTriangles();
-    if (!box.isEmpty()) {
-      j["bounding_box_m"] = {{"min", {box.min().x(), box.min().y(), box.min().z()}},
-                             {"max", {box.max().x(), box.max().y(), box.max().z()}}};
-    }
-    j["links"] = nlohmann::json::array();
-    for (const Link& l : model.links()) {
-      int meshes = 0;
-      for (const Visual& v : l.visuals) meshes += v.mesh != nullptr;
-      j["links"].push_back({{"name", l.name}, {"visuals", l.visuals.size()}, {"loaded", meshes}});
-    }
-    j["joints"] = nlohmann::json::array();
-    for (const Joint& jt : model.joints()) {
-      nlohmann::json e = {{"name", jt.name},
-                          {"type", JointTypeName(jt.type)},
-                          {"parent", model.links()[jt.parent_link].name},
-                          {"child", model.links()[jt.child_link].name},
-                          {"q_index", jt.q_index}};
-      if (jt.limits.has_position_limits) e["limits"] = {jt.limits.lower, jt.limits.upper};
-      if (jt.mimic.master >= 0) {
-        e["mimic"] = {{"joint", model.joints()[jt.mimic.master].name},
-                      {"multiplier", jt.mimic.multiplier},
-                      {"offset", jt.mimic.offset}};
-      }
-      j["joints"].push_back(e);
-    }
-    try {
-      j["action_layout"] = ActionLayoutToJson(DetectActionLayout(model));
-    } catch (const InputError& e) {
-      j["action_layout"] = nullptr;
-      j["action_layout_error"] = e.what();
-    }
-    j["named_poses"] = NamedPoseNames(model);
-    if (as_json) {
-      std::cout << j.dump(2) << "\n";
-      return kExitOk;
-    }
-    std::cout << "robot " << model.name() << "  (" << model.source() << ")\n"
-              << "  links " << model.links().size() << ", joints " << model.joints().size()
-              << ", DOF " << model.num_q() << ", root " << j["root_link"].get<std::string>() << "\n"
-              << "  meshes " << model.NumLoadedMeshes() << "/" << model.NumMeshVisuals()
-              << " loaded, " << model.NumTriangles() << " triangles\n";
-    if (!box.isEmpty()) {
-      std::cout << std::fixed << std::setprecision(3) << "  bounding box at q=" << pose << ": ["
-                << box.min().transpose() << "] .. [" << box.max().transpose() << "] m\n";
-    }
-    std::cout << "joints (q index, type, limits):\n";
-    for (const Joint& jt : model.joints()) {
-      if (!jt.IsMovable()) continue;
-      std::cout << "  " << std::setw(3) << (jt.q_index >= 0 ? std::to_string(jt.q_index) : "-")
-                << "  " << std::left << std::setw(34) << jt.name << std::right << std::setw(11)
-                << JointTypeName(jt.type);
-      if (jt.limits.has_position_limits) {
-        std::cout << "  [" << std::setprecision(3) << jt.limits.lower << ", " << jt.limits.upper
-                  << "]";
-      }
-      if (jt.mimic.master >= 0) {
-        std::cout << "  mimic " << jt.mimic.multiplier << " * "
-                  << model.joints()[jt.mimic.master].name << " + " << jt.mimic.offset;
-      }
-      std::cout << "\n";
-    }
-    if (j["action_layout"].is_null()) {
-      std::cout << "action mapping: none (" << j["action_layout_error"].get<std::string>() << ")\n";
-    } else {
-      const ActionLayout layout = DetectActionLayout(model);
-      const auto labels = ActionLayout::Labels();
-      std::cout << "action mapping (" << layout.name << "):\n";
-      const ArmMapping* arms[2] = {&layout.left, &layout.right};
-      for (int s = 0; s < 2; ++s) {
-        for (int i = 0; i < 8; ++i) {
-          std::cout << "  " << std::setw(2) << s * 8 + i << " " << std::left << std::setw(14)
-                    << labels[s * 8 + i] << std::right;
-          if (i < 7) {
-            std::cout << (arms[s]->joints.empty() ? "(absent)" : arms[s]->joints[i]) << "\n";
-          } else if (arms[s]->gripper.joint.empty()) {
-            std::cout << "(absent)\n";
-          } else {
-            std::cout << arms[s]->gripper.joint << "  (open " << arms[s]->gripper.open_value
-                      << ", closed " << arms[s]->gripper.closed_value << ")\n";
-          }
-        }
-      }
-    }
-    std::string poses;
-    for (const auto& n : NamedPoseNames(model)) poses += (poses.empty() ? "" : ", ") + n;
-    std::cout << "named poses: " << poses << "\n";
+    const RobotSummary s = DescribeRobot(model, PoseFlag(model, pose), pose);
+    std::cout << (as_json ? s.json.dump(2) + "\n" : s.text);
     return kExitOk;
   });
 }
-
-namespace {
-
-void WriteImage(const std::string& path, const cv::Mat& image, const std::string& flag) {
-  const std::string ext = LowerExtension(path);
-  if (ext == ".exr") setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
-  WriteAtomicWith(path, [&](const std::string& tmp) {
-    bool ok = false;
-    try {
-      ok = cv::imwrite(tmp, image);
-    } catch (const cv::Exception& e) {
-      ThrowInputError(path, flag, "a writable image path", e.what());
-    }
-    if (!ok) ThrowInputError(path, flag, "an image format OpenCV can write", "'" + ext + "'");
-  });
-}
-
-}  // namespace
 
 int RunRobotRender(int argc, char** argv) {
   CLI::App app("Render a posed robot offscreen (RGB, link-ID mask, metric depth)", argv[0]);
@@ -202,9 +83,9 @@ int RunRobotRender(int argc, char** argv) {
     viz::AddRobot(model, data, &scene,
                   per_link ? viz::RobotColoring::kPerLink : viz::RobotColoring::kMaterial);
     const viz::RenderResult r = renderer.Render(scene, camera);
-    WriteImage(out, r.rgb, "--out");
-    if (!mask_out.empty()) WriteImage(mask_out, r.id, "--mask");
-    if (!depth_out.empty()) WriteImage(depth_out, r.depth, "--depth");
+    viz::WriteImageFile(out, r.rgb, "--out");
+    if (!mask_out.empty()) viz::WriteImageFile(mask_out, r.id, "--mask");
+    if (!depth_out.empty()) viz::WriteImageFile(depth_out, r.depth, "--depth");
     const double occupancy = static_cast<double>(cv::countNonZero(r.id)) / (r.id.rows * r.id.cols);
     std::cout << "rendered " << model.name() << " " << camera.intrinsics.width << "x"
               << camera.intrinsics.height << " (" << renderer.DeviceDescription() << ") -> " << out

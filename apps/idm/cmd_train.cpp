@@ -41,7 +41,7 @@ int RunTrain(int argc, char** argv) {
   std::vector<std::string> plugins;
   AddPluginFlag(app, &plugins);
   TrainOptions o;
-  app.add_option("--data", o.data, "dataset root (AgiBot World layout)")->required();
+  app.add_option("--data", o.data, "dataset root (any registered format, detected)")->required();
   app.add_option("--model", model, "model name or model config .json (docs/MODELS.md)")
       ->capture_default_str();
   app.add_option("--preset", preset, "preset of a model name: cpu or paper")->capture_default_str();

@@ -56,18 +56,6 @@ UrdfLoadOptions RobotFlags::Options() const {
 
 RobotModel RobotFlags::Load() const { return LoadRobot(robot, Options()); }
 
-Eigen::AlignedBox3d PosedBounds(const RobotModel& model, const KinematicsData& data) {
-  Eigen::AlignedBox3d box;
-  for (size_t l = 0; l < model.links().size(); ++l) {
-    for (const Visual& v : model.links()[l].visuals) {
-      if (!v.mesh) continue;
-      const Eigen::Isometry3d T = data.world_from_link[l] * v.link_from_visual;
-      for (const auto& p : v.mesh->vertices) box.extend(T * p.cast<double>());
-    }
-  }
-  return box;
-}
-
 void ParseSize(const std::string& text, const std::string& flag, int* width, int* height) {
   int w = 0, h = 0;
   char x = 0, extra = 0;

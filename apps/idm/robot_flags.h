@@ -8,6 +8,7 @@
 #include "geometry/camera.h"
 #include "geometry/kinematics.h"
 #include "geometry/robot_model.h"
+#include "geometry/robot_summary.h"  // PosedBounds
 
 namespace CLI {
 class App;
@@ -30,9 +31,6 @@ struct RobotFlags {
   UrdfLoadOptions Options() const;
   RobotModel Load() const;
 };
-
-/// Bounding box [m, world] of the loaded visuals of a posed robot (empty if none).
-Eigen::AlignedBox3d PosedBounds(const RobotModel& model, const KinematicsData& data);
 
 /// "auto": head when the robot has a head camera link, else front. "head": the built-in head camera
 /// (robots with a head_camera_link); "front": a camera in front of and above the posed robot that

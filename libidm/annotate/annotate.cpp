@@ -17,6 +17,7 @@
 #include "common/output_lock.h"
 #include "datasets/formats/agibot_layout.h"
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "datasets/formats/predictions.h"
 #include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
@@ -41,25 +42,28 @@ void CopyFileAtomic(const fs::path& from, const fs::path& to) {
 }
 
 // One episode; throws InputError with the reason when it cannot be labelled.
-Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
-                            const DatasetOptions& dopts, const LoadedRun& run,
+Predictions AnnotateEpisode(const EpisodeSource& source, const EpisodeRef& ref,
+                            const AnnotateOptions& o, const LoadedRun& run,
                             const EpisodePredictor& predictor, std::string* warning) {
   const ModelConfig& c = run.model.config;
+  const DatasetOptions& dopts = source.Options();
   if (!ref.complete) {
-    ThrowInputError(agibot::CompletePath(o.input, ref.task, ref.episode), "COMPLETE",
-                    "a complete input episode", "missing (a partly written episode)");
+    // The format's own account of the unfinished episode (AgiBot: its missing COMPLETE marker).
+    const std::vector<DatasetProblem> problems = source.Check(ref);
+    if (!problems.empty()) {
+      const DatasetProblem& q = problems[0];
+      ThrowInputError(q.file, q.field, q.expected, q.found);
+    }
   }
-  if (ref.video_path.empty() || !fs::exists(ref.video_path)) {
-    ThrowInputError(ref.video_path.empty() ? ref.task + "/" + ref.episode : ref.video_path, "video",
-                    "a video file", "missing");
+  const std::string video = source.Where(ref, EpisodePart::kFrames);
+  if (!source.Has(ref, EpisodePart::kFrames)) {
+    ThrowInputError(video.empty() ? ref.task + "/" + ref.episode : video, "video", "a video file",
+                    "missing");
   }
-  const std::vector<cv::Mat> frames = ReadVideo(ref.video_path);
-  if (frames.empty()) ThrowInputError(ref.video_path, "frames", "at least one frame", "none");
-  const std::vector<cv::Mat> masks = ReadMasks(ref, dopts);
-  const std::string mask_dir =
-      ref.mask_dir.empty()
-          ? (fs::path(ref.video_path).parent_path().parent_path() / o.masks).string()
-          : ref.mask_dir;
+  const std::vector<cv::Mat> frames = source.ReadFrames(ref);
+  if (frames.empty()) ThrowInputError(video, "frames", "at least one frame", "none");
+  const std::vector<cv::Mat> masks = source.ReadMasks(ref);
+  const std::string mask_dir = source.Where(ref, EpisodePart::kMasks);
   if (masks.empty()) {
     ThrowInputError(mask_dir, "masks", "robot masks for every frame (robot_mask.h5 or PNGs)",
                     "none");
@@ -76,12 +80,12 @@ Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
   }
   int T = static_cast<int>(frames.size());
   std::optional<Episode> truth;
-  if (!ref.proprio_path.empty() && fs::exists(ref.proprio_path)) {
-    truth = ReadProprio(ref.proprio_path);
+  if (source.Has(ref, EpisodePart::kLabels)) {
+    truth = source.ReadLabels(ref);
     const int tolerance = std::max(2, static_cast<int>(dopts.frame_count_tolerance * T));
     if (std::abs(truth->NumFrames() - T) > tolerance) {
       ThrowInputError(
-          ref.proprio_path, "timestamp",
+          source.Where(ref, EpisodePart::kLabels), "timestamp",
           std::to_string(T) + " frames (the video's, +-" + std::to_string(tolerance) + ")",
           std::to_string(truth->NumFrames()));
     }
@@ -147,8 +151,8 @@ Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
   double fps = o.default_fps;
   if (truth && truth->fps > 0) {
     fps = truth->fps;
-  } else {
-    cv::VideoCapture cap(ref.video_path);
+  } else if (const std::string file = source.VideoFile(ref); !file.empty()) {
+    cv::VideoCapture cap(file);
     const double v = cap.isOpened() ? cap.get(cv::CAP_PROP_FPS) : 0.0;
     if (v > 0 && v < 1000) fps = v;
   }
@@ -172,20 +176,28 @@ Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
     out.action_effector(t, 1) = a[15];
   }
   out.occupancy = occupancy;
-  if (!ref.camera_path.empty()) {
+  if (source.Has(ref, EpisodePart::kCamera)) {
     try {
-      out.camera = ReadCameraCalibration(ref.camera_path, o.camera_name);
+      out.camera = source.ReadCamera(ref);
     } catch (const InputError& e) {
       spdlog::warn("annotate: {}/{}: calibration not copied: {}", ref.task, ref.episode, e.what());
     }
   }
 
-  // Copies first, the episode's proprio and COMPLETE marker last (EpisodeWriter).
-  EpisodeWriter writer(o.out);
-  const fs::path video_to = agibot::VideoPath(o.out, ref.task, ref.episode, o.camera_name);
-  CopyFileAtomic(ref.video_path, video_to);
+  // Copies first, the episode's proprio and COMPLETE marker last (EpisodeWriter). The video is
+  // copied byte for byte when the input has it as a file of its own, else re-encoded from the
+  // decoded frames; the masks are copied when they are a folder of files, else written as HDF5.
+  EpisodeWriter::Options wopts;
+  wopts.masks = o.masks;
+  wopts.camera_name = o.camera_name;
+  EpisodeWriter writer(o.out, wopts);
+  const std::string video_file = source.VideoFile(ref);
+  if (!video_file.empty()) {
+    CopyFileAtomic(video_file, agibot::VideoPath(o.out, ref.task, ref.episode, o.camera_name));
+  }
   const fs::path mask_to = fs::path(agibot::ObservationDir(o.out, ref.task, ref.episode)) / o.masks;
-  if (fs::is_directory(mask_dir)) {
+  const bool mask_folder = fs::is_directory(mask_dir);
+  if (mask_folder) {
     for (const auto& e : fs::directory_iterator(mask_dir)) {
       if (e.is_regular_file()) CopyFileAtomic(e.path(), mask_to / e.path().filename());
     }
@@ -193,7 +205,8 @@ Predictions AnnotateEpisode(const EpisodeRef& ref, const AnnotateOptions& o,
   const std::string params = agibot::ParametersDir(o.out, ref.task, ref.episode);
   fs::create_directories(params);
   WritePredictions((fs::path(params) / "idm_predictions.h5").string(), p);
-  writer.Write(out, {}, {});
+  writer.Write(out, video_file.empty() ? frames : std::vector<cv::Mat>{},
+               mask_folder ? std::vector<cv::Mat>{} : masks);
   return p;
 }
 
@@ -295,7 +308,8 @@ AnnotateResult Annotate(const AnnotateOptions& o,
   dopts.masks = o.masks;
   dopts.camera_name = o.camera_name;
   dopts.gripper = {o.gripper_raw_open, o.gripper_raw_closed};
-  const std::vector<EpisodeRef> all = ListEpisodes(o.input, dopts);
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(o.input, dopts, o.format);
+  const std::vector<EpisodeRef>& all = source->Episodes();
   std::vector<EpisodeRef> mine;
   for (size_t k = 0; k < all.size(); ++k) {
     if (static_cast<int>(k % o.num_shards) == o.shard) mine.push_back(all[k]);
@@ -325,7 +339,7 @@ AnnotateResult Annotate(const AnnotateOptions& o,
           fs::remove_all(d);
         }
         std::string warning;
-        const Predictions p = AnnotateEpisode(ref, o, dopts, run, predictor, &warning);
+        const Predictions p = AnnotateEpisode(*source, ref, o, run, predictor, &warning);
         if (!warning.empty()) {
           r.warnings.push_back({ref.task, ref.episode, warning});
           spdlog::warn("annotate: {}: {}", key, warning);

@@ -1,22 +1,27 @@
 // `idm annotate`: label videos (with their robot masks) with a trained IDM and write them in the
 // dataset layout, so IDM-labelled data can train downstream policies (no torch here).
 //
-// Input: a folder in the AgiBot World layout holding at least
-// observations/<task>/<episode>/videos/<camera>_color.mp4 and the masks folder beside it; proprio
-// and calibration are optional (when proprio exists it is the ground truth of the predictions
-// file). Output, per episode (docs/FORMATS.md, "Annotated episodes"):
+// Input: a dataset in any registered format (OpenDataset, datasets/formats/episode_source.h),
+// e.g. the AgiBot World layout holding at least
+// observations/<task>/<episode>/videos/<camera>_color.mp4 and the masks folder beside it; labels
+// and calibration are optional (when labels exist they are the ground truth of the predictions
+// file). Output, in the AgiBot World layout, per episode (docs/FORMATS.md, "Annotated
+// episodes"):
 //   proprio_stats/<task>/<episode>/proprio_stats.h5  state and action = the predicted action
 //       (joints rad; grippers as raw values through the gripper mapping in state/effector, [0,1]
 //       in action/effector), timestamps from the input proprio or frame / fps
 //   observations/<task>/<episode>/videos/...           the input video, copied byte for byte
-//   observations/<task>/<episode>/<masks>/...          the input masks, copied
+//       (re-encoded from the decoded frames when the input's are not a video file of their own)
+//   observations/<task>/<episode>/<masks>/...          the input masks, copied (written as
+//       robot_mask.h5 when the input's are not a folder of files)
 //   parameters/<task>/<episode>/camera.json            when the input has a calibration
 //   parameters/<task>/<episode>/idm_predictions.h5     this episode's predictions file rows
 //   COMPLETE marker last (a rerun skips complete episodes: resume after a kill)
 // and per shard annotate/shard-IIII-of-NNNN.json (episodes written / skipped / failed with the
 // reason) and annotate/predictions-shard-IIII-of-NNNN.h5 (all episodes of the shard).
 //
-// Shards: the input's episodes in ListEpisodes order (task, then episode); episode k belongs to
+// Shards: the input's episodes in the source's Episodes() order (AgiBot: the episodes CSV's,
+// else task, then episode); episode k belongs to
 // shard k % N. Any scheduler (a Slurm array, Kubernetes indexed Jobs) runs `--shard i/N` for
 // i = 0..N-1 into the same --out; shards never write the same file.
 #pragma once
@@ -29,6 +34,7 @@ namespace idm {
 
 struct AnnotateOptions {
   std::string run, input, out;
+  std::string format;  ///< the input's DatasetFormat ("" = detect; OpenDataset)
   int shard = 0, num_shards = 1;
   std::string masks = "masks";
   std::string camera_name = "head";

@@ -4,10 +4,12 @@
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+#include <opencv2/core.hpp>
 
 #include "common/error.h"
 #include "datasets/formats/agibot_layout.h"
 #include "datasets/formats/episode.h"
+#include "datasets/formats/episode_source.h"
 #include "datasets/formats/predictions.h"
 #include "libidm/train/trainer.h"
 #include "tests/libidm/test_models_util.h"
@@ -64,10 +66,11 @@ TEST(Annotate, ShardsLabelEveryGoodEpisodeOnceAndListTheBadOnes) {
   EXPECT_TRUE(r1.failed.empty());
 
   // The output is a dataset: the labels are the predictions, the video is the input's.
-  const auto refs = ListEpisodes(a.out);
+  const std::unique_ptr<EpisodeSource> out = OpenDataset(a.out);
+  const std::vector<EpisodeRef>& refs = out->Episodes();
   ASSERT_EQ(refs.size(), 2u);
   for (const auto& ref : refs) {
-    const Episode ep = ReadEpisode(ref);
+    const Episode ep = out->Read(ref);
     const Predictions p = ReadPredictions(
         (fs::path(agibot::ParametersDir(a.out, ref.task, ref.episode)) / "idm_predictions.h5")
             .string());
@@ -78,9 +81,9 @@ TEST(Annotate, ShardsLabelEveryGoodEpisodeOnceAndListTheBadOnes) {
       EXPECT_NEAR(ep.state_joint(t, 7), p.pred[t * 16 + 8], 1e-6);
       EXPECT_EQ(p.has_gt[t], 1);  // the input had proprio: it is the ground truth
     }
-    EXPECT_EQ(testing::FileBytes(ref.video_path),
+    EXPECT_EQ(testing::FileBytes(out->VideoFile(ref)),
               testing::FileBytes(agibot::VideoPath(data, ref.task, ref.episode, "head")));
-    EXPECT_EQ(ReadMasks(ref).size(), static_cast<size_t>(testing::kT));
+    EXPECT_EQ(out->ReadMasks(ref).size(), static_cast<size_t>(testing::kT));
   }
   const Predictions shard1 = ReadPredictions(r1.predictions);
   EXPECT_EQ(shard1.episode_id, std::vector<std::string>({"101"}));
@@ -101,6 +104,75 @@ TEST(Annotate, ShardsLabelEveryGoodEpisodeOnceAndListTheBadOnes) {
 
   a.out = data;
   EXPECT_THROW(Annotate(a), InputError);  // never into the input
+}
+
+// The AgiBot layout read as a format whose frames are no video file of their own and whose masks
+// are no folder (as in a LeRobot dataset): annotate re-encodes the frames and writes the masks.
+class NoFilesSource final : public EpisodeSource {
+ public:
+  NoFilesSource(const std::string& root, const DatasetOptions& o)
+      : EpisodeSource(root, o, OpenAgibotDataset(root, o)->Episodes()),
+        agibot_(OpenAgibotDataset(root, o)) {}
+  std::string Format() const override { return "agibot_no_files"; }
+  Episode Read(const EpisodeRef& r) const override { return agibot_->Read(r); }
+  Episode ReadLabels(const EpisodeRef& r) const override { return agibot_->ReadLabels(r); }
+  std::vector<cv::Mat> ReadFrames(const EpisodeRef& r) const override {
+    return agibot_->ReadFrames(r);
+  }
+  std::unique_ptr<FrameStream> OpenFrames(const EpisodeRef& r) const override {
+    return agibot_->OpenFrames(r);
+  }
+  std::vector<cv::Mat> ReadMasks(const EpisodeRef& r) const override {
+    return agibot_->ReadMasks(r);
+  }
+  bool Has(const EpisodeRef& r, EpisodePart part) const override { return agibot_->Has(r, part); }
+  std::string Where(const EpisodeRef& r, EpisodePart part) const override {
+    return part == EpisodePart::kMasks ? agibot_->Where(r, part) + "#in-a-file"
+                                       : agibot_->Where(r, part);
+  }
+
+ private:
+  std::unique_ptr<EpisodeSource> agibot_;
+};
+
+TEST(Annotate, FramesThatAreNoVideoFileAreReencoded) {
+  static const bool registered = [] {
+    RegisterDatasetFormat(
+        {"agibot_no_files", "(only by name)", [](const std::string&) { return false; },
+         [](const std::string& root, const DatasetOptions& o) -> std::unique_ptr<EpisodeSource> {
+           return std::make_unique<NoFilesSource>(root, o);
+         }});
+    return true;
+  }();
+  ASSERT_TRUE(registered);
+  testing::TempDir dir("annotate_reencode");
+  const std::string data = dir.path() + "/data";
+  testing_util::WriteTinyDataset(data, 1);
+  TrainOptions o;
+  o.data = data;
+  o.steps = 1;
+  o.batch_size = 4;
+  o.workers = 1;
+  o.device = "cpu";
+  Train(testing_util::TinyConfig("stableidm"), o, dir.path() + "/run", false);
+  AnnotateOptions a;
+  a.run = dir.path() + "/run";
+  a.input = data;
+  a.format = "agibot_no_files";
+  a.out = dir.path() + "/out";
+  a.device = "cpu";
+  const AnnotateResult r = Annotate(a);
+  ASSERT_EQ(r.written.size(), 1u) << (r.failed.empty() ? "" : r.failed[0].reason);
+  const std::unique_ptr<EpisodeSource> in = OpenDataset(data), out = OpenDataset(a.out);
+  const EpisodeRef& ref = out->Episodes().at(0);
+  // A new video (not the input's bytes) of the same frames, up to the codec; the masks exact.
+  const std::vector<cv::Mat> frames = out->ReadFrames(ref), original = in->ReadFrames(ref);
+  ASSERT_EQ(frames.size(), original.size());
+  EXPECT_LT(cv::norm(frames[3], original[3], cv::NORM_L1) / frames[3].total(), 12.0);
+  const std::vector<cv::Mat> masks = out->ReadMasks(ref), in_masks = in->ReadMasks(ref);
+  ASSERT_EQ(masks.size(), in_masks.size());
+  EXPECT_EQ(cv::norm(masks[2], in_masks[2], cv::NORM_INF), 0.0);
+  EXPECT_TRUE(out->Check(ref).empty());
 }
 
 }  // namespace

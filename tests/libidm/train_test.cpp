@@ -240,11 +240,11 @@ TEST_F(TrainTest, StreamingEqualsOffline) {
     ASSERT_EQ(offline.frames, ep.frames);
 
     // The stream gets the original full-size frames and masks.
-    const auto refs = ListEpisodes(Data());
-    const auto& ref = refs.at(1);
+    const std::unique_ptr<EpisodeSource> source = OpenDataset(Data());
+    const auto& ref = source->Episodes().at(1);
     ASSERT_EQ(ref.episode, ep.episode);
-    const auto frames = ReadVideo(ref.video_path);
-    const auto masks = ReadMasks(ref);
+    const auto frames = source->ReadFrames(ref);
+    const auto masks = source->ReadMasks(ref);
     StreamingIdm stream(run);
     double max_diff = 0;
     for (int t = 0; t < ep.frames; ++t) {
@@ -324,7 +324,8 @@ TEST_F(TrainTest, EvalWritesPredictionsAndMetrics) {
   EXPECT_EQ(p.action_names.size(), 16u);
   EXPECT_EQ(CheckPredictionsAgainstDataset(p, r.predictions_path, Data()), 2);
   // Ground truth is the dataset's state (gripper normalised); occupancy is the stored one.
-  const Episode e0 = ReadProprio(ListEpisodes(Data()).at(0).proprio_path);
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(Data());
+  const Episode e0 = source->ReadLabels(source->Episodes().at(0));
   EXPECT_NEAR(p.gt[0], e0.state_joint(0, 0), 1e-6);
   EXPECT_NEAR(p.gt[5 * 16 + 8], e0.state_joint(5, 7), 1e-6);
   EXPECT_NEAR(p.occupancy[3], e0.occupancy[3], 1e-7);
