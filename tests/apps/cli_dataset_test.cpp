@@ -19,14 +19,14 @@ using idm::testing::Idm;
 TEST(CliDataset, AFolderInNoKnownFormatIsAnError) {
   idm::testing::TempDir dir("cli_dataset");
   const std::string root = dir / "downloads";
-  fs::create_directories(root + "/meta");
+  fs::create_directories(root + "/images");
   std::ofstream(root + "/README.md") << "not a dataset";
   for (const std::string cmd : {"dataset info ", "dataset check ", "dataset info --json "}) {
     const CmdResult r = Idm(cmd + root);
     EXPECT_EQ(r.code, 1) << cmd << r.out;
     EXPECT_TRUE(Contains(r.out, "error: " + root + ": expected a dataset")) << r.out;
     EXPECT_TRUE(Contains(r.out, "task_info/, observations/ or proprio_stats/")) << r.out;
-    EXPECT_TRUE(Contains(r.out, "found README.md, meta/")) << r.out;
+    EXPECT_TRUE(Contains(r.out, "found README.md, images/")) << r.out;
     EXPECT_FALSE(Contains(r.out, "episodes 0")) << r.out;
   }
   const CmdResult missing = Idm("dataset info " + dir / "nowhere");
