@@ -672,7 +672,6 @@ std::string ModelSource(const RobotModel& model) {
   return model.source().empty() ? model.name() : model.source();
 }
 
-
 std::string Trim(const std::string& s) {
   const size_t b = s.find_first_not_of(" \t\r\n");
   if (b == std::string::npos) return "";

@@ -82,7 +82,8 @@ int Dispatch(const std::string& program, const std::string& description,
   std::cerr << "error: unknown command '" << name << "' for " << program << "\n";
   std::vector<std::string> names;
   for (const auto& c : table) names.push_back(c.name);
-  std::cerr << "known commands: " << JoinList(names) << "\nRun '" << program << " --help' for more.\n";
+  std::cerr << "known commands: " << JoinList(names) << "\nRun '" << program
+            << " --help' for more.\n";
   return kExitUsage;
 }
 

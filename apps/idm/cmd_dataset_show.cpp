@@ -19,11 +19,6 @@ int RunDatasetShow(int argc, char** argv) {
   app.add_option("--episode", episode, "episode id (as `idm dataset info` lists it)")->required();
   app.add_option("--task", task, "task id, when the episode id is not unique");
   app.add_flag("--csv", csv, "CSV: the column line and the rows only");
-  app.add_option("--lerobot-camera", flags.options.lerobot_camera_key,
-                 "LeRobot: the video feature (default observation.images.top_head, else the "
-                 "first)");
-  app.add_option("--lerobot-mapping", flags.options.lerobot_mapping,
-                 "LeRobot: label mapping JSON (docs/FORMATS.md \"LeRobot datasets\")");
   return RunApp(app, argc, argv, [&] {
     flags.options.require_video = false;  // labels only
     const std::unique_ptr<EpisodeSource> source = flags.Open();

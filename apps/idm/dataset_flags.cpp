@@ -3,12 +3,13 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/error.h"
+
 namespace idm::cli {
 
 void AddFormatFlag(CLI::App& app, std::string* format) {
-  std::string names;
-  for (const std::string& n : DatasetFormatNames()) names += (names.empty() ? "" : ", ") + n;
-  app.add_option("--format", *format, "dataset format: " + names + " (default: detect)");
+  app.add_option("--format", *format,
+                 "dataset format: " + JoinList(DatasetFormatNames()) + " (default: detect)");
 }
 
 void DatasetFlags::Add(CLI::App& app) {
@@ -22,6 +23,14 @@ void DatasetFlags::Add(CLI::App& app) {
   app.add_option("--gripper-raw-closed", options.gripper.raw_closed,
                  "raw gripper value meaning closed")
       ->capture_default_str();
+  app.add_option("--lerobot-camera", options.lerobot_camera_key,
+                 "LeRobot: the video feature (default observation.images.top_head, else the "
+                 "first)");
+  app.add_option("--lerobot-mapping", options.lerobot_mapping,
+                 "LeRobot: label mapping JSON (docs/FORMATS.md \"LeRobot datasets\")");
+  app.add_flag_function(
+      "--no-video", [this](int64_t) { options.require_video = false; },
+      "labels only: a missing video is not an error (LeRobot downloads without videos/)");
 }
 
 std::unique_ptr<EpisodeSource> DatasetFlags::Open() const {

@@ -20,7 +20,8 @@ struct DatasetFlags {
   std::string format;  ///< "" = detect
   DatasetOptions options;
 
-  /// Adds "dir" (required), --format, --masks, --gripper-raw-open and --gripper-raw-closed.
+  /// Adds "dir" (required), --format, --masks, --gripper-raw-open, --gripper-raw-closed,
+  /// --lerobot-camera, --lerobot-mapping and --no-video (options.require_video = false).
   void Add(CLI::App& app);
   /// OpenDataset(root, options, format).
   std::unique_ptr<EpisodeSource> Open() const;

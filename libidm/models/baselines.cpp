@@ -166,9 +166,9 @@ torch::Tensor AnyPosImpl::Decode(const torch::Tensor& grid) {
     const double th = a * kPi / 4;
     const torch::Tensor r = RotateGrid(g, -th), m = RotateGrid(ones, -th);
     const torch::Tensor profile = r.sum(3) / m.sum(3).clamp_min(1e-6);  // [N,C,h]
-    parts.push_back(F::adaptive_avg_pool1d(
-                        profile, F::AdaptiveAvgPool1dFuncOptions(config().anypos.profile))
-                        .flatten(1));
+    parts.push_back(
+        F::adaptive_avg_pool1d(profile, F::AdaptiveAvgPool1dFuncOptions(config().anypos.profile))
+            .flatten(1));
   }
   return torch::cat(parts, 1);
 }

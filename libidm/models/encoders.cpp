@@ -260,7 +260,8 @@ void RegisterEncoder(EncoderInfo info, EncoderFactory factory) {
 std::shared_ptr<EncoderImpl> MakeEncoder(const EncoderConfig& config, const std::string& source) {
   const EncoderFactory factory = TheEncoderFactories().Find(config.type);
   if (!factory) {
-    ThrowInputError(source, "encoder.type", "a registered encoder (" + JoinList(EncoderTypes()) + ")",
+    ThrowInputError(source, "encoder.type",
+                    "a registered encoder (" + JoinList(EncoderTypes()) + ")",
                     "'" + config.type + "'");
   }
   std::shared_ptr<EncoderImpl> encoder = factory(config, source);

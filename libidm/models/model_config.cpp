@@ -30,8 +30,6 @@ bool Contains(const std::vector<std::string>& v, const std::string& s) {
   return std::find(v.begin(), v.end(), s) != v.end();
 }
 
-
-
 // ---- The field table -------------------------------------------------------------------------
 // Each config struct lists its fields once, as (JSON name, pointer to member); FromJson, ToJson,
 // operator== and ModelConfigFieldNames are generated from these lists. A field whose type has a
@@ -53,11 +51,11 @@ struct Fields;  // Fields<S>::kAll: a std::tuple of Field<S, .>
 template <>
 struct Fields<EncoderConfig> {
   using S = EncoderConfig;
-  static constexpr auto kAll = std::make_tuple(
-      F("type", &S::type), F("width", &S::width), F("stages", &S::stages),
-      F("channels", &S::channels), F("global_channels", &S::global_channels),
-      F("depth", &S::depth), F("output_stride", &S::output_stride), F("path", &S::path),
-      F("grid", &S::grid), F("trainable", &S::trainable));
+  static constexpr auto kAll =
+      std::make_tuple(F("type", &S::type), F("width", &S::width), F("stages", &S::stages),
+                      F("channels", &S::channels), F("global_channels", &S::global_channels),
+                      F("depth", &S::depth), F("output_stride", &S::output_stride),
+                      F("path", &S::path), F("grid", &S::grid), F("trainable", &S::trainable));
 };
 template <>
 struct Fields<DfaConfig> {

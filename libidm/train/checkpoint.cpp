@@ -10,8 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "libidm/models/model_config.h"
 #include "common/io.h"
+#include "libidm/models/model_config.h"
 #include "libidm/train/trainer.h"
 
 namespace idm {

@@ -13,10 +13,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "tests/support/temp_dir.h"
 #include "datasets/formats/episode.h"
 #include "datasets/formats/predictions.h"
 #include "tests/apps/cli_util.h"
+#include "tests/support/temp_dir.h"
 
 namespace {
 

@@ -7,9 +7,10 @@ target_compile_definitions(test_diagnostics_cli PRIVATE IDM_EXE="$<TARGET_FILE:i
 add_dependencies(test_diagnostics_cli idm)
 idm_add_test(NAME orientation SRCS orientation_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 # RenderEpisode (idm render), MakeReport (idm report) and the overlay pipeline in-process, on a
-# small synth dataset with a hand-made eval folder (synth_eval_fixture.h).
+# small synth dataset with a hand-made eval folder (synth_eval_fixture.h); EXTENDING.md recipe 5
+# (own_diagnostic_test.cpp).
 idm_add_test(NAME diagnostics_render SRCS render_episode_test.cpp make_report_test.cpp
-  DEPS idm::diagnostics idm::synth TORCH_FREE)
+  own_diagnostic_test.cpp DEPS idm::diagnostics idm::synth TORCH_FREE)
 # The drivers of idm occupancy / smooth / geomerr / orient in-process, on a small synth dataset.
 idm_add_test(NAME diagnostics_drivers SRCS drivers_test.cpp DEPS idm::diagnostics idm::synth
   TORCH_FREE)

@@ -100,7 +100,6 @@ TEST(ModelConfig, ErrorsNameTheField) {
   EXPECT_THROW(MakePresetConfig("resnet", "gpu"), InputError);
 }
 
-
 // The field table drives ==, FromJson and ToJson: changing any one field (each in turn) makes the
 // configs differ, survives a round trip through JSON, and is named by ModelConfigFieldNames.
 TEST(ModelConfig, EveryFieldOfTheTableRoundTripsAndCompares) {
@@ -111,10 +110,9 @@ TEST(ModelConfig, EveryFieldOfTheTableRoundTripsAndCompares) {
   size_t compared = 0;
   for (const std::string& name : names) {
     SCOPED_TRACE(name);
-    json::json_pointer ptr("/" + name.substr(0, name.find('.')) +
-                           (name.find('.') == std::string::npos
-                                ? ""
-                                : "/" + name.substr(name.find('.') + 1)));
+    json::json_pointer ptr(
+        "/" + name.substr(0, name.find('.')) +
+        (name.find('.') == std::string::npos ? "" : "/" + name.substr(name.find('.') + 1)));
     ASSERT_TRUE(j.contains(ptr)) << "ToJson does not write " << name;
     if (name == "model" || name == "preset") continue;  // they select the preset
     json changed = j;
@@ -154,9 +152,9 @@ TEST(ModelConfig, EveryFieldOfTheTableRoundTripsAndCompares) {
 
 // Configs written before the per-model objects: the flat "baseline" object still loads.
 TEST(ModelConfig, TheFlatBaselineObjectOfOlderConfigsLoads) {
-  const ModelConfig c = ModelConfigFromJson(json::parse(
-      R"({"model":"anypos","baseline":{"anypos_dilations":[1,2],"anypos_channels":32,)"
-      R"("anypos_profile":3,"vidar_unet_width":6,"vidar_sparsity_weight":0.5}})"));
+  const ModelConfig c = ModelConfigFromJson(
+      json::parse(R"({"model":"anypos","baseline":{"anypos_dilations":[1,2],"anypos_channels":32,)"
+                  R"("anypos_profile":3,"vidar_unet_width":6,"vidar_sparsity_weight":0.5}})"));
   EXPECT_EQ(c.anypos.dilations, (std::vector<int>{1, 2}));
   EXPECT_EQ(c.anypos.channels, 32);
   EXPECT_EQ(c.anypos.profile, 3);

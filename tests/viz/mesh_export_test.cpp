@@ -12,10 +12,10 @@
 #include <gtest/gtest.h>
 #include <assimp/Importer.hpp>
 
-#include "tests/support/temp_dir.h"
 #include "common/error.h"
 #include "geometry/kinematics.h"
 #include "geometry/mesh.h"
+#include "tests/support/temp_dir.h"
 
 namespace idm::viz {
 namespace {

@@ -1,0 +1,2 @@
+// A diagnostics file that includes libidm (refused).
+#include "libidm/run.h"
