@@ -13,7 +13,7 @@
 
 namespace idm::diagnostics {
 
-/// fps [Hz] per episode, keyed by (task, episode) (the FpsMap of diagnostics/figures.h).
+/// fps [Hz] per episode, keyed by (task, episode); the figures (figures.h) take it too.
 using FpsMap = std::map<std::pair<std::string, std::string>, double>;
 
 /// The fps of the episodes of `source` that `wanted` accepts (all when `wanted` is empty), from

@@ -34,6 +34,7 @@
 
 #include "datasets/formats/episode.h"
 #include "datasets/formats/predictions.h"
+#include "diagnostics/episode_fps.h"
 #include "diagnostics/link_orientation.h"
 #include "diagnostics/metrics.h"
 #include "geometry/robot_model.h"
@@ -76,9 +77,8 @@ struct Figure {
   bool made() const { return !spec.name.empty(); }  ///< false: left out (notes say why)
 };
 
-/// fps per (task, episode id); an episode not in it is at 30 fps.
-using FpsMap = std::map<std::pair<std::string, std::string>, double>;
-/// The fps of episode e of `p` (30 when `fps` does not hold it).
+/// The fps of episode e of `p` (30 when `fps` (episode_fps.h's FpsMap, per (task, episode id))
+/// does not hold it).
 double FpsOf(const FpsMap& fps, const Predictions& p, int e);
 
 /// Progress of a long part: `label` (e.g. "smoothness", "orient stableidm"), `unit` ("episodes",
