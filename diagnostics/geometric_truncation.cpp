@@ -6,6 +6,7 @@
 #include <utility>
 
 #include <CGAL/Polygon_mesh_processing/distance.h>
+#include <CGAL/Random.h>
 #include <CGAL/Simple_cartesian.h>
 #include <CGAL/Surface_mesh.h>
 #include <pcl/filters/uniform_sampling.h>
@@ -41,12 +42,19 @@ void SampleSurface(const TriangleMesh& mesh, const Eigen::Isometry3d& link_from_
   if (cm.number_of_faces() == 0) return;
   std::vector<Kernel::Point_3> samples;
   const double density = 16.0 / (o.spacing * o.spacing);
+  // CGAL 5.5 picks the triangle with the seeded generator but the point inside it with
+  // get_default_random() (Generic_random_point_generator::generate_point builds each
+  // Random_points_in_triangle_3 without the seeded Random), which is seeded from the clock: seed
+  // it too for the sampling, and put the caller's state back afterwards.
+  const CGAL::Random saved = CGAL::get_default_random();
+  CGAL::get_default_random() = CGAL::Random(static_cast<unsigned int>(o.seed));
   PMP::sample_triangle_mesh(cm, std::back_inserter(samples),
                             CGAL::parameters::use_random_uniform_sampling(true)
                                 .number_of_points_per_area_unit(density)
                                 .do_sample_vertices(false)
                                 .do_sample_edges(false)
                                 .random_seed(static_cast<unsigned int>(o.seed)));
+  CGAL::get_default_random() = saved;
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
   cloud->reserve(samples.size());
   for (const auto& p : samples) {

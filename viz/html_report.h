@@ -10,8 +10,8 @@
 // the DOM through textContent (never innerHTML). Image files are written atomically under the
 // output folder through SafeJoin, named by the case's index, never by a data string.
 //
-// No dataset types here (viz sits below datasets): the caller (diagnostics/report.h MakeReport) turns
-// predictions, metrics and episodes into a ReportInput.
+// No dataset types here (viz sits below datasets): the caller (diagnostics/report.h MakeReport)
+// turns predictions, metrics and episodes into a ReportInput.
 #pragma once
 
 #include <cstdint>

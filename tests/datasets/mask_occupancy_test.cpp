@@ -5,6 +5,7 @@
 #include <cmath>
 #include <memory>
 
+#include <CGAL/Random.h>
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -155,6 +156,33 @@ constexpr const char* kPlatesUrdf = R"(<robot name="plates">
   <joint name="jo" type="prismatic"><parent link="base"/><child link="occluder"/>
     <origin xyz="0.5 0 0"/><axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="1" velocity="1"/></joint>
 </robot>)";
+
+// The same seed gives the same surface points: CGAL 5.5 draws the point inside each triangle from
+// its clock-seeded default generator, which GeometricTruncation seeds for the sampling (before,
+// two constructions differed by a few points, and so did `idm occupancy`'s geo columns).
+TEST(GeometricTruncation, SameSeedSamePoints) {
+  const RobotModel model = ParseUrdf(kPlatesUrdf, "plates.urdf", ".");
+  std::vector<uint8_t> side(model.links().size(), 0);
+  side[model.LinkIndex("left")] = 1;
+  side[model.LinkIndex("right")] = 2;
+  GeometricTruncationOptions o;
+  o.spacing = 0.01;
+  const GeometricTruncation a(model, side, o);
+  CGAL::get_default_random().get_double();  // the default generator moves on between the two
+  const GeometricTruncation b(model, side, o);
+  for (const char* link : {"left", "right"}) {
+    const auto& pa = a.LinkPoints(model.LinkIndex(link));
+    const auto& pb = b.LinkPoints(model.LinkIndex(link));
+    ASSERT_EQ(pa.size(), pb.size()) << link;
+    for (size_t i = 0; i < pa.size(); ++i) ASSERT_EQ(pa[i], pb[i]) << link << " point " << i;
+  }
+  o.seed = 7;
+  const GeometricTruncation c(model, side, o);
+  const auto& p0 = a.LinkPoints(model.LinkIndex("left"));
+  const auto& p7 = c.LinkPoints(model.LinkIndex("left"));
+  EXPECT_TRUE(p0.size() != p7.size() || !std::equal(p0.begin(), p0.end(), p7.begin()))
+      << "another seed gave the same points";
+}
 
 TEST(GeometricTruncation, InViewOutOfViewAndOccluded) {
   const RobotModel model = ParseUrdf(kPlatesUrdf, "plates.urdf", ".");

@@ -29,7 +29,7 @@ struct GripperAgreementOptions {
 struct GripperAgreementRow {
   std::string task, episode;
   double fps = 0;
-  int frames = 0;            ///< frames of the episode in the dataset
+  int frames = 0;              ///< frames of the episode in the dataset
   double left = 0, right = 0;  ///< share of predicted frames with the GT's gripper state
 };
 struct GripperAgreementResult {
