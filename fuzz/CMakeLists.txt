@@ -21,11 +21,13 @@ _idm_target_defaults(idm_fuzz_geometry)
 
 set(D ${PROJECT_SOURCE_DIR}/datasets/formats)
 add_library(idm_fuzz_datasets STATIC ${D}/episode.cpp ${D}/episode_index.cpp ${D}/agibot_reader.cpp
-  ${D}/agibot_camera.cpp ${D}/agibot_writer.cpp ${D}/hdf5_util.cpp ${D}/mask_values.cpp ${D}/npy.cpp ${D}/predictions.cpp)
+  ${D}/agibot_camera.cpp ${D}/agibot_writer.cpp ${D}/hdf5_util.cpp ${D}/mask_values.cpp ${D}/npy.cpp ${D}/predictions.cpp
+  ${D}/episode_source.cpp ${D}/agibot_source.cpp ${D}/sequential_video.cpp ${D}/lerobot.cpp
+  ${D}/lerobot_source.cpp)
 target_include_directories(idm_fuzz_datasets PUBLIC ${OpenCV_INCLUDE_DIRS}
   PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(idm_fuzz_datasets PRIVATE ${HDF5_C_DEFINITIONS})
-target_link_libraries(idm_fuzz_datasets PUBLIC idm_fuzz_geometry ${OpenCV_LIBS}
+target_link_libraries(idm_fuzz_datasets PUBLIC idm_fuzz_geometry idm_fuzz_parquet ${OpenCV_LIBS}
   PRIVATE ${HDF5_C_LIBRARIES} spdlog::spdlog Threads::Threads)
 _idm_target_defaults(idm_fuzz_datasets)
 
