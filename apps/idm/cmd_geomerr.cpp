@@ -51,14 +51,8 @@ int RunGeomerr(int argc, char** argv) {
     o.load_robot = [&] { return robot.Load(); };
     o.robot = robot.robot;
     o.log = &std::cout;
-    std::unique_ptr<Progress> bar;
-    int64_t shown = 0;
-    o.progress = [&](int64_t done, int64_t total) {
-      if (!bar) bar = std::make_unique<Progress>("geomerr", total, "frames");
-      bar->Advance(done - shown);
-      shown = done;
-      if (done >= total) bar->Finish();
-    };
+    const ProgressBarCallback bar("geomerr", "frames");
+    o.progress = bar.Callback();
     diagnostics::AnalyzeGeomerr(o);
     return kExitOk;
   });

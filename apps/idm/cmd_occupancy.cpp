@@ -57,14 +57,8 @@ int RunOccupancy(int argc, char** argv) {
     o.load_robot = [&] { return robot.Load(); };
     o.robot = robot.robot;
     o.log = &std::cout;
-    std::unique_ptr<Progress> bar;
-    int64_t shown = 0;
-    o.progress = [&](int64_t done, int64_t total) {
-      if (!bar) bar = std::make_unique<Progress>("occupancy", total, "episodes");
-      bar->Advance(done - shown);
-      shown = done;
-      if (done >= total) bar->Finish();
-    };
+    const ProgressBarCallback bar("occupancy", "episodes");
+    o.progress = bar.Callback();
     diagnostics::AnalyzeOccupancy(o);
     return kExitOk;
   });

@@ -75,17 +75,9 @@ int RunRender(int argc, char** argv) {
     o.write_video = !no_video;
     o.robot = robot.robot;
     o.robot_options = robot.Options();
-    std::unique_ptr<Progress> bar;
-    int64_t shown = 0;
-    o.progress = [&](int64_t done, int64_t total) {
-      if (!bar)
-        bar = std::make_unique<Progress>(
-            "render " + (o.task.empty() ? "" : o.task + "/") + o.episode, total, "frames"),
-        shown = 0;
-      bar->Advance(done - shown);
-      shown = done;
-      if (done >= total) bar->Finish();
-    };
+    const ProgressBarCallback bar("render " + (o.task.empty() ? "" : o.task + "/") + o.episode,
+                                  "frames");
+    o.progress = bar.Callback();
     const diagnostics::RenderEpisodeResult r = diagnostics::RenderEpisode(o);
     std::cout << "rendered " << r.rendered_frames << " frames of " << r.task << "/" << r.episode
               << " to " << o.out;

@@ -58,14 +58,8 @@ int RunReport(int argc, char** argv) {
     o.overlays = !no_overlay;
     o.robot = robot.robot;
     o.robot_options = robot.Options();
-    std::unique_ptr<Progress> bar;
-    int64_t shown = 0;
-    o.progress = [&](int64_t done, int64_t total) {
-      if (!bar) bar = std::make_unique<Progress>("report", total, "cases"), shown = 0;
-      bar->Advance(done - shown);
-      shown = done;
-      if (done >= total) bar->Finish();
-    };
+    const ProgressBarCallback bar("report", "cases");
+    o.progress = bar.Callback();
     const diagnostics::ReportResult r = diagnostics::MakeReport(o);
     std::cout << "report: " << r.methods << " method(s), " << r.cases << " cases (" << r.rendered
               << " rendered overlays, " << r.outlined << " mask outlines), " << r.figures

@@ -45,14 +45,8 @@ int RunSmooth(int argc, char** argv) {
       ->capture_default_str();
   return RunApp(app, argc, argv, [&] {
     o.log = &std::cout;
-    std::unique_ptr<Progress> bar;
-    int64_t shown = 0;
-    o.progress = [&](int64_t done, int64_t total) {
-      if (!bar) bar = std::make_unique<Progress>("smooth", total, "trajectories");
-      bar->Advance(done - shown);
-      shown = done;
-      if (done >= total) bar->Finish();
-    };
+    const ProgressBarCallback bar("smooth", "trajectories");
+    o.progress = bar.Callback();
     diagnostics::AnalyzeSmoothness(o);
     return kExitOk;
   });

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -58,6 +59,36 @@ class LazyProgress {
   std::string label_, unit_;
   std::unique_ptr<Progress> bar_;
   int64_t shown_ = 0;
+};
+
+/// One Progress behind a (done, total) callback, for the drivers' progress callbacks
+/// (diagnostics/job_progress.h), which count from 0: the bar is created at the first call,
+/// advanced by the difference in `done` and finished when done reaches total. The bar ends with
+/// this object (as a local Progress would: before an error is printed), not with the callback.
+class ProgressBarCallback {
+ public:
+  ProgressBarCallback(std::string label, std::string unit)
+      : state_(std::make_shared<State>(State{std::move(label), std::move(unit), nullptr, 0})) {}
+  ~ProgressBarCallback() { state_->bar.reset(); }
+  ProgressBarCallback(const ProgressBarCallback&) = delete;
+  ProgressBarCallback& operator=(const ProgressBarCallback&) = delete;
+
+  std::function<void(int64_t, int64_t)> Callback() const {
+    return [state = state_](int64_t done, int64_t total) {
+      if (!state->bar) state->bar = std::make_unique<Progress>(state->label, total, state->unit);
+      state->bar->Advance(done - state->shown);
+      state->shown = done;
+      if (done >= total) state->bar->Finish();
+    };
+  }
+
+ private:
+  struct State {
+    std::string label, unit;
+    std::unique_ptr<Progress> bar;
+    int64_t shown;
+  };
+  std::shared_ptr<State> state_;
 };
 
 }  // namespace idm::cli
