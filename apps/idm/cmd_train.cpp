@@ -26,8 +26,7 @@ ModelConfig ResolveModelConfig(const std::string& model, const std::string& pres
   }
   const auto& names = ModelNames();
   if (std::find(names.begin(), names.end(), model) == names.end()) {
-    std::string known;
-    for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+    const std::string known = JoinList(names);
     ThrowInputError("--model", "model", "a model name (" + known + ") or a config .json",
                     "'" + model + "'");
   }

@@ -145,9 +145,9 @@ std::unique_ptr<EpisodeSource> OpenDataset(const std::string& root, const Datase
     for (const DatasetFormat& f : formats) {
       if (f.name == format) return f.open(root, options);
     }
-    std::string known;
-    for (const DatasetFormat& f : formats) known += (known.empty() ? "" : ", ") + f.name;
-    ThrowInputError(root, "format", "one of " + known, format);
+    std::vector<std::string> known;
+    for (const DatasetFormat& f : formats) known.push_back(f.name);
+    ThrowInputError(root, "format", "one of " + JoinList(known), format);
   }
   std::string looked_for;
   for (const DatasetFormat& f : formats) {

@@ -52,8 +52,7 @@ std::shared_ptr<IdmModelImpl> MakeModelModule(const ModelConfig& config,
   config.Check(source);  // an unregistered model name lists the registered ones
   if (config.IsStableIdmFamily() && config.use_dfa &&
       !IsDirectionalExtractorRegistered(config.dfa.extractor)) {
-    std::string known;
-    for (const auto& n : DirectionalExtractorNames()) known += (known.empty() ? "" : ", ") + n;
+    const std::string known = JoinList(DirectionalExtractorNames());
     ThrowInputError(source, "dfa.extractor", "a registered extractor (" + known + ")",
                     "'" + config.dfa.extractor + "'");
   }
