@@ -7,5 +7,7 @@
 add_subdirectory(formats)
 add_subdirectory(synth)
 add_subdirectory(training)
+# perturb/   generated-video artifacts over a dataset (`idm perturb`), on formats and synth.
+add_subdirectory(perturb)
 # parquet/   Parquet files without Arrow (LeRobot data/*.parquet), on libthrift/snappy/zstd/zlib.
 add_subdirectory(parquet)

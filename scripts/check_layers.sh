@@ -16,6 +16,7 @@ declare -A ALLOWED=(
   [datasets/formats]="common geometry datasets/parquet"
   [datasets/synth]="common geometry viz datasets/formats"
   [datasets/training]="common geometry datasets/formats"
+  [datasets/perturb]="common geometry datasets/formats datasets/synth"
   [diagnostics]="common geometry viz datasets/formats"
 )
 # Torch-free libraries inside libidm/: files -> allowed prefixes.

@@ -9,6 +9,8 @@ idm_add_test(NAME datasets
 # The synthetic benchmark end to end (small runs at 64x64), trajectories, mask corruption.
 idm_add_test(NAME synth SRCS synth_test.cpp trajectory_test.cpp mask_corruption_test.cpp
   DEPS idm::synth TORCH_FREE)
+# idm perturb: each kind's amount, masks following warps and drops, determinism, resume, bad input.
+idm_add_test(NAME perturb SRCS perturb_test.cpp DEPS idm::perturb ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::training ${OpenCV_LIBS} TORCH_FREE)
 # The dataset interface: OpenDataset, its errors, and a format the test registers (read by the
 # window pipeline: the recipe of docs/EXTENDING.md).
