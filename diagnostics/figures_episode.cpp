@@ -178,7 +178,7 @@ Figure TrajectoryFigure(const std::vector<EvalInput>& evals, const std::string& 
   f.about = {"One panel per action dimension; black: ground truth, colours: the methods.",
              "Grey background: heavy-truncation frames (of the first EVAL)."};
   f.width_in = 7.0;
-  f.height_in = 5.4;
+  f.height_in = 5.4;  // grown by the legend's rows below
   DataBlock gt{"ground truth of " + task + "/" + id + " (" + evals[0].pred_path + ")",
                {"frame", "time_s", "heavy"},
                {},
@@ -235,20 +235,34 @@ Figure TrajectoryFigure(const std::vector<EvalInput>& evals, const std::string& 
     s << "set object " << k + 1 << " rect from " << spans[k].first << ", graph 0 to "
       << spans[k].second << ", graph 1 behind fc rgb '#e6e6e6' fs solid 1.0 noborder\n";
   }
-  // Legend as coloured text above the panels (one row, whatever the number of methods).
-  const size_t entries = shown.size() + 2;
-  s << "set label 1001 'ground truth' at screen " << 1.0 / (entries + 1)
-    << ", screen 0.975 center tc rgb '#000000'\n";
+  // Legend as coloured text above the panels, in a grid of at most 3 columns (a third of the
+  // width holds about 26 characters of the figure's font), one 0.21 in row per 3 entries: with
+  // eight methods four rows, so long names never overlap. The figure grows by the legend's rows
+  // and the panels start below it. Methods past the palette's 7 colours repeat a colour, so they
+  // are dashed (their legend entry says so).
+  const size_t palette = 7;
+  std::vector<std::pair<std::string, std::string>> legend = {{"ground truth", "'#000000'"}};
   for (size_t j = 0; j < shown.size(); ++j) {
-    s << "set label " << 1002 + j << " " << GnuplotQuote(evals[shown[j]].label) << " at screen "
-      << (j + 2.0) / (entries + 1) << ", screen 0.975 center tc rgb " << Colour(shown[j]) << "\n";
+    legend.emplace_back(evals[shown[j]].label + (shown[j] >= palette ? " (dashed)" : ""),
+                        Colour(shown[j]));
   }
-  s << "set label " << 1002 + shown.size() << " 'grey: heavy' at screen "
-    << static_cast<double>(entries) / (entries + 1) << ", screen 0.975 center tc rgb '#777777'\n";
+  legend.emplace_back("grey: heavy", "'#777777'");
+  const size_t legend_cols = std::min<size_t>(3, legend.size());
+  const size_t legend_rows = (legend.size() + legend_cols - 1) / legend_cols;
+  const double row_in = 0.21;
+  f.height_in = 5.0 + row_in * static_cast<double>(legend_rows);
+  for (size_t k = 0; k < legend.size(); ++k) {
+    const size_t lr = k / legend_cols, lc = k % legend_cols;
+    s << "set label " << 1001 + k << " " << GnuplotQuote(legend[k].first) << " at screen "
+      << 0.08 + 0.91 * static_cast<double>(lc) / legend_cols << ", screen "
+      << 1.0 - (0.13 + row_in * static_cast<double>(lr)) / f.height_in << " left tc rgb "
+      << legend[k].second << "\n";
+  }
+  const double top = 1.0 - (0.33 + row_in * static_cast<double>(legend_rows)) / f.height_in;
   double t_end = 0;
   for (const std::vector<double>& row : gt.rows) t_end = std::max(t_end, row[1]);
-  s << "set multiplot layout " << rows << "," << cols
-    << " margins 0.07,0.99,0.08,0.92 spacing 0.055,0.07\n"
+  s << "set multiplot layout " << rows << "," << cols << " margins 0.08,0.99,0.08," << top
+    << " spacing 0.055,0.07\n"
     << "set tics font smallfont\n"
     << "set xrange [0:" << t_end << "]\n"
     << "set xtics " << NiceStep(t_end, 4) << "\n";
@@ -276,7 +290,7 @@ Figure TrajectoryFigure(const std::vector<EvalInput>& evals, const std::string& 
       << "plot datafile index 0 using 2:" << 4 + d << " with lines lw 1.2 lc rgb '#000000'";
     for (size_t j = 0; j < shown.size(); ++j) {
       s << ", \\\n     '' index " << j + 1 << " using 2:" << 3 + d << " with lines lw 1 lc rgb "
-        << Colour(shown[j]);
+        << Colour(shown[j]) << (shown[j] >= palette ? " dt 2" : "");
     }
     s << "\n";
   }
