@@ -13,6 +13,7 @@ idm_add_library(NAME diagnostics
     overlay_pipeline.cpp
     render_episode.cpp
     report.cpp
+    report_episodes.cpp
     make_figures.cpp
     metrics.cpp
     link_orientation.cpp

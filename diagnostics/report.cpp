@@ -23,11 +23,13 @@
 #include "diagnostics/link_orientation.h"
 #include "diagnostics/metrics.h"
 #include "diagnostics/overlay_pipeline.h"
+#include "diagnostics/report_episodes.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
 #include "viz/html_report.h"
 #include "viz/overlay.h"
 #include "viz/renderer.h"
+#include "viz/report_viewer.h"
 
 namespace idm::diagnostics {
 namespace {
@@ -345,11 +347,35 @@ ReportResult MakeReport(const ReportOptions& o) {
   viz::ReportInput input = ReportHeader(o, methods, notes);
   const std::vector<Pick> picks = PickCases(o, methods);
 
+  // The episode pages: every predicted episode, its page name; the flags file.
+  std::vector<ViewerMethod> viewer_methods;
+  for (const Method& m : methods) viewer_methods.push_back({&m.preds, m.metrics.options});
+  std::vector<std::pair<std::string, std::string>> episodes;
+  std::vector<std::string> pages;
+  std::map<std::pair<std::string, std::string>, std::string> page_of;
+  if (o.episodes) {
+    episodes = ViewerEpisodes(viewer_methods);
+    for (size_t i = 0; i < episodes.size(); ++i) {
+      pages.push_back(viz::EpisodePageName(episodes[i].first, episodes[i].second, i));
+      page_of[episodes[i]] = pages.back();
+    }
+    input.episodes = true;
+  }
+  if (!o.flags.empty()) {
+    input.flags = viz::ReadReportFlags(o.flags);
+    input.flags_source = o.flags;
+    for (viz::ReportFlag& f : input.flags) {
+      auto it = page_of.find({f.task, f.episode});
+      if (it != page_of.end()) f.page = it->second;
+    }
+  }
+  const bool need_robot = !picks.empty() || !episodes.empty();
+
   // Robot and renderer for the overlays (fallback: frame + mask outline).
   std::unique_ptr<RobotModel> model;
   std::unique_ptr<viz::OffscreenRenderer> renderer;
   std::string fallback_reason = o.overlays ? "" : "--no-overlay";
-  if (o.overlays && !picks.empty()) {
+  if (o.overlays && need_robot) {
     try {
       model = std::make_unique<RobotModel>(LoadRobot(o.robot, o.robot_options));
       renderer = std::make_unique<viz::OffscreenRenderer>();
@@ -361,9 +387,9 @@ ReportResult MakeReport(const ReportOptions& o) {
       renderer.reset();
     }
   }
-  if (!model && !picks.empty()) {
+  if (!model && need_robot) {
     UrdfLoadOptions kinematics = o.robot_options;
-    kinematics.load_meshes = false;
+    kinematics.load_meshes = !episodes.empty() && o.three;  // the 3D view draws the meshes
     model = std::make_unique<RobotModel>(LoadRobot(o.robot, kinematics));
   }
   std::optional<OverlayRobot> robot;
@@ -404,6 +430,7 @@ ReportResult MakeReport(const ReportOptions& o) {
       viz::ReportCase& c = input.cases[i];
       c.task = key.first;
       c.episode = key.second;
+      if (auto it = page_of.find(key); it != page_of.end()) c.episode_page = it->second;
       FillCaseNumbers(o, pick, p, &c);
       const cv::Mat mask = frame < static_cast<int>(masks.size()) ? masks[frame] : cv::Mat();
       if (!mask.empty()) c.mask = MaskImage(mask);
@@ -442,6 +469,21 @@ ReportResult MakeReport(const ReportOptions& o) {
   fs::create_directories(o.out);
   if (!o.figures.empty()) input.figures = CopyFigures(o.figures, o.out);
   viz::WriteHtmlReport(input, o.out);
+  if (!episodes.empty()) {
+    if (!source) source = OpenDataset(o.data, o.dataset);
+    EpisodeViewerOptions vo;
+    vo.video = o.episode_videos;
+    vo.three = o.three;
+    vo.video_min_height = o.video_min_height;
+    vo.min_pixels = o.min_pixels;
+    vo.progress = o.episode_progress;
+    const EpisodeViewerResult v = WriteEpisodeViewer(input, viewer_methods, *source, *model,
+                                                     renderer.get(), episodes, pages, vo, o.out);
+    result.episodes = v.episodes;
+    result.video_bytes = v.video_bytes;
+    result.three = v.three;
+  }
+  result.flags = static_cast<int>(input.flags.size());
   result.methods = static_cast<int>(methods.size());
   result.cases = total;
   result.figures = static_cast<int>(input.figures.size());

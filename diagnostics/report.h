@@ -36,15 +36,28 @@ struct ReportOptions {
   UrdfLoadOptions robot_options;   ///< without a renderer the robot loads without meshes
   std::string job = "idm report";  ///< the job named in the output folder's lock
   JobProgress progress;            ///< per case; empty = none
+  JobProgress episode_progress;    ///< per episode page; empty = none
+  /// Episode pages (report_episodes.h): one per evaluated episode, the episode index, videos.
+  bool episodes = true;
+  bool episode_videos = true;  ///< the overlay video of each episode page (WebM VP8)
+  bool three = true;           ///< the 3D view (three.js from libjs-three, the robot's meshes)
+  int video_min_height = 256;  ///< the episode videos' height: the smallest N x frame >= this
+  /// A flags file exported by the episode pages (viz/report_viewer.h ReadReportFlags), listed
+  /// on index.html; "" = none.
+  std::string flags;
 };
 
 /// What MakeReport wrote.
 struct ReportResult {
   int methods = 0;
   int64_t cases = 0;
-  int rendered = 0;  ///< cases with a rendered overlay
-  int outlined = 0;  ///< cases with the frame + mask outline instead
-  int figures = 0;   ///< figures copied from options.figures
+  int rendered = 0;         ///< cases with a rendered overlay
+  int outlined = 0;         ///< cases with the frame + mask outline instead
+  int figures = 0;          ///< figures copied from options.figures
+  int episodes = 0;         ///< episode pages written
+  int flags = 0;            ///< flags read from options.flags
+  int64_t video_bytes = 0;  ///< the episode videos together
+  bool three = false;       ///< the episode pages have the 3D view
   double seconds = 0;
   std::string index_html;  ///< absolute path of out/index.html
 };
@@ -56,8 +69,10 @@ struct ReportResult {
 /// outline fallback, a bad robot an InputError), then takes the folder's lock (OutputLock,
 /// removing a killed job's temporaries), copies the figures (InputError naming index.json for a
 /// path that leaves FIGDIR or a missing file) and writes index.html, cases.html, report.css,
-/// report.js and cases/*.png (viz::WriteHtmlReport), each atomically. Nothing is written when an
-/// input is refused before the lock.
+/// report.js and cases/*.png (viz::WriteHtmlReport), then, with options.episodes, the episode
+/// pages, their videos and the episode index (report_episodes.h WriteEpisodeViewer), each file
+/// atomically. A bad flags file (options.flags) is an InputError naming it and the field, before
+/// the lock. Nothing is written when an input is refused before the lock.
 ReportResult MakeReport(const ReportOptions& options);
 
 }  // namespace idm::diagnostics

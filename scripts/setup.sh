@@ -22,6 +22,7 @@ PACKAGES=(
   gnuplot-nox python3-torch
   clang libclang-rt-14-dev clang-format
   chromium
+  libjs-three
 )
 
 missing=()

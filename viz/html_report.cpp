@@ -35,8 +35,22 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; }
 .tag { display: inline-block; padding: 0 4px; border-radius: 3px; font-size: 0.8em; }
 .tag.heavy { background: #f6c5c5; } .tag.light { background: #cdeccd; }
 .tag.severe { background: #333; color: #fff; }
-td img { width: 240px; image-rendering: auto; display: block; }
-td img.mask { width: 120px; image-rendering: pixelated; }
+td img { width: 200px; image-rendering: auto; display: block; }
+td img.mask { width: 100px; image-rendering: pixelated; }
+/* Wide tables scroll inside their own box, so the page is never wider than the window. */
+.table-wrap { max-width: 100%; overflow-x: auto; }
+.flags-list td { font-size: 0.85em; }
+/* Episode pages (viewer.js). */
+.viewer-top { display: flex; flex-wrap: wrap; gap: 10px; align-items: flex-start; }
+.viewer-top > .panel { width: 386px; }
+.viewer-top video { width: 384px; height: 384px; background: #000; display: block; }
+#three-view { width: 384px; height: 384px; border: 1px solid #ccc; background: #fff; display: block; }
+.panel { background: #fff; border: 1px solid #ddd; padding: 6px; }
+.controls button, .controls select, .controls input { font-size: 0.85em; margin: 2px; }
+.plots { display: flex; flex-wrap: wrap; gap: 4px; }
+.plots svg { background: #fff; border: 1px solid #ddd; cursor: crosshair; }
+.legend span { display: inline-block; margin-right: 1em; font-size: 0.8em; }
+.legend i { display: inline-block; width: 14px; height: 3px; vertical-align: middle; margin-right: 3px; }
 figure { display: inline-block; margin: 0.5em 1em 1em 0; max-width: 560px; vertical-align: top; }
 figure img { max-width: 100%; border: 1px solid #ddd; background: #fff; }
 figcaption { font-size: 0.85em; color: #333; }
@@ -265,7 +279,14 @@ constexpr const char* kJs =
     cell(c.rank, 'num');
     cell(methodName(c));
     cell(c.task);
-    cell(c.episode);
+    var ep = cell('');
+    if (c.episode_page) {
+      var a = el('a', null, c.episode);
+      a.setAttribute('href', c.episode_page + '#frame=' + c.frame + '&method=' + c.method);
+      ep.appendChild(a);
+    } else {
+      ep.textContent = c.episode;
+    }
     cell(c.frame, 'num');
     var occ = cell(fmt(100 * c.occupancy, 1) + '% ', 'num');
     occ.appendChild(el('span', 'tag ' + (c.heavy ? 'heavy' : 'light'), c.heavy ? 'heavy' : 'light'));
@@ -348,14 +369,15 @@ std::string Fixed(double v, int digits) {
   return buf;
 }
 
-std::string PageHead(const std::string& title) {
+std::string PageHead(const std::string& title, bool episodes) {
   return "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
          "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; "
          "script-src 'self'; style-src 'self'; img-src 'self'\">\n"
          "<title>" +
          HtmlEscape(title) +
          "</title>\n<link rel=\"stylesheet\" href=\"report.css\">\n</head>\n<body>\n"
-         "<nav><a href=\"index.html\">summary</a><a href=\"cases.html\">failure cases</a></nav>\n";
+         "<nav><a href=\"index.html\">summary</a><a href=\"cases.html\">failure cases</a>" +
+         std::string(episodes ? "<a href=\"episodes.html\">episodes</a>" : "") + "</nav>\n";
 }
 
 void WritePng(const std::string& path, const cv::Mat& image) {
@@ -389,7 +411,7 @@ namespace {
 
 std::string IndexHtml(const ReportInput& in) {
   std::ostringstream h;
-  h << PageHead(in.title + " - summary");
+  h << PageHead(in.title + " - summary", in.episodes);
   h << "<h1>" << HtmlEscape(in.title) << "</h1>\n";
   h << "<p class=\"note\">dataset: " << HtmlEscape(in.dataset) << "; heavy truncation: occupancy "
     << "&le; " << HtmlEscape(Fixed(in.heavy_threshold, 3)) << "; " << in.cases.size()
@@ -403,7 +425,8 @@ std::string IndexHtml(const ReportInput& in) {
   h << "<p class=\"note\">heavy visible: heavy frames with both arms partly in the image; "
        "absent: heavy frames with at least one arm entirely outside it (per-arm occupancy 0); "
        "n/a: no such frames, or no per-arm occupancy in the predictions.</p>\n";
-  h << "<table class=\"sortable-table\" id=\"metrics-table\">\n<thead><tr><th rowspan=\"2\" "
+  h << "<div class=\"table-wrap\"><table class=\"sortable-table\" "
+       "id=\"metrics-table\">\n<thead><tr><th rowspan=\"2\" "
        "data-col=\"0\">method</th>";
   for (const auto& c : columns) h << "<th colspan=\"4\">" << HtmlEscape(c.second) << "</th>";
   h << "</tr>\n<tr>";
@@ -437,7 +460,33 @@ std::string IndexHtml(const ReportInput& in) {
     }
     h << "</tr>\n";
   }
-  h << "</tbody></table>\n";
+  h << "</tbody></table></div>\n";
+  if (in.episodes) {
+    h << "<p>Every evaluated episode has a page with the overlay video, trajectories, occupancy, "
+         "DFA weights and a 3D view: <a href=\"episodes.html\">episode index</a>.</p>\n";
+  }
+  if (!in.flags_source.empty()) {
+    h << "<h2>Flags</h2>\n<p class=\"note\">" << in.flags.size() << " flag(s) from "
+      << HtmlEscape(in.flags_source) << " (exported from the episode pages).</p>\n";
+    if (!in.flags.empty()) {
+      h << "<table class=\"flags-list\" id=\"flags-table\"><thead><tr><th>task</th><th>episode"
+           "</th><th>frame</th><th>note</th><th>created</th></tr></thead>\n<tbody>\n";
+      for (const ReportFlag& f : in.flags) {
+        const std::string frame = f.frame >= 0 ? std::to_string(f.frame) : "episode";
+        h << "<tr class=\"flag-row\"><td>" << HtmlEscape(f.task) << "</td><td>";
+        if (!f.page.empty()) {
+          h << "<a href=\"" << HtmlEscape(f.page)
+            << (f.frame >= 0 ? "#frame=" + std::to_string(f.frame) : std::string()) << "\">"
+            << HtmlEscape(f.episode) << "</a>";
+        } else {
+          h << HtmlEscape(f.episode) << " <span class=\"note\">(not in this report)</span>";
+        }
+        h << "</td><td class=\"num\">" << frame << "</td><td>" << HtmlEscape(f.note) << "</td><td>"
+          << HtmlEscape(f.created) << "</td></tr>\n";
+      }
+      h << "</tbody></table>\n";
+    }
+  }
   h << "<h2>Figures</h2>\n";
   if (in.figures.empty()) {
     h << "<p class=\"note\">no figures (pass --figures FIGDIR, the output of idm figures).</p>\n";
@@ -457,7 +506,7 @@ std::string IndexHtml(const ReportInput& in) {
 
 std::string CasesHtml(const ReportInput& in) {
   std::ostringstream h;
-  h << PageHead(in.title + " - failure cases");
+  h << PageHead(in.title + " - failure cases", in.episodes);
   h << "<h1>Failure cases</h1>\n";
   h << "<p class=\"note\">The worst windows by error (L1 of the frame: summed |pred - gt|), "
        "centred on the frame, ranked heavy-truncation cases first (by L1), then the worst light "
@@ -476,14 +525,14 @@ std::string CasesHtml(const ReportInput& in) {
        "<label>episode <select id=\"f-episode\" data-key=\"episode\"></select></label>"
        "<label>method <select id=\"f-method\" data-key=\"method\"></select></label>"
        "<span id=\"status\"></span></div>\n";
-  h << "<table id=\"cases-table\">\n<thead><tr>"
+  h << "<div class=\"table-wrap\"><table id=\"cases-table\">\n<thead><tr>"
        "<th data-sort=\"rank\">#</th><th data-sort=\"method\">method</th>"
        "<th data-sort=\"task\">task</th><th data-sort=\"episode\">episode</th>"
        "<th data-sort=\"frame\">frame</th><th data-sort=\"occupancy\">occupancy</th>"
        "<th data-sort=\"l1\">L1</th><th data-sort=\"worst\">worst dim</th>"
        "<th>image</th><th>mask</th><th>|error| per dimension</th>";
   if (!in.dfa_angles_deg.empty()) h << "<th>DFA weights vs link orientation</th>";
-  h << "<th>trajectory</th></tr></thead>\n<tbody id=\"cases-body\"></tbody>\n</table>\n";
+  h << "<th>trajectory</th></tr></thead>\n<tbody id=\"cases-body\"></tbody>\n</table></div>\n";
   h << "<script type=\"application/json\" id=\"report-data\">"
     << ScriptSafeJson(ReportCasesJson(in)) << "</script>\n";
   h << "<script src=\"report.js\"></script>\n</body>\n</html>\n";
@@ -578,7 +627,8 @@ nlohmann::json ReportCasesJson(const ReportInput& in) {
                          {"traj_gt", c.traj_gt},
                          {"traj_pred", c.traj_pred},
                          {"image", nullptr},
-                         {"mask", nullptr}};
+                         {"mask", nullptr},
+                         {"episode_page", c.episode_page}};
     if (!c.image.empty()) cj["image"] = "cases/" + id + "_image.png";
     if (!c.mask.empty()) cj["mask"] = "cases/" + id + "_mask.png";
     j["cases"].push_back(cj);

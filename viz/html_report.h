@@ -73,6 +73,17 @@ struct ReportCase {
   std::vector<double> traj_gt, traj_pred;  ///< worst dimension over traj_frames
   cv::Mat image;                           ///< BGR overlay (or frame + mask outline); empty = none
   cv::Mat mask;                            ///< BGR mask visualisation; empty = none
+  std::string episode_page;                ///< the episode's page (report_viewer.h); "" = none
+};
+
+/// One flag of the episode viewer (report_viewer.h): an episode (frame < 0) or a frame marked
+/// interesting, with a note; listed on index.html.
+struct ReportFlag {
+  std::string task, episode;
+  int frame = -1;  ///< -1 = the whole episode
+  std::string note;
+  std::string created;  ///< as the browser wrote it (ISO 8601), "" = unknown
+  std::string page;     ///< the episode's page when the report has it, else ""
 };
 
 struct ReportInput {
@@ -88,6 +99,10 @@ struct ReportInput {
   std::string image_kind;          ///< how `image` was made (shown on cases.html)
   std::string orientation_note;    ///< why orientation is missing, "" when present
   std::vector<std::string> notes;  ///< further lines shown on index.html
+  /// Episode pages were written (report_viewer.h): the pages link to episodes.html.
+  bool episodes = false;
+  std::vector<ReportFlag> flags;  ///< from `idm report --flags FILE`, listed on index.html
+  std::string flags_source;       ///< that FILE ("" = none given)
 };
 
 /// &, <, >, " and ' as entities.

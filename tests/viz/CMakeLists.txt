@@ -4,3 +4,6 @@ idm_add_test(NAME plots SRCS plots_test.cpp training_curves_test.cpp DEPS idm::v
 idm_add_test(NAME report SRCS report_test.cpp DEPS idm::viz idm::diagnostics ${OpenCV_LIBS})
 target_compile_definitions(test_report PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_report idm)
+idm_add_test(NAME report_viewer SRCS report_viewer_test.cpp DEPS idm::viz idm::diagnostics ${OpenCV_LIBS})
+target_compile_definitions(test_report_viewer PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_report_viewer idm)
