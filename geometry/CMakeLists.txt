@@ -18,6 +18,7 @@ idm_add_library(NAME geometry
     orientation_stats.cpp
     mesh_compare.cpp
     robot_summary.cpp
+    ee_pose_ik.cpp
   PUBLIC_DEPS idm::common Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE_DEPS assimp::assimp urdfdom::urdfdom_model ${IDM_TINYXML_LIB} ${IDM_CONSOLE_BRIDGE_LIB}
     CGAL::CGAL spdlog::spdlog ${OCTOMAP_LIBRARIES})
