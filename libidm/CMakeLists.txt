@@ -33,6 +33,7 @@ idm_add_library(NAME libidm
        eval/evaluate.cpp
        eval/nearest_reference.cpp
        annotate/annotate.cpp
+       annotate/annotate_lerobot.cpp
        demo/demo.cpp
   PUBLIC_DEPS idm::training idm::eval_reference idm::model_registry idm::synth
   PRIVATE_DEPS ${TORCH_LIBRARIES} spdlog::spdlog nlohmann_json::nlohmann_json ${OpenCV_LIBS}

@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/dataset_flags.h"
 #include "apps/idm/plugin_flags.h"
 #include "apps/idm/progress.h"
 #include "libidm/eval/evaluate.h"
@@ -36,6 +37,8 @@ int RunEval(int argc, char** argv) {
   run_opt->excludes(ref_opt);
   app.add_option("--encoder", encoder, "frozen TorchScript encoder of --reference nearest");
   app.add_option("--data", o.data, "dataset root")->required();
+  DatasetFlags dataset;  // default: as the run's train.json records (a reference: detect)
+  dataset.AddOpenOptions(app);
   app.add_option("--out", o.out, "output folder (predictions.h5, metrics.json)")->required();
   app.add_option("--split", o.split, "split to evaluate (\"\" = all)")->capture_default_str();
   std::string train_split = "train";
@@ -64,6 +67,11 @@ int RunEval(int argc, char** argv) {
   });
   return RunApp(app, argc, argv, [&] {
     LoadPluginFlags(plugins);
+    if (dataset.AnyOpenOptionGiven()) {
+      o.dataset_from_run = false;
+      o.format = dataset.format;
+      o.dataset = dataset.options;
+    }
     LazyProgress bar("eval", "episodes");
     const auto update = [&](int64_t done, int64_t total) { bar.Update(done, total); };
     if (reference == "nearest") {
@@ -89,6 +97,8 @@ int RunEval(int argc, char** argv) {
       ro.split = o.split;
       ro.train_split = train_split;
       ro.masks = o.masks;
+      ro.format = dataset.format;
+      ro.dataset = dataset.options;
       ro.out = o.out;
       ro.workers = o.workers;
       ro.metrics = o.metrics;

@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/dataset_flags.h"
 #include "apps/idm/progress.h"
 #include "apps/idm/robot_flags.h"
 #include "libidm/pretrain/pretrain.h"
@@ -23,6 +24,8 @@ int RunPretrain(int argc, char** argv) {
   PretrainOptions o;
   std::string size = "96x96";
   app.add_option("--data", o.data, "dataset root with link-ID masks (e.g. idm synth)")->required();
+  DatasetFlags dataset;  // --format, --lerobot-camera, --lerobot-mapping (no gripper: masks only)
+  dataset.AddOpenOptions(app, "--format", false);
   app.add_option("--out", o.out,
                  "TorchScript file to write (ENCODER.pt; .json, .quality.png beside)")
       ->required();
@@ -50,6 +53,9 @@ int RunPretrain(int argc, char** argv) {
   app.add_flag("--resume", o.resume, "continue OUT.work/ from its last checkpoint");
   return RunApp(app, argc, argv, [&] {
     ParseSize(size, "--size", &o.width, &o.height);
+    o.format = dataset.format;
+    o.lerobot_camera = dataset.options.lerobot_camera_key;
+    o.lerobot_mapping = dataset.AbsoluteMapping();
     LazyProgress decode("decode", "episodes"), bar("pretrain", "steps");
     PretrainCallbacks cb;
     cb.on_decode = [&](int64_t done, int64_t total) { decode.Update(done, total); };

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/idm/cli.h"
+#include "apps/idm/dataset_flags.h"
 #include "apps/idm/plugin_flags.h"
 #include "apps/idm/progress.h"
 #include "common/error.h"
@@ -41,6 +42,8 @@ int RunTrain(int argc, char** argv) {
   AddPluginFlag(app, &plugins);
   TrainOptions o;
   app.add_option("--data", o.data, "dataset root (any registered format, detected)")->required();
+  DatasetFlags dataset;  // --format, gripper mapping, --lerobot-*: recorded in train.json
+  dataset.AddOpenOptions(app);
   app.add_option("--model", model, "model name or model config .json (docs/MODELS.md)")
       ->capture_default_str();
   app.add_option("--preset", preset, "preset of a model name: cpu or paper")->capture_default_str();
@@ -110,6 +113,13 @@ int RunTrain(int argc, char** argv) {
       take(threads, &o.threads, flags.threads);
       take(device, &o.device, flags.device);
       o.data = flags.data;
+    }
+    if (options_file.empty() || dataset.AnyOpenOptionGiven()) {
+      o.format = dataset.format;
+      o.gripper_raw_open = dataset.options.gripper.raw_open;
+      o.gripper_raw_closed = dataset.options.gripper.raw_closed;
+      o.lerobot_camera = dataset.options.lerobot_camera_key;
+      o.lerobot_mapping = dataset.AbsoluteMapping();
     }
     if (no_augment) o.augment = false;
     if (no_cache) o.use_feature_cache = false;

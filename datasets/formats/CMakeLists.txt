@@ -19,6 +19,7 @@ idm_add_library(NAME formats
     dataset_summary.cpp
     lerobot.cpp
     lerobot_source.cpp
+    lerobot_writer.cpp
     dataset_show.cpp
   PUBLIC_DEPS idm::geometry ${OpenCV_LIBS}
   PRIVATE_DEPS idm::parquet spdlog::spdlog ${HDF5_C_LIBRARIES})

@@ -14,6 +14,7 @@
 #include "common/json_fields.h"
 #include "datasets/formats/episode.h"
 #include "datasets/parquet/parquet.h"
+#include "geometry/action_layout.h"
 
 namespace idm::lerobot {
 
@@ -172,6 +173,16 @@ bool GroupSlices(const Feature& f, const std::string& prefix, Slice* joint, Slic
   if (r->second[0] < 0 || r->second[0] >= f.Width()) return false;
   *joint = {f.key, j->second};
   *effector = {f.key, {l->second[0], r->second[0]}};
+  return true;
+}
+
+// The toolkit's own action vector (ActionLayout::Labels(): left joints 1-7, left gripper, right
+// joints 1-7, right gripper), as `idm annotate --format lerobot` writes observation.state and
+// action: joints at 0-6 and 8-14, grippers at 7 and 15.
+bool ToolkitSlices(const Feature& f, Slice* joint, Slice* effector) {
+  if (f.names != ActionLayout::Labels()) return false;
+  *joint = {f.key, {0, 1, 2, 3, 4, 5, 6, 8, 9, 10, 11, 12, 13, 14}};
+  *effector = {f.key, {7, 15}};
   return true;
 }
 
@@ -436,6 +447,16 @@ LabelMapping RecognizeMapping(const Info& info) {
     if (action != nullptr) GroupSlices(*action, "action", &m.action_joint, &m.action_effector);
     return m;
   }
+  // The toolkit's own vector (idm annotate --format lerobot).
+  if (state != nullptr && ToolkitSlices(*state, &m.state_joint, &m.state_effector)) {
+    m.source =
+        "recognised: the toolkit's action names (left_joint1 .. left_gripper, right_joint1 .. "
+        "right_gripper) in observation.state";
+    if (action != nullptr && !ToolkitSlices(*action, &m.action_joint, &m.action_effector)) {
+      m.action_joint = m.action_effector = {};
+    }
+    return m;
+  }
   // AgiBot World's LeRobot conversion: one feature per part.
   m.state_joint = WholeFeature(info, "observation.states.joint.position", 14);
   m.state_effector = WholeFeature(info, "observation.states.effector.position", 2);
@@ -457,7 +478,8 @@ LabelMapping RecognizeMapping(const Info& info) {
   ThrowInputError(info.path, "observation.state",
                   "names the reader maps (AgiBot's field_descriptions state/joint/position [14] + "
                   "state/{left,right}_effector/position, or observation.states.joint.position "
-                  "[14] + observation.states.effector.position [2]), or a mapping JSON "
+                  "[14] + observation.states.effector.position [2], the toolkit's 16 action names "
+                  "left_joint1 .. right_gripper), or a mapping JSON "
                   "(DatasetOptions::lerobot_mapping, docs/FORMATS.md \"LeRobot datasets\")",
                   found);
 }

@@ -21,11 +21,14 @@
 #include "datasets/formats/predictions.h"
 #include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
+#include "libidm/annotate/annotate_lerobot.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
 
 namespace idm {
 namespace fs = std::filesystem;
+using annotate_internal::Append;
+using annotate_internal::Labelled;
 namespace {
 
 std::string ShardName(int shard, int n) {
@@ -41,10 +44,10 @@ void CopyFileAtomic(const fs::path& from, const fs::path& to) {
   });
 }
 
-// One episode; throws InputError with the reason when it cannot be labelled.
-Predictions AnnotateEpisode(const EpisodeSource& source, const EpisodeRef& ref,
-                            const AnnotateOptions& o, const LoadedRun& run,
-                            const EpisodePredictor& predictor, std::string* warning) {
+// Labels one episode; throws InputError with the reason when it cannot be labelled.
+Labelled LabelEpisode(const EpisodeSource& source, const EpisodeRef& ref, const AnnotateOptions& o,
+                      const LoadedRun& run, const EpisodePredictor& predictor,
+                      std::string* warning) {
   const ModelConfig& c = run.model.config;
   const DatasetOptions& dopts = source.Options();
   if (!ref.complete) {
@@ -144,10 +147,6 @@ Predictions AnnotateEpisode(const EpisodeSource& source, const EpisodeRef& ref,
         arms ? truth->arm_occupancy.data() + static_cast<size_t>(t) * 2 : nullptr);
   }
 
-  // The labelled episode.
-  Episode out;
-  out.task = ref.task;
-  out.episode = ref.episode;
   double fps = o.default_fps;
   if (truth && truth->fps > 0) {
     fps = truth->fps;
@@ -156,6 +155,34 @@ Predictions AnnotateEpisode(const EpisodeSource& source, const EpisodeRef& ref,
     const double v = cap.isOpened() ? cap.get(cv::CAP_PROP_FPS) : 0.0;
     if (v > 0 && v < 1000) fps = v;
   }
+  Labelled l;
+  l.p = std::move(p);
+  l.pred = pred;
+  l.frames = frames;
+  l.masks = masks;
+  l.mask_dir = mask_dir;
+  l.truth = std::move(truth);
+  l.occupancy = std::move(occupancy);
+  l.fps = fps;
+  l.T = T;
+  return l;
+}
+
+// Writes a labelled episode in the AgiBot World layout (annotate.h).
+void WriteAgibotEpisode(const EpisodeSource& source, const EpisodeRef& ref,
+                        const AnnotateOptions& o, const Labelled& l) {
+  const DatasetOptions& dopts = source.Options();
+  const std::optional<Episode>& truth = l.truth;
+  const EpisodePrediction& pred = l.pred;
+  const std::vector<cv::Mat>& frames = l.frames;
+  const std::vector<cv::Mat>& masks = l.masks;
+  const std::string& mask_dir = l.mask_dir;
+  const Predictions& p = l.p;
+  const int T = l.T;
+  const double fps = l.fps;
+  Episode out;
+  out.task = ref.task;
+  out.episode = ref.episode;
   out.fps = fps;
   out.state_joint.resize(T, 14);
   out.state_effector.resize(T, 2);
@@ -175,7 +202,7 @@ Predictions AnnotateEpisode(const EpisodeSource& source, const EpisodeRef& ref,
     out.action_effector(t, 0) = a[7];
     out.action_effector(t, 1) = a[15];
   }
-  out.occupancy = occupancy;
+  out.occupancy = l.occupancy;
   if (source.Has(ref, EpisodePart::kCamera)) {
     try {
       out.camera = source.ReadCamera(ref);
@@ -207,62 +234,23 @@ Predictions AnnotateEpisode(const EpisodeSource& source, const EpisodeRef& ref,
   WritePredictions((fs::path(params) / "idm_predictions.h5").string(), p);
   writer.Write(out, video_file.empty() ? frames : std::vector<cv::Mat>{},
                mask_folder ? std::vector<cv::Mat>{} : masks);
-  return p;
-}
-
-// Appends the rows of `part` (one or more episodes) to `all`.
-void Append(Predictions* all, const Predictions& part) {
-  if (all->NumEpisodes() == 0 && all->NumFrames() == 0) {
-    Predictions empty = part;
-    empty.episode_task.clear();
-    empty.episode_id.clear();
-    empty.episode.clear();
-    empty.frame.clear();
-    empty.occupancy.clear();
-    empty.mask_corrupted.clear();
-    empty.has_gt.clear();
-    empty.gt.clear();
-    empty.pred.clear();
-    empty.dfa_weights.clear();
-    empty.arm_occupancy.clear();
-    *all = empty;
-  }
-  // Per-arm occupancy: unknown (NaN) rows for the side that has none, once either has some.
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  const bool any = !part.arm_occupancy.empty() || !all->arm_occupancy.empty();
-  if (!part.arm_occupancy.empty() && all->arm_occupancy.empty()) {
-    all->arm_occupancy.assign(2 * all->frame.size(), nan);
-  }
-  if (any) {
-    if (part.arm_occupancy.empty()) {
-      all->arm_occupancy.insert(all->arm_occupancy.end(), 2 * part.frame.size(), nan);
-    } else {
-      all->arm_occupancy.insert(all->arm_occupancy.end(), part.arm_occupancy.begin(),
-                                part.arm_occupancy.end());
-    }
-  }
-  const int base = all->NumEpisodes();
-  all->episode_task.insert(all->episode_task.end(), part.episode_task.begin(),
-                           part.episode_task.end());
-  all->episode_id.insert(all->episode_id.end(), part.episode_id.begin(), part.episode_id.end());
-  for (int32_t e : part.episode) all->episode.push_back(base + e);
-  all->frame.insert(all->frame.end(), part.frame.begin(), part.frame.end());
-  all->occupancy.insert(all->occupancy.end(), part.occupancy.begin(), part.occupancy.end());
-  all->mask_corrupted.insert(all->mask_corrupted.end(), part.mask_corrupted.begin(),
-                             part.mask_corrupted.end());
-  all->has_gt.insert(all->has_gt.end(), part.has_gt.begin(), part.has_gt.end());
-  all->gt.insert(all->gt.end(), part.gt.begin(), part.gt.end());
-  all->pred.insert(all->pred.end(), part.pred.begin(), part.pred.end());
-  all->dfa_weights.insert(all->dfa_weights.end(), part.dfa_weights.begin(), part.dfa_weights.end());
 }
 
 }  // namespace
 
 void AnnotateOptions::Check() const {
   const std::string src = "annotate options";
-  if (run.empty()) ThrowInputError(src, "run", "a run folder", "empty");
+  if (run.empty() && !finalize) ThrowInputError(src, "run", "a run folder", "empty");
   if (input.empty()) ThrowInputError(src, "input", "an input folder", "empty");
   if (out.empty()) ThrowInputError(src, "out", "an output folder", "empty");
+  if (out_format != "agibot" && out_format != "lerobot") {
+    ThrowInputError(src, "format", "agibot or lerobot (the output's layout)",
+                    "'" + out_format + "'");
+  }
+  if (finalize && out_format != "lerobot") {
+    ThrowInputError(src, "finalize", "the LeRobot output (--format lerobot)",
+                    "--format " + out_format + " (its episodes are complete as written)");
+  }
   if (num_shards < 1 || shard < 0 || shard >= num_shards) {
     ThrowInputError(src, "shard", "0 <= i < N",
                     std::to_string(shard) + "/" + std::to_string(num_shards));
@@ -297,6 +285,28 @@ void ParseShard(const std::string& text, int* shard, int* num_shards, const std:
 AnnotateResult Annotate(const AnnotateOptions& o,
                         const std::function<void(int64_t, int64_t)>& progress) {
   o.Check();
+  DatasetOptions dopts;
+  dopts.masks = o.masks;
+  dopts.camera_name = o.camera_name;
+  dopts.gripper = {o.gripper_raw_open, o.gripper_raw_closed};
+  dopts.lerobot_camera_key = o.lerobot_camera_key;
+  dopts.lerobot_mapping = o.lerobot_mapping;
+  const bool lerobot_out = o.out_format == "lerobot";
+  if (o.finalize) {
+    // One finalize at a time, beside the shards' locks.
+    const OutputLock assembling(o.out, "idm annotate --finalize",
+                                std::string(OutputLock::kFileName) + ".finalize");
+    const std::unique_ptr<EpisodeSource> source = OpenDataset(o.input, dopts, o.format);
+    const annotate_internal::FinalizeResult f = annotate_internal::FinalizeLeRobot(o, *source);
+    AnnotateResult r;
+    r.lerobot_dataset = f.root;
+    r.lerobot_episodes = f.episodes;
+    for (const std::string& s : f.skipped_failed) {
+      const size_t slash = s.find('/');
+      r.failed.push_back({s.substr(0, slash), s.substr(slash + 1), "failed in its shard"});
+    }
+    return r;
+  }
   // Shards of one corpus write into the same folder at once: each shard locks its own part.
   const std::string shard_name = ShardName(o.shard, o.num_shards);
   const OutputLock lock(
@@ -304,48 +314,62 @@ AnnotateResult Annotate(const AnnotateOptions& o,
       std::string(OutputLock::kFileName) + "." + shard_name);
   if (o.threads > 0) torch::set_num_threads(o.threads);
   const LoadedRun run = LoadRun(o.run, o.device);
-  DatasetOptions dopts;
-  dopts.masks = o.masks;
-  dopts.camera_name = o.camera_name;
-  dopts.gripper = {o.gripper_raw_open, o.gripper_raw_closed};
   const std::unique_ptr<EpisodeSource> source = OpenDataset(o.input, dopts, o.format);
   const std::vector<EpisodeRef>& all = source->Episodes();
-  std::vector<EpisodeRef> mine;
+  std::vector<size_t> mine;  // positions in `all`
   for (size_t k = 0; k < all.size(); ++k) {
-    if (static_cast<int>(k % o.num_shards) == o.shard) mine.push_back(all[k]);
+    if (static_cast<int>(k % o.num_shards) == o.shard) mine.push_back(k);
   }
+  const std::string camera_key =
+      lerobot_out ? annotate_internal::LeRobotCameraKey(*source, o) : std::string();
   const EpisodePredictor predictor(run, o.batch);
   EpisodeWriter writer(o.out);
   AnnotateResult r;
   Predictions shard_pred;
   const auto t0 = std::chrono::steady_clock::now();
   int64_t done = 0;
-  for (const EpisodeRef& ref : mine) {
+  for (const size_t k : mine) {
+    const EpisodeRef& ref = all[k];
+    const int64_t position = static_cast<int64_t>(k);
     const std::string key = ref.task + "/" + ref.episode;
     try {
-      if (writer.IsComplete(ref.task, ref.episode)) {
+      if (lerobot_out && annotate_internal::IsStaged(o.out, position)) {
+        Append(&shard_pred, annotate_internal::ReadStagedPredictions(o.out, position));
+        r.skipped.push_back(key);
+      } else if (!lerobot_out && writer.IsComplete(ref.task, ref.episode)) {
         const std::string prev =
             (fs::path(agibot::ParametersDir(o.out, ref.task, ref.episode)) / "idm_predictions.h5")
                 .string();
         Append(&shard_pred, ReadPredictions(prev));
         r.skipped.push_back(key);
       } else {
-        // Files a killed run left (no COMPLETE marker: never taken for a labelled episode) go
-        // first, temporaries of atomic writes included, so the episode is redone from scratch.
-        for (const std::string& d :
-             {agibot::ObservationDir(o.out, ref.task, ref.episode),
-              agibot::ParametersDir(o.out, ref.task, ref.episode),
-              fs::path(agibot::ProprioPath(o.out, ref.task, ref.episode)).parent_path().string()}) {
-          fs::remove_all(d);
+        // Files a killed run left (no COMPLETE marker / episode.json: never taken for a labelled
+        // episode) go first, temporaries of atomic writes included, so the episode is redone
+        // from scratch.
+        if (lerobot_out) {
+          annotate_internal::ClearStaged(o.out, position, camera_key);
+        } else {
+          for (const std::string& d : {agibot::ObservationDir(o.out, ref.task, ref.episode),
+                                       agibot::ParametersDir(o.out, ref.task, ref.episode),
+                                       fs::path(agibot::ProprioPath(o.out, ref.task, ref.episode))
+                                           .parent_path()
+                                           .string()}) {
+            fs::remove_all(d);
+          }
         }
         std::string warning;
-        const Predictions p = AnnotateEpisode(*source, ref, o, run, predictor, &warning);
+        const Labelled l = LabelEpisode(*source, ref, o, run, predictor, &warning);
+        if (lerobot_out) {
+          annotate_internal::StageEpisode(*source, ref, position, o, camera_key, l);
+        } else {
+          WriteAgibotEpisode(*source, ref, o, l);
+        }
         if (!warning.empty()) {
           r.warnings.push_back({ref.task, ref.episode, warning});
           spdlog::warn("annotate: {}: {}", key, warning);
         }
-        r.frames += p.NumFrames();
-        Append(&shard_pred, p);
+        r.frames += l.p.NumFrames();
+        Append(&shard_pred, l.p);
         r.written.push_back(key);
       }
     } catch (const std::exception& e) {
@@ -386,6 +410,12 @@ AnnotateResult Annotate(const AnnotateOptions& o,
                                  {"failed", failed},
                                  {"warnings", warnings},
                                  {"frames_labelled", r.frames}});
+  // One shard is the whole input: the LeRobot dataset is assembled right away.
+  if (lerobot_out && o.num_shards == 1 && r.written.size() + r.skipped.size() > 0) {
+    const annotate_internal::FinalizeResult f = annotate_internal::FinalizeLeRobot(o, *source);
+    r.lerobot_dataset = f.root;
+    r.lerobot_episodes = f.episodes;
+  }
   return r;
 }
 

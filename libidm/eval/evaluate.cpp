@@ -18,6 +18,7 @@
 #include "libidm/eval/eval_output.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
+#include "libidm/train/trainer.h"
 
 namespace idm {
 namespace fs = std::filesystem;
@@ -47,6 +48,13 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
   wo.height = c.image_height;
   wo.use_masks = true;
   wo.workers = o.workers;
+  wo.dataset = o.dataset;
+  wo.format = o.format;
+  if (o.dataset_from_run && fs::exists(fs::path(o.run) / "train.json")) {
+    const TrainOptions recorded = RecordedTrainOptions(o.run);
+    wo.dataset = DatasetOptionsOf(recorded);
+    wo.format = recorded.format;
+  }
   wo.dataset.masks = o.masks;
   const WindowDataset data = WindowDataset::Load(o.data, o.split, wo);
   if (data.episodes().empty()) {

@@ -16,6 +16,7 @@
 #include <functional>
 #include <string>
 
+#include "datasets/formats/episode.h"
 #include "diagnostics/metrics.h"
 
 namespace idm {
@@ -25,7 +26,14 @@ struct EvalOptions {
   std::string data;             ///< dataset root
   std::string split = "eval";   ///< "" = all episodes
   std::string masks = "masks";  ///< mask folder the model sees
-  std::string out;              ///< output folder (predictions.h5, metrics.json)
+  /// How `data` is opened. dataset_from_run (default): as the run's train.json records it
+  /// (TrainOptions' format, gripper_raw_*, lerobot_*; the defaults for an older run), so a run
+  /// trained on a LeRobot dataset is evaluated through the same camera and mapping. false:
+  /// `format` ("" = detect) and `dataset` (its masks ignored: `masks` above).
+  bool dataset_from_run = true;
+  std::string format;
+  DatasetOptions dataset;
+  std::string out;  ///< output folder (predictions.h5, metrics.json)
   std::string device = "auto";
   int batch = 32;   ///< frames per encoder call / windows per head call
   int workers = 2;  ///< decode threads

@@ -92,10 +92,12 @@ EvalResult EvaluateConstantReference(const ReferenceOptions& o,
   WindowOptions wo;
   wo.use_masks = true;  // occupancy from the masks when the dataset stores none, as idm eval
   wo.workers = o.workers;
+  wo.dataset = o.dataset;
   wo.dataset.masks = o.masks;
+  wo.format = o.format;
   int64_t train_frames = 0;
   int train_episodes = 0;
-  const std::unique_ptr<EpisodeSource> source = OpenDataset(o.data, wo.dataset);
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(o.data, wo.dataset, o.format);
   const std::vector<float> pose =
       MeanTrainingPose(*source, o.train_split, &train_frames, &train_episodes);
   const std::vector<EpisodeRef> refs = source->CompleteInSplit(o.split);

@@ -30,6 +30,8 @@ struct ReferenceOptions {
   std::string masks = "masks";        ///< mask folder (decides the severe-mask-failure subset and
                                       ///< the occupancy when the dataset stores none), as idm eval
   std::string out;                    ///< output folder (predictions.h5, metrics.json)
+  std::string format;                 ///< the dataset's DatasetFormat ("" = detect)
+  DatasetOptions dataset;             ///< how it is opened (its masks ignored: `masks` above)
   int workers = 2;                    ///< decode threads
   MetricsOptions metrics;
   void Check() const;

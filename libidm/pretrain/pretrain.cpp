@@ -154,29 +154,35 @@ void Append(FrameSet* to, const FrameSet& from) {
 // ---------------------------------------------------------------- options and files
 
 json OptionsToJson(const PretrainOptions& o) {
-  return {{"data", o.data},
-          {"split", o.split},
-          {"masks", o.masks},
-          {"robot", o.robot},
-          {"width", o.width},
-          {"height", o.height},
-          {"channels", o.channels},
-          {"stem_width", o.stem_width},
-          {"parts_per_arm", o.parts_per_arm},
-          {"epochs", o.epochs},
-          {"batch_size", o.batch_size},
-          {"lr", o.lr},
-          {"weight_decay", o.weight_decay},
-          {"val_fraction", o.val_fraction},
-          {"masked_fraction", o.masked_fraction},
-          {"jitter", o.jitter},
-          {"grid_loss_weight", o.grid_loss_weight},
-          {"seed", o.seed},
-          {"figure_frames", o.figure_frames},
-          {"threads", o.threads},
-          {"workers", o.workers},
-          {"checkpoint_every", o.checkpoint_every},
-          {"log_every", o.log_every}};
+  json j = {{"data", o.data},
+            {"split", o.split},
+            {"masks", o.masks},
+            {"robot", o.robot},
+            {"width", o.width},
+            {"height", o.height},
+            {"channels", o.channels},
+            {"stem_width", o.stem_width},
+            {"parts_per_arm", o.parts_per_arm},
+            {"epochs", o.epochs},
+            {"batch_size", o.batch_size},
+            {"lr", o.lr},
+            {"weight_decay", o.weight_decay},
+            {"val_fraction", o.val_fraction},
+            {"masked_fraction", o.masked_fraction},
+            {"jitter", o.jitter},
+            {"grid_loss_weight", o.grid_loss_weight},
+            {"seed", o.seed},
+            {"figure_frames", o.figure_frames},
+            {"threads", o.threads},
+            {"workers", o.workers},
+            {"checkpoint_every", o.checkpoint_every},
+            {"log_every", o.log_every}};
+  // How the dataset is opened, only where not the default (older pretrain.json files compare
+  // equal on --resume).
+  if (!o.format.empty()) j["format"] = o.format;
+  if (!o.lerobot_camera.empty()) j["lerobot_camera"] = o.lerobot_camera;
+  if (!o.lerobot_mapping.empty()) j["lerobot_mapping"] = o.lerobot_mapping;
+  return j;
 }
 
 // Fields whose change does not alter the result.
@@ -583,7 +589,9 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   // Episodes: the split only; a deterministic share (smallest id hashes) held out.
   DatasetOptions dataset;
   dataset.masks = o.masks;
-  const std::unique_ptr<EpisodeSource> source = OpenDataset(o.data, dataset);
+  dataset.lerobot_camera_key = o.lerobot_camera;
+  dataset.lerobot_mapping = o.lerobot_mapping;
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(o.data, dataset, o.format);
   std::vector<EpisodeRef> refs;
   for (const EpisodeRef& r : source->Episodes()) {
     if (r.complete && r.split == o.split) refs.push_back(r);

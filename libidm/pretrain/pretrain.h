@@ -59,6 +59,9 @@ struct PretrainOptions {
   std::string out;              ///< the TorchScript file to write (ENCODER.pt)
   std::string split = "train";  ///< only this split is read (never the eval split)
   std::string masks = "masks";  ///< mask folder name under each episode
+  /// How `data` is opened: its DatasetFormat ("" = detect) and, for LeRobot, the camera key and
+  /// label mapping JSON (DatasetOptions' lerobot_*); recorded in pretrain.json when set.
+  std::string format, lerobot_camera, lerobot_mapping;
   std::string robot;            ///< "builtin" or a URDF; "" = the dataset's synth_config.json
                                 ///< robot, else builtin
   int width = 96, height = 96;  ///< model input size (multiples of 8)

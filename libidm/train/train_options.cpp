@@ -44,10 +44,18 @@ void TrainOptions::Check() const {
   Require(log_every >= 1, "log_every", ">= 1", log_every);
   Require(workers >= 1, "workers", ">= 1", workers);
   Require(threads >= 0, "threads", ">= 0 (0 = default)", threads);
+  Require(std::isfinite(gripper_raw_open) && std::isfinite(gripper_raw_closed) &&
+              gripper_raw_open != gripper_raw_closed,
+          "gripper_raw_closed", "finite and != gripper_raw_open", gripper_raw_closed);
 }
 
 json TrainOptionsToJson(const TrainOptions& o) {
   return {{"data", o.data},
+          {"format", o.format},
+          {"gripper_raw_open", o.gripper_raw_open},
+          {"gripper_raw_closed", o.gripper_raw_closed},
+          {"lerobot_camera", o.lerobot_camera},
+          {"lerobot_mapping", o.lerobot_mapping},
           {"split", o.split},
           {"masks", o.masks},
           {"steps", o.steps},
@@ -77,6 +85,11 @@ TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
   TrainOptions o;
   json_fields::StrictObject s(j, source, "");
   s.Get("data", &o.data);
+  s.Get("format", &o.format);
+  s.Get("gripper_raw_open", &o.gripper_raw_open);
+  s.Get("gripper_raw_closed", &o.gripper_raw_closed);
+  s.Get("lerobot_camera", &o.lerobot_camera);
+  s.Get("lerobot_mapping", &o.lerobot_mapping);
   s.Get("split", &o.split);
   s.Get("masks", &o.masks);
   s.Get("steps", &o.steps);

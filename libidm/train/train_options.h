@@ -11,7 +11,14 @@
 namespace idm {
 
 struct TrainOptions {
-  std::string data;             ///< dataset root (AgiBot World layout)
+  std::string data;  ///< dataset root (any registered format)
+  /// How `data` is opened, recorded in train.json so that `idm eval` of the run reopens it the
+  /// same way (OpenDataset's format and the DatasetOptions a user sets by flag): the
+  /// DatasetFormat ("" = detect), the raw gripper values of state/effector at open and closed,
+  /// and for LeRobot the camera key and the label mapping JSON ("" = the reader's defaults).
+  std::string format;
+  double gripper_raw_open = 0.0, gripper_raw_closed = 120.0;
+  std::string lerobot_camera, lerobot_mapping;
   std::string split = "train";  ///< split to train on ("" = all episodes)
   std::string masks = "masks";  ///< mask folder name
   int steps = 2000;             ///< optimiser steps (the schedule's length)

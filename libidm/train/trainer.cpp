@@ -141,6 +141,23 @@ StepInputs CachedInputs(const WindowDataset& d, const std::vector<WindowEnd>& wi
 
 }  // namespace
 
+DatasetOptions DatasetOptionsOf(const TrainOptions& o) {
+  DatasetOptions d;
+  d.masks = o.masks;
+  d.gripper = {o.gripper_raw_open, o.gripper_raw_closed};
+  d.lerobot_camera_key = o.lerobot_camera;
+  d.lerobot_mapping = o.lerobot_mapping;
+  return d;
+}
+
+TrainOptions RecordedTrainOptions(const std::string& run_dir) {
+  const std::string path = (fs::path(run_dir) / "train.json").string();
+  const json j = ReadJsonFile(path);
+  if (!j.contains("options"))
+    ThrowInputError(path, "options", "the run's training options", "none");
+  return TrainOptionsFromJson(j.at("options"), path + ": options");
+}
+
 TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                   const std::string& run_dir, bool resume, const TrainCallbacks& cb) {
   options.Check();
@@ -204,12 +221,13 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   wo.use_masks = true;
   wo.workers = options.workers;
   wo.seed = options.seed;
-  wo.dataset.masks = options.masks;
+  wo.dataset = DatasetOptionsOf(options);
+  wo.format = options.format;
   wo.augment.enabled = options.augment && !cached;
   wo.Check();
 
   // The split's episodes, the validation ones carved out by id (never another split).
-  const std::unique_ptr<EpisodeSource> source = OpenDataset(options.data, wo.dataset);
+  const std::unique_ptr<EpisodeSource> source = OpenDataset(options.data, wo.dataset, wo.format);
   const std::vector<EpisodeRef> refs = source->CompleteInSplit(options.split);
   if (refs.empty()) {
     ThrowInputError(options.data, "episodes", "complete episodes of split '" + options.split + "'",

@@ -36,6 +36,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "datasets/formats/episode.h"
 #include "libidm/models/model_config.h"
 #include "libidm/train/train_options.h"
 
@@ -83,6 +84,16 @@ struct TrainCallbacks {
   /// there as a kill would (no COMPLETE marker).
   std::function<bool(int step)> after_checkpoint;
 };
+
+/// The DatasetOptions options.data is opened with (by Train, and by `idm eval` of the run): masks,
+/// the gripper mapping and the LeRobot camera key and label mapping of `options`; the rest at
+/// their defaults.
+DatasetOptions DatasetOptionsOf(const TrainOptions& options);
+
+/// The dataset options recorded in RUN/train.json (TrainOptions' format, gripper_raw_*,
+/// lerobot_*); a train.json of an older run without them gives the defaults. Throws InputError
+/// naming the file.
+TrainOptions RecordedTrainOptions(const std::string& run_dir);
 
 /// Trains `model` on options.data into run_dir. With `resume`, continues from run_dir/checkpoint
 /// (the run's model.json and train.json must equal `model` and `options`, except `workers`,

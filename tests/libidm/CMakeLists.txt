@@ -12,6 +12,13 @@ idm_add_test(NAME train
   DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 target_compile_options(test_train PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_train REUSE_FROM test_libidm)
+# idm annotate --format lerobot: the LeRobot v3.0 writer, shards + finalize, hyparquet, and a run
+# trained on the written dataset.
+idm_add_test(NAME annotate_lerobot
+  SRCS annotate_lerobot_test.cpp
+  DEPS idm::libidm idm::parquet ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_annotate_lerobot PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_annotate_lerobot REUSE_FROM test_libidm)
 # The constant reference predictor (torch-free: links no libtorch).
 idm_add_test(NAME reference SRCS reference_test.cpp
   DEPS idm::eval_reference nlohmann_json::nlohmann_json ${OpenCV_LIBS})
