@@ -24,7 +24,7 @@ namespace {
 Camera LoadFrameCamera(const RobotOverFrameOptions& o, const RobotModel& model,
                        const KinematicsData& data, const cv::Size& image, std::string* note) {
   if (o.calibration.empty()) {
-    ThrowInputError("--calibration", "", "a camera JSON, a calibration file or folder", "nothing");
+    ThrowInputError("--camera", "", "a camera JSON, a calibration file or folder", "nothing");
   }
   Camera camera;
   bool from_camera_json = false;

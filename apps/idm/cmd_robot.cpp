@@ -1,5 +1,6 @@
 // idm robot info | render | export-builtin: option parsing; the work is geometry/robot_summary.h,
-// viz/renderer.h and viz/image_file.h.
+// viz/renderer.h and viz/image_file.h, and for `render --background` (the robot over a real
+// frame) diagnostics/robot_over_frame.h.
 #include <iomanip>
 #include <iostream>
 
@@ -10,6 +11,7 @@
 #include "apps/idm/robot_flags.h"
 #include "common/error.h"
 #include "common/io.h"
+#include "diagnostics/robot_over_frame.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/robot_summary.h"
 #include "viz/image_file.h"
@@ -46,23 +48,76 @@ int RunRobotInfo(int argc, char** argv) {
 }
 
 int RunRobotRender(int argc, char** argv) {
-  CLI::App app("Render a posed robot offscreen (RGB, link-ID mask, metric depth)", argv[0]);
+  CLI::App app(
+      "Render a posed robot offscreen (RGB, link-ID mask, metric depth), or over a real "
+      "camera frame (--background)",
+      argv[0]);
   RobotFlags flags;
   flags.Add(app);
   std::string pose, camera_spec = "auto", out, mask_out, depth_out, size;
   bool per_link = false;
+  diagnostics::RobotOverFrameOptions bg;
   app.add_option("--q", pose,
                  "a named pose (zero, home, ready) or comma-separated values: num_q joint values "
-                 "or the 16-dim action (default: home where the robot has it, else zero)");
+                 "or the 16-dim action (default: home where the robot has it, else zero); with "
+                 "--ee-poses, the joints the poses do not set (waist, head) and the IK's rest "
+                 "posture")
+      ->capture_default_str();
   app.add_option("--camera", camera_spec,
-                 "auto (head where the robot has one, else front) | head | front | camera.json")
+                 "auto (head where the robot has one, else front) | head | front | camera.json; "
+                 "with --background: camera.json, intrinsic_<cam>.npy / extrinsic_<cam>.npy "
+                 "(camera-to-base, OpenCV axes) or a folder holding a calibration")
       ->capture_default_str();
   app.add_option("--out", out, "RGB image (.png, .jpg)")->required();
   app.add_option("--mask", mask_out, "link-ID mask, 16-bit PNG: 0 background, link index + 1");
   app.add_option("--depth", depth_out, "metric depth [m] as 32-bit float .tiff or .exr; 0 = none");
   app.add_option("--size", size, "image size WxH (default: the camera's own, 640x480 for head)");
   app.add_flag("--color-by-link", per_link, "a distinct colour per link instead of materials");
+  app.add_option("--background", bg.background,
+                 "draw the robot over this real frame through --camera's calibration");
+  app.add_option("--frame", bg.frame, "frame of per-frame extrinsics and of --ee-poses")
+      ->capture_default_str();
+  app.add_option("--camera-name", bg.camera_name, "camera of a calibration folder")
+      ->capture_default_str();
+  app.add_option("--ee-poses", bg.ee_poses,
+                 "Genie-Envisioner actions.npy [T,16] (per arm x y z qx qy qz qw gripper, in the "
+                 "base): pose both arms by IK from row --frame (AgiBot G1)");
+  app.add_option("--tool-offset", bg.tool_offset,
+                 "EE point this far [m] out along the tool axis from the flange (0: the flange, "
+                 "as the AgiBot data are)")
+      ->capture_default_str();
+  app.add_option("--gripper-mount-offset", bg.gripper_mount_offset,
+                 "draw the G1's grippers this far [m] out along the flange (the real OmniPicker's "
+                 "adapter: 0.084)")
+      ->capture_default_str();
+  app.add_option("--alpha", bg.overlay.gt_alpha, "opacity of the robot over the frame")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--outline", bg.overlay.outline_px, "silhouette outline width [px], 0 = none")
+      ->check(CLI::Range(0, 20))
+      ->capture_default_str();
   return RunApp(app, argc, argv, [&] {
+    if (!bg.background.empty()) {
+      for (const auto& [flag, value] : {std::pair{"--depth", depth_out}, {"--size", size}}) {
+        if (!value.empty())
+          ThrowInputError(flag, value, "no " + std::string(flag) + " with --background",
+                          "both given");
+      }
+      if (camera_spec == "auto" || camera_spec == "head" || camera_spec == "front") {
+        ThrowInputError("--camera", camera_spec,
+                        "the real camera's calibration with --background (camera.json, "
+                        ".npy pair or folder)",
+                        "'" + camera_spec + "'");
+      }
+      const RobotModel model = flags.Load();
+      bg.q = PoseFlag(model, pose.empty() ? DefaultBasePoseName(model) : pose);
+      bg.calibration = camera_spec;
+      bg.color_by_link = per_link;
+      bg.out = out;
+      bg.mask = mask_out;
+      std::cout << diagnostics::RenderRobotOverFrame(model, bg).summary;
+      return kExitOk;
+    }
     int width = 0, height = 0;
     if (!size.empty()) ParseSize(size, "--size", &width, &height);
     if (!depth_out.empty()) {

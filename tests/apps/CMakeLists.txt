@@ -16,3 +16,8 @@ target_include_directories(test_cli_plugin PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_cli_plugin PRIVATE IDM_EXE="$<TARGET_FILE:idm>"
   IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>")
 add_dependencies(test_cli_plugin idm idm_test_plugin)
+
+# idm robot render --background (the real-frame check) through the executable.
+idm_add_test(NAME cli_real_frame SRCS cli_real_frame_test.cpp DEPS ${OpenCV_LIBS})
+target_compile_definitions(test_cli_real_frame PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_real_frame idm)

@@ -242,6 +242,24 @@ TEST(RealFrame, G1GrippersLandOnTheGrippersInTheRealHeadFrame) {
   diagnostics::RobotOverFrameOptions adapter = o;
   adapter.gripper_mount_offset = kReportedTcp - 0.14308;
   const Both moved = RenderAndMeasure(model, adapter, "flange, gripper +0.084 m");
+  // IDM_REAL_FRAME_FIGURES=DIR writes the docs figures (docs/results/real_frame_g1*.png) as
+  // scripts/real_frame_figure.sh does through the executable.
+  if (const char* dir = std::getenv("IDM_REAL_FRAME_FIGURES")) {
+    diagnostics::RobotOverFrameOptions hand = adapter;
+    hand.background = kGenie + "/hand_right_color/0.png";
+    hand.camera_name = "hand_right";
+    const std::vector<std::pair<diagnostics::RobotOverFrameOptions, std::string>> figures = {
+        {adapter, "real_frame_g1.png"},
+        {o, "real_frame_g1_urdf.png"},
+        {hand, "real_frame_g1_hand_right.png"}};
+    for (auto [f, name] : figures) {
+      f.color_by_link = true;
+      f.overlay.gt_alpha = 0.45f;
+      f.overlay.outline_px = 1;
+      f.out = std::string(dir) + "/" + name;
+      std::cout << diagnostics::RenderRobotOverFrame(model, f).summary;
+    }
+  }
   EXPECT_GT(moved.right.inside, 0.8);
   EXPECT_LT(moved.right.centroid_px, 20.0);
   EXPECT_LT(moved.right.centroid_px, plain.right.centroid_px);
