@@ -58,6 +58,7 @@ add_subdirectory(geometry)
 add_subdirectory(viz)
 add_subdirectory(datasets)
 add_subdirectory(diagnostics)
+add_subdirectory(sim)  # MuJoCo replay (idm replay), on formats and geometry
 add_subdirectory(libidm)
 add_subdirectory(apps)
 

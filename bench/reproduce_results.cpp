@@ -16,6 +16,7 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -785,6 +786,69 @@ int main(int argc, char** argv) {
       } else {
         md << "File: `" << curves.generic_string() << "`\n\n";
       }
+    }
+    // --- Open-loop replay in MuJoCo (idm replay, docs/REPLAY.md) -------------------------------
+    // OUT/replay/ground_truth/summary.json (the control) and OUT/replay/seed-N/<model>/
+    // summary.json (each run's eval predictions replayed); absent: no section.
+    const fs::path replay = fs::path(root) / "replay";
+    if (fs::exists(replay / "ground_truth" / "summary.json")) {
+      const json gt = ReadJson(replay / "ground_truth" / "summary.json");
+      std::vector<std::string> templates;
+      for (auto it = gt["templates"].begin(); it != gt["templates"].end(); ++it)
+        templates.push_back(it.key());
+      std::vector<std::string> order = kMethods;
+      order.insert(order.end(), kAblations.begin(), kAblations.end() - 1);
+      auto rate = [](const json& c) {
+        return c.value("episodes", 0) > 0 ? c["success_rate"].get<double>() : std::nan("");
+      };
+      md << "\n## Task success in open-loop replay (`idm replay`, MuJoCo "
+         << ReadJson(replay / "ground_truth" / "replay_options.json").value("mujoco", "")
+         << ")\n\nEach eval episode rebuilt as a MuJoCo scene and the trajectory replayed "
+            "open-loop on position servos; success is the template's own goal (docs/REPLAY.md). "
+            "The ground-truth replay is the control: a template whose GT success is below 90 % "
+            "(marked †) says more about the simulation of its plan than about a model. Cells: "
+            "success rate over the eval episodes (mean ± sd over the seeds that exist); heavy = "
+            "episodes with at least half of their frames heavily truncated ("
+         << gt["heavy_truncation"].value("episodes", 0) << " episodes).\n\n| method | all |";
+      for (const std::string& t : templates) {
+        md << " " << t << (rate(gt["templates"][t]) < 0.9 ? " †" : "") << " |";
+      }
+      md << " heavy | grasp EE err. success / failure [mm] |\n|---|---|";
+      for (size_t i = 0; i < templates.size(); ++i) md << "---|";
+      md << "---|---|\n";
+      auto mm = [](const json& v) { return v.is_number() ? Num(v.get<double>(), 0) : "–"; };
+      md << "| *ground truth (control)* | " << Num(rate(gt["all"]), 2) << " |";
+      for (const std::string& t : templates) md << " " << Num(rate(gt["templates"][t]), 2) << " |";
+      md << " " << Num(rate(gt["heavy_truncation"]), 2) << " | – |\n";
+      for (const std::string& m : order) {
+        std::vector<json> seeds;
+        for (int seed = 0; seed < 10; ++seed) {
+          const fs::path f = replay / ("seed-" + std::to_string(seed)) / m / "summary.json";
+          if (fs::exists(f)) seeds.push_back(ReadJson(f));
+        }
+        if (seeds.empty()) continue;
+        auto cell = [&](const std::function<json(const json&)>& get) {
+          Stat st;
+          for (const json& j : seeds) st.Add(rate(get(j)));
+          return Cell(st, 2);
+        };
+        md << "| " << Label(m)
+           << (seeds.size() > 1 ? " (" + std::to_string(seeds.size()) + " seeds)" : "") << " | "
+           << cell([](const json& j) { return j["all"]; }) << " |";
+        for (const std::string& t : templates) {
+          md << " " << cell([&](const json& j) {
+            return j["templates"].contains(t) ? j["templates"][t] : json::object();
+          }) << " |";
+        }
+        md << " " << cell([](const json& j) { return j["heavy_truncation"]; }) << " | "
+           << mm(seeds[0]["all"]["median_grasp_ee_error_mm_success"]) << " / "
+           << mm(seeds[0]["all"]["median_grasp_ee_error_mm_failure"]) << " |\n";
+      }
+      md << "\nThe last column: the median over episodes (seed 0) of the distance between the "
+            "predicted and the ground-truth gripper centre at the plan's grasp frames (forward "
+            "kinematics of the commanded trajectory), for the episodes that succeeded and those "
+            "that failed. Simulated seconds per wall second of the GT replay (one worker): "
+         << Num(gt.value("simulated_s_per_wall_s", 0.0), 2) << ".\n\n";
     }
     if (!notes.empty()) {
       std::ifstream in(notes);

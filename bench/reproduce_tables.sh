@@ -14,6 +14,9 @@
 #   idm smooth   smoothness (SPARC, LDLJ, jitter) of predicted vs ground-truth trajectories
 #   idm figures  the paper's figures over all models
 #   idm curves   train and validation loss of the seed-0 runs (loss_curves.png)
+#   idm replay   the eval episodes in MuJoCo: ground truth (the control) and every run's eval
+#                predictions replayed open-loop, task success per template (docs/REPLAY.md);
+#                env REPLAY_STEP=none skips it
 #   reproduce_results  assembles RESULTS.md (bench/reproduce_results.cpp)
 #
 # Usage:
@@ -239,6 +242,23 @@ if [[ ! -f $FIG/loss_curves.png ]]; then
   for m in "${MODELS[@]}"; do runs+=("$OUT/runs/seed-0/$m/train"); done
   log "loss curves"
   timed figures curves "$IDM" curves --run "${runs[@]}" --out "$FIG" --formats png
+fi
+
+# Task success in open-loop replay (docs/REPLAY.md): the ground-truth trajectories (the control)
+# and every run's eval predictions replayed in MuJoCo (idm replay resumes per episode; a finished
+# folder is skipped once its summary.json exists). REPLAY/ground_truth/ and REPLAY/seed-N/<model>/
+# are what reproduce_results reads; env REPLAY_STEP=none skips the step.
+REPLAY=$OUT/replay
+if [[ ${REPLAY_STEP:-on} != none ]]; then
+  if [[ ! -f $REPLAY/ground_truth/summary.json ]]; then
+    log "replay ground truth"
+    timed replay ground_truth "$IDM" replay --data "$DATA" --ground-truth --out "$REPLAY/ground_truth"
+  fi
+  for r in "${RUNS[@]}"; do
+    if [[ -f $REPLAY/$r/summary.json ]]; then continue; fi
+    log "replay $r"
+    timed replay "$r" "$IDM" replay --data "$DATA" --run "$OUT/runs/$r/eval-masks" --out "$REPLAY/$r"
+  done
 fi
 
 T_END=$(date +%s)

@@ -18,6 +18,7 @@ declare -A ALLOWED=(
   [datasets/training]="common geometry datasets/formats"
   [datasets/perturb]="common geometry datasets/formats datasets/synth"
   [diagnostics]="common geometry viz datasets/formats"
+  [sim]="common geometry datasets/formats"
 )
 # Torch-free libraries inside libidm/: files -> allowed prefixes.
 declare -A FILE_ALLOWED=(
@@ -66,7 +67,7 @@ done
 while IFS=: read -r f line _; do
   echo "$f:$line: torch header outside libidm/"
   bad=1
-done < <(grep -rnE '^#include <(torch|ATen|c10)/' common geometry viz datasets diagnostics apps \
+done < <(grep -rnE '^#include <(torch|ATen|c10)/' common geometry viz datasets diagnostics sim apps \
            2>/dev/null || true)
 if ((bad)); then exit 1; fi
 echo "layers: clean (${#ALLOWED[@]} libraries, ${#FILE_ALLOWED[@]} torch-free libidm parts)"

@@ -15,6 +15,7 @@ PACKAGES=(
   libpcl-dev libcgal-dev libgmp-dev libmpfr-dev liboctomap-dev
   libassimp-dev liburdfdom-dev liburdfdom-headers-dev libconsole-bridge-dev libtinyxml-dev
   libhdf5-dev
+  libmujoco-dev
   libthrift-dev libsnappy-dev libzstd-dev zlib1g-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libepoxy-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev

@@ -6,6 +6,7 @@ add_subdirectory(viz)
 add_subdirectory(datasets)
 add_subdirectory(parquet)
 add_subdirectory(diagnostics)
+add_subdirectory(sim)
 add_subdirectory(libidm)
 add_subdirectory(apps)
 # The layering of docs/ARCHITECTURE.md (scripts/check_layers.sh): the tree is clean, and a tree with

@@ -9,7 +9,8 @@ idm_add_library(NAME cli
     cmd_figures.cpp cmd_curves.cpp
     cmd_report.cpp
     cmd_models.cpp plugin_flags.cpp
-  PUBLIC_DEPS idm::libidm idm::synth idm::diagnostics idm::viz
+    cmd_replay.cpp
+  PUBLIC_DEPS idm::libidm idm::synth idm::diagnostics idm::sim idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})
 add_executable(idm main.cpp)
 target_link_libraries(idm PRIVATE idm::cli)

@@ -35,6 +35,8 @@ const std::vector<Command>& Commands() {
        RunSmooth},
       {"orient", "link orientation (mask, kinematics) vs DFA direction weights", RunOrient},
       {"geomerr", "3D errors: end effector, link origins, Hausdorff, swept-volume IoU", RunGeomerr},
+      {"replay", "open-loop replay of predicted / GT trajectories in MuJoCo, task success",
+       RunReplay},
       {"figures", "paper figures (PNG/PDF/SVG + data + gnuplot script) from idm eval folders",
        RunFigures},
       {"curves", "train and validation loss of runs against epochs, as one figure", RunCurves},

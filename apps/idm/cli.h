@@ -73,6 +73,7 @@ int RunSmooth(int argc, char** argv);
 int RunCurves(int argc, char** argv);
 int RunOrient(int argc, char** argv);
 int RunGeomerr(int argc, char** argv);
+int RunReplay(int argc, char** argv);
 int RunFigures(int argc, char** argv);
 int RunReport(int argc, char** argv);
 
