@@ -9,6 +9,13 @@ idm_add_test(NAME cli_reliability SRCS cli_reliability_test.cpp cli_kill_test.cp
 target_compile_definitions(test_cli_reliability PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli_reliability idm)
 
+# LeRobot end to end through the executable: synth -> annotate --format lerobot (shards +
+# --finalize) -> train --format lerobot -> eval as train.json records.
+idm_add_test(NAME cli_lerobot SRCS cli_lerobot_test.cpp DEPS nlohmann_json::nlohmann_json)
+target_include_directories(test_cli_lerobot PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_cli_lerobot PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_lerobot idm)
+
 # --plugin through the executable: train with the test plugin (tests/libidm/plugin/), eval with
 # and without it, idm models.
 idm_add_test(NAME cli_plugin SRCS cli_plugin_test.cpp DEPS nlohmann_json::nlohmann_json)
