@@ -42,9 +42,9 @@ td img.mask { width: 100px; image-rendering: pixelated; }
 .flags-list td { font-size: 0.85em; }
 /* Episode pages (viewer.js). */
 .viewer-top { display: flex; flex-wrap: wrap; gap: 10px; align-items: flex-start; }
-.viewer-top > .panel { width: 386px; }
-.viewer-top video { width: 384px; height: 384px; background: #000; display: block; }
-#three-view { width: 384px; height: 384px; border: 1px solid #ccc; background: #fff; display: block; }
+.viewer-top > .panel { width: 362px; }
+.viewer-top video { width: 360px; height: 360px; background: #000; display: block; }
+#three-view { width: 360px; height: 360px; border: 1px solid #ccc; background: #fff; display: block; }
 .panel { background: #fff; border: 1px solid #ddd; padding: 6px; }
 .controls button, .controls select, .controls input { font-size: 0.85em; margin: 2px; }
 .plots { display: flex; flex-wrap: wrap; gap: 4px; }

@@ -197,7 +197,7 @@ void WriteEpisodePage(const ReportInput& in, const EpisodeView& v, const std::st
     h << "<p class=\"note\" id=\"video\">no video</p>";
   }
   h << "<p class=\"note\">" << HtmlEscape(v.video_kind) << "</p></div>\n";
-  h << "<div class=\"panel\"><canvas id=\"three-view\" width=\"384\" height=\"384\"></canvas>"
+  h << "<div class=\"panel\"><canvas id=\"three-view\" width=\"360\" height=\"360\"></canvas>"
        "<div class=\"controls\"><label><input type=\"checkbox\" id=\"show-gt\" checked> ground "
        "truth</label> <label><input type=\"checkbox\" id=\"show-pred\" checked> prediction"
        "</label></div><p class=\"note\" id=\"three-note\">3D: ground truth (green, translucent) "

@@ -94,8 +94,8 @@ const char* const kViewerJs =
   var orient = f32(data.orientation);
   var A = data.dfa_angles_deg.length;
   var series = data.series.map(function (s) {
-    return {method: s.method, pred: f32(s.pred), dfa: f32(s.dfa), poses: f32(s.poses),
-            metrics: s.metrics};
+    return {method: s.method, pred: f32(s.pred), dfa: f32(s.dfa), posesB64: s.poses,
+            poses: null, metrics: s.metrics};
   });
   var methods = data.methods;
   var state = {frame: 0, series: 0};
@@ -432,7 +432,9 @@ const char* const kViewerJs =
       if (b) b.addEventListener('change', function () { pose(state.frame); draw(); });
     });
     function pose(f) {
-      var sp = series[state.series].poses;
+      var cur = series[state.series];
+      if (!cur.poses && cur.posesB64) cur.poses = f32(cur.posesB64);  // decoded when first shown
+      var sp = cur.poses;
       for (var k = 0; k < P; ++k) {
         var at = (f * P + k) * 7;
         var showGt = !boxGt || boxGt.checked, showPred = !boxPred || boxPred.checked;
@@ -488,14 +490,23 @@ const char* const kViewerJs =
     }
     return {pose: function (f) { pose(f); draw(); }, draw: draw, canvas: canvas};
   }
-  try {
-    view = setup3d();
-  } catch (e) {
-    var n3 = document.getElementById('three-note');
-    if (n3) n3.textContent = 'No 3D view: ' + e.message;
-    view = null;
+  // The 3D view is set up after the plots are drawn (WebGL start-up and shader compilation are
+  // the slowest part of the page), so the page is usable before it.
+  var threeDone = false;
+  function start3d() {
+    try {
+      view = setup3d();
+    } catch (e) {
+      var n3 = document.getElementById('three-note');
+      if (n3) n3.textContent = 'No 3D view: ' + e.message;
+      view = null;
+    }
+    if (view) {
+      listeners.push(function (f) { view.pose(f); });
+      view.pose(state.frame);
+    }
+    threeDone = true;
   }
-  if (view) listeners.push(function (f) { view.pose(f); });
 
   // ---- flags ----
   var flagKey = data.flags_key;
@@ -539,12 +550,14 @@ const char* const kViewerJs =
 
   redrawPlots();
   seek(startFrame);
+  window.setTimeout(start3d, 0);
   // For tests and the console: the page's state.
   window.idmViewer = {
     frame: function () { return state.frame; },
     seek: seek,
     cursorX: function () { return cursors.length ? parseFloat(cursors[0].line.getAttribute('x1')) : NaN; },
     has3d: function () { return view !== null; },
+    done3d: function () { return threeDone; },
     draw3d: function () { if (view) view.pose(state.frame); },
     flag: flag
   };

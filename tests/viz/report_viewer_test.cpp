@@ -394,6 +394,7 @@ TEST_F(ReportViewerBrowser, EpisodePagePlaysSeeksFollowsAndDraws) {
   EXPECT_GT(b.Eval("document.querySelectorAll('svg.traj rect.span-2').length").get<int>(), 0);
   // The 3D canvas draws: pixels other than the white background.
   if (!idm::viz::FindThreeJs().empty()) {
+    ASSERT_TRUE(b.WaitFor("idmViewer.done3d()"));
     ASSERT_EQ(b.Eval("idmViewer.has3d()"), true)
         << b.Eval("document.getElementById('three-note').textContent");
     b.Eval("idmViewer.draw3d()");
@@ -544,16 +545,27 @@ TEST(ReportViewerScreenshots, ScreenshotsOfAReport) {
     const auto t0 = std::chrono::steady_clock::now();
     b.Open(url(page + ".html"));
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::printf("open %s.html: %.2f s\n", page.c_str(), s);
+    const double load =
+        b.Eval("performance.timing.loadEventEnd - performance.timing.navigationStart")
+            .get<double>();
+    std::printf("open %s.html: %.2f s (load event %.2f s after navigation start)\n", page.c_str(),
+                s, load / 1000);
     b.Screenshot(shots + "/" + page + ".png");
   }
   const std::string episode = index["rows"][0]["page"].get<std::string>();
   const auto t0 = std::chrono::steady_clock::now();
   b.Open(url(episode + "#frame=" + std::to_string(frame)));
-  ASSERT_TRUE(b.WaitFor("window.idmViewer && document.getElementById('video').readyState >= 2"));
+  ASSERT_TRUE(b.WaitFor(
+      "window.idmViewer && idmViewer.done3d() && document.getElementById('video').readyState >= 2",
+      60));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("open %s (viewer ready, video frame decoded, 3D %s): %.2f s\n", episode.c_str(),
-              b.Eval("idmViewer.has3d()") == true ? "drawn" : "absent", s);
+  std::printf(
+      "open %s (viewer ready, video frame decoded, 3D %s): %.2f s (%.2f s after navigation "
+      "start; load event %.2f s)\n",
+      episode.c_str(), b.Eval("idmViewer.has3d()") == true ? "drawn" : "absent", s,
+      b.Eval("performance.now()").get<double>() / 1000,
+      b.Eval("performance.timing.loadEventEnd - performance.timing.navigationStart").get<double>() /
+          1000);
   b.Eval("idmViewer.seek(" + std::to_string(frame) + ")");
   b.WaitFor("!document.getElementById('video').seeking");
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
