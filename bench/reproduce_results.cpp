@@ -8,7 +8,8 @@
 // OUT/reference/constant/eval-masks/ the constant reference predictor's eval (idm eval
 // --reference constant: the mean training pose), the floor every distance is also given
 // relative to; OUT/figures/ holds idm figures' index.json; OUT/timings.tsv the wall time of
-// every step. Every number in the
+// every step; OUT/robustness/evals/ the evals of the perturbed eval splits (idm perturb, the
+// robustness section; diagnostics/robustness.h). Every number in the
 // file is read from those outputs; the only constants are the paper's own numbers (Tables 1 and
 // 2 of ../shared/paper/stableidm.tex), printed beside ours for reference. The "claims" section
 // evaluates the paper's claims on our numbers and says for each whether it holds here.
@@ -16,8 +17,8 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
-#include <functional>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <iostream>
 #include <map>
@@ -34,6 +35,7 @@
 #include "common/io.h"
 #include "datasets/formats/predictions.h"
 #include "diagnostics/metrics.h"
+#include "diagnostics/robustness.h"
 #include "libidm/models/model_registry.h"
 
 namespace fs = std::filesystem;
@@ -785,6 +787,43 @@ int main(int argc, char** argv) {
         md << "![loss_curves](" << rel.generic_string() << ")\n\n";
       } else {
         md << "File: `" << curves.generic_string() << "`\n\n";
+      }
+    }
+    // --- Robustness to generated-video artifacts (idm perturb) ---------------------------------
+    const fs::path robust = fs::path(root) / "robustness" / "evals";
+    const std::vector<diagnostics::RobustnessPoint> points =
+        diagnostics::LoadRobustness(robust.string());
+    if (!points.empty()) {
+      std::vector<std::pair<std::string, std::string>> labels, plain;  // tables / figure
+      for (const diagnostics::RobustnessPoint& p : points) {
+        labels.push_back({p.method, Label(p.method)});
+        plain.push_back({p.method, ModelDisplayName(p.method)});
+      }
+      std::vector<std::string> order = kMethods;
+      order.insert(order.end(), kAblations.begin(), kAblations.end());
+      md << "\n## Robustness to generated-video artifacts (`idm perturb`, seed-0 runs)\n\n"
+         << "The eval split perturbed by each kind of docs/PERTURB.md at each severity "
+            "(`idm perturb --split eval --seed 0`; labels unchanged) and evaluated with "
+            "`idm eval --masks masks` (masks follow the geometric kinds, not corrupted). s = 0 "
+            "is the eval split decoded and re-encoded without a perturbation (the codec's own "
+            "loss), the shared start of every row. Cells: acc % / distance (mean L1 per frame) "
+            "over all eval frames. The constant reference does not look at the frames, so its "
+            "row is its eval on the unperturbed split in every column.\n\n"
+         << diagnostics::RobustnessTables(points, constant, labels, order);
+      const diagnostics::Figure fig = diagnostics::RobustnessFigure(points, constant, plain);
+      const fs::path fig_dir = figures.empty() ? fs::path(root) / "figures" : fs::path(figures);
+      if (fig.made()) {
+        try {
+          viz::PlotOptions po;
+          po.formats = {"png"};
+          viz::WriteFigure(fig.spec, fig_dir.string(), po);
+          const fs::path rel =
+              fs::relative(fig_dir / "robustness.png", fs::path(out).parent_path());
+          md << "**Robustness curves.** " << fig.caption << "\n\n![robustness]("
+             << rel.generic_string() << ")\n\n";
+        } catch (const InputError& e) {
+          md << "(robustness figure not drawn: " << e.what() << ")\n\n";
+        }
       }
     }
     // --- Open-loop replay in MuJoCo (idm replay, docs/REPLAY.md) -------------------------------

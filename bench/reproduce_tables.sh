@@ -14,6 +14,9 @@
 #   idm smooth   smoothness (SPARC, LDLJ, jitter) of predicted vs ground-truth trajectories
 #   idm figures  the paper's figures over all models
 #   idm curves   train and validation loss of the seed-0 runs (loss_curves.png)
+#   idm perturb  the eval split under each generated-video artifact at each severity (and at 0:
+#                decoded and re-encoded only), then idm eval of the seed-0 runs of
+#                --perturb-models on each: the robustness curves and tables (docs/PERTURB.md)
 #   idm replay   the eval episodes in MuJoCo: ground truth (the control) and every run's eval
 #                predictions replayed open-loop, task success per template (docs/REPLAY.md);
 #                env REPLAY_STEP=none skips it
@@ -30,7 +33,11 @@
 #            --seeds N (full: 3; seeds 0..N-1 for the models in --seed-models, default stableidm and
 #            resnet; seed 0 for all the others),
 #            --seed-models a,b,..., --idm PATH, --writer PATH, --results FILE, --build DIR,
-#            --clean (start over: removes OUT, only if this script wrote it)
+#            --clean (start over: removes OUT, only if this script wrote it),
+#            --perturb-models a,b,... (robustness step; full: stableidm,resnet,vidar; quick:
+#            stableidm; "none" skips the step), --perturb-kinds a,b,... (full: every kind of
+#            docs/PERTURB.md; quick: flicker,warp,frame_drop), --perturb-severities "s1 s2 ..."
+#            (full: 0.33 0.67 1; quick: 1)
 #
 # Every step resumes: a killed run continues where it stopped when started again with the same
 # arguments (idm synth/train/eval resume; geomerr/smooth/figures are skipped once their output exists).
@@ -50,6 +57,9 @@ IDM=""
 WRITER=""
 RESULTS=""
 BUILD=${BUILD_DIR:-build}
+PERTURB_MODELS=""
+PERTURB_KINDS=""
+PERTURB_SEVERITIES=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --quick) QUICK=1 ;;
@@ -63,7 +73,10 @@ while [[ $# -gt 0 ]]; do
     --writer) WRITER=$2; shift ;;
     --results) RESULTS=$2; shift ;;
     --build) BUILD=$2; shift ;;
-    -h|--help) sed -n 2,28p "$0"; exit 0 ;;
+    --perturb-models) PERTURB_MODELS=$2; shift ;;
+    --perturb-kinds) PERTURB_KINDS=$2; shift ;;
+    --perturb-severities) PERTURB_SEVERITIES=$2; shift ;;
+    -h|--help) sed -n 2,43p "$0"; exit 0 ;;
     *) echo "reproduce_tables.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -84,6 +97,9 @@ if [[ $QUICK == 1 ]]; then
          --threads 1 --device cpu)
   EVAL=(--workers 1 --threads 1 --device cpu)
   GEOMERR=(--hausdorff-every 0)
+  PERTURB_MODELS=${PERTURB_MODELS:-stableidm}
+  PERTURB_KINDS=${PERTURB_KINDS:-flicker,warp,frame_drop}
+  PERTURB_SEVERITIES=${PERTURB_SEVERITIES:-1}
 else
   MODE=full
   OUT=${OUT:-out/reproduce-full}
@@ -106,6 +122,8 @@ else
   TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 500 --log-every 10)
   EVAL=()
   GEOMERR=(--hausdorff-every 0)  # RESULTS.md reports EE errors and swept IoU, not Hausdorff
+  PERTURB_MODELS=${PERTURB_MODELS:-stableidm,resnet,vidar}
+  PERTURB_SEVERITIES=${PERTURB_SEVERITIES:-0.33 0.67 1}
 fi
 if [[ -n $STEPS ]] && ! [[ $STEPS =~ ^[1-9][0-9]*$ ]]; then echo "--steps: expected a positive integer, got '$STEPS'" >&2; exit 2; fi
 # The budget: --steps N when given, else EPOCHS passes over the training windows (window stride 4:
@@ -242,6 +260,41 @@ if [[ ! -f $FIG/loss_curves.png ]]; then
   for m in "${MODELS[@]}"; do runs+=("$OUT/runs/seed-0/$m/train"); done
   log "loss curves"
   timed figures curves "$IDM" curves --run "${runs[@]}" --out "$FIG" --formats png
+fi
+
+# Robustness to generated-video artifacts (docs/PERTURB.md): the eval split perturbed per kind and
+# severity (idm perturb resumes per episode), each seed-0 run of --perturb-models evaluated on it
+# (skipped once its metrics.json exists). ROBUST/evals/<kind>-s<sev>/<model>/ and ROBUST/evals/s0/
+# (severity 0: decoded and re-encoded only) are what reproduce_results reads; the constant
+# reference's row is OUT/reference/constant's eval (it does not look at the frames).
+ROBUST=$OUT/robustness
+if [[ $PERTURB_MODELS != none ]]; then
+  # Every kind of datasets/perturb/perturb.h (PerturbKindNames; idm perturb rejects others).
+  PERTURB_KINDS=${PERTURB_KINDS:-flicker,motion_blur,defocus,frame_drop,jpeg,warp,ghost}
+  IFS=, read -r -a P_MODELS <<<"$PERTURB_MODELS"
+  IFS=, read -r -a P_KINDS <<<"$PERTURB_KINDS"
+  read -r -a P_SEVS <<<"$PERTURB_SEVERITIES"
+  ((${#P_KINDS[@]})) || { echo "reproduce_tables.sh: no perturbation kinds" >&2; exit 1; }
+  P_POINTS=("s0:${P_KINDS[0]}:0")
+  for k in "${P_KINDS[@]}"; do
+    for s in "${P_SEVS[@]}"; do P_POINTS+=("$k-s$s:$k:$s"); done
+  done
+  for point in "${P_POINTS[@]}"; do
+    name=${point%%:*}; rest=${point#*:}; kind=${rest%%:*}; sev=${rest#*:}
+    pdata=$ROBUST/data/$name
+    if ! grep -qs '"episodes"' "$pdata/perturb.json"; then  # written last by idm perturb
+      log "perturb $kind at severity $sev"
+      timed perturb "$name" "$IDM" perturb --data "$DATA" --kind "$kind" --severity "$sev" \
+        --out "$pdata" --seed 0 --split eval
+    fi
+    for m in "${P_MODELS[@]}"; do
+      ev=$ROBUST/evals/$name/$m
+      if [[ -f $ev/metrics.json ]]; then continue; fi
+      log "eval seed-0/$m on $name"
+      timed eval "robustness/$name/$m" "$IDM" eval --run "$OUT/runs/seed-0/$m/train" --data "$pdata" \
+        --out "$ev" --masks masks "${EVAL[@]}"
+    done
+  done
 fi
 
 # Task success in open-loop replay (docs/REPLAY.md): the ground-truth trajectories (the control)

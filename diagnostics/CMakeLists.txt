@@ -15,6 +15,7 @@ idm_add_library(NAME diagnostics
     report.cpp
     report_episodes.cpp
     make_figures.cpp
+    robustness.cpp
     metrics.cpp
     link_orientation.cpp
     geometric_truncation.cpp

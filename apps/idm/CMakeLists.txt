@@ -2,6 +2,7 @@
 # only dispatches.
 idm_add_library(NAME cli
   SRCS cli.cpp progress.cpp robot_flags.cpp dataset_flags.cpp cmd_robot.cpp cmd_demo.cpp cmd_dataset.cpp cmd_dataset_show.cpp cmd_synth.cpp
+    cmd_perturb.cpp
     cmd_render.cpp
     cmd_occupancy.cpp cmd_smooth.cpp
     cmd_orient.cpp cmd_geomerr.cpp
@@ -10,7 +11,7 @@ idm_add_library(NAME cli
     cmd_report.cpp
     cmd_models.cpp plugin_flags.cpp
     cmd_replay.cpp
-  PUBLIC_DEPS idm::libidm idm::synth idm::diagnostics idm::sim idm::viz
+  PUBLIC_DEPS idm::libidm idm::synth idm::perturb idm::diagnostics idm::sim idm::viz
   PRIVATE_DEPS CLI11::CLI11 spdlog::spdlog ${OpenCV_LIBS})
 add_executable(idm main.cpp)
 target_link_libraries(idm PRIVATE idm::cli)

@@ -59,6 +59,7 @@ int RunRobotExportBuiltin(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunDataset(int argc, char** argv);
 int RunSynth(int argc, char** argv);
+int RunPerturb(int argc, char** argv);
 int RunPretrain(int argc, char** argv);
 int RunTrain(int argc, char** argv);
 int RunEval(int argc, char** argv);

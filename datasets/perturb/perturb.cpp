@@ -331,8 +331,7 @@ PerturbedEpisode PerturbEpisode(PerturbKind kind, double s, uint64_t stream_seed
       cv::Mat map_x, map_y;
       for (int t = 0; t < T; ++t) {
         WarpMaps(waves, t, w, h, &map_x, &map_y);
-        cv::remap(frames[t], out.frames[t], map_x, map_y, cv::INTER_LINEAR,
-                  cv::BORDER_REFLECT101);
+        cv::remap(frames[t], out.frames[t], map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REFLECT101);
         for (size_t m = 0; m < mask_sets.size(); ++m) {
           if (mask_sets[m].empty()) continue;
           cv::remap(mask_sets[m][t], out.mask_sets[m][t], map_x, map_y, cv::INTER_NEAREST,
@@ -372,6 +371,9 @@ void PerturbOptions::Check() const {
     ThrowInputError(src, "--severity", "a number in [0, 1]", ToString(severity));
   }
   if (workers < 1) ThrowInputError(src, "--workers", "at least 1", std::to_string(workers));
+  if (max_episodes < 0) {
+    ThrowInputError(src, "--max-episodes", "0 (all) or more", std::to_string(max_episodes));
+  }
   std::error_code ec;
   if (fs::weakly_canonical(data, ec) == fs::weakly_canonical(out, ec)) {
     ThrowInputError(src, "--out", "a folder other than --data", out);
@@ -388,6 +390,7 @@ nlohmann::json PerturbOptions::ToJson() const {
           {"severity", severity},
           {"seed", seed},
           {"split", split},
+          {"max_episodes", max_episodes},
           {"corrupt_masks", corrupt_masks}};
 }
 
@@ -442,10 +445,13 @@ PerturbSummary RunPerturb(const PerturbOptions& options,
   const PerturbKind kind = ParsePerturbKind(options.kind);
   DatasetOptions dopt;
   const std::unique_ptr<EpisodeSource> source = OpenDataset(options.data, dopt, options.format);
-  const std::vector<EpisodeRef> refs = source->CompleteInSplit(options.split);
+  std::vector<EpisodeRef> refs = source->CompleteInSplit(options.split);
+  if (options.max_episodes > 0 && refs.size() > static_cast<size_t>(options.max_episodes)) {
+    refs.resize(options.max_episodes);
+  }
   if (refs.empty()) {
-    ThrowInputError(options.data, "--split",
-                    "complete episodes in split '" + options.split + "'", "none");
+    ThrowInputError(options.data, "--split", "complete episodes in split '" + options.split + "'",
+                    "none");
   }
   const bool agibot = source->Format() == "agibot";
 
@@ -544,16 +550,15 @@ PerturbSummary RunPerturb(const PerturbOptions& options,
         // Labels and calibration byte for byte (the writer wrote equal content; these are the
         // source's own files, synth.json and any other parameter file included).
         if (!options.corrupt_masks || main_it == folders.end()) {
-          CopyFileAtomic(ref.proprio_path,
-                         agibot::ProprioPath(options.out, ref.task, ref.episode));
+          CopyFileAtomic(ref.proprio_path, agibot::ProprioPath(options.out, ref.task, ref.episode));
         }
         const fs::path params = agibot::ParametersDir(options.data, ref.task, ref.episode);
         if (fs::is_directory(params, ec)) {
           for (const auto& e : fs::recursive_directory_iterator(params)) {
             if (!e.is_regular_file()) continue;
-            CopyFileAtomic(e.path(), fs::path(agibot::ParametersDir(options.out, ref.task,
-                                                                    ref.episode)) /
-                                         fs::relative(e.path(), params));
+            CopyFileAtomic(e.path(),
+                           fs::path(agibot::ParametersDir(options.out, ref.task, ref.episode)) /
+                               fs::relative(e.path(), params));
           }
         }
       }
@@ -581,8 +586,8 @@ PerturbSummary RunPerturb(const PerturbOptions& options,
   });
   if (!have_parameter) {
     // Every episode skipped: the parameter at the first episode's frame size from the record.
-    const nlohmann::json old = fs::exists(config_path, ec) ? ReadJsonFile(config_path.string())
-                                                           : nlohmann::json::object();
+    const nlohmann::json old =
+        fs::exists(config_path, ec) ? ReadJsonFile(config_path.string()) : nlohmann::json::object();
     if (old.contains("parameter")) {
       summary.parameter = {old["parameter"].value("name", ""), old["parameter"].value("value", 0.0),
                            old["parameter"].value("unit", "")};
@@ -603,8 +608,7 @@ PerturbSummary RunPerturb(const PerturbOptions& options,
                          {"unit", summary.parameter.unit}};
   config["episodes"] = refs.size();
   WriteJsonFile(config_path.string(), config);
-  summary.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }
 

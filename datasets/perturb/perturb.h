@@ -17,8 +17,9 @@
 //   frame_drop   content of frame src[t]: with probability p a frame    p = 0.4 s; |src[t] - t| <=
 //                repeats the previous one (a duplicate) or skips one    2; masks follow src[t]
 //                (a drop); count and timestamps stay
-//   jpeg         JPEG round trip per frame (OpenCV imencode/imdecode)   quality 95 - 90 s (5 at s=1)
-//   warp         a smooth displacement field (3 low-frequency sine      amplitude 0.03 s min(W,H)
+//   jpeg         JPEG round trip per frame (OpenCV imencode/imdecode)   quality 95 - 90 s (5 at
+//   s=1) warp         a smooth displacement field (3 low-frequency sine      amplitude 0.03 s
+//   min(W,H)
 //                waves per axis, wavelength 0.5-1.5 image sizes, phases px; masks warped the same
 //                drifting at 0.05-0.2 cycles/s): coherent over time     way (nearest neighbour)
 //   ghost        out = (1 - a) f_t + a (f_{t-1} + f_{t+1}) / 2          a = 0.5 s (ends: the
@@ -88,17 +89,22 @@ uint64_t PerturbStreamSeed(uint64_t seed, const std::string& task, const std::st
 
 /// What `idm perturb` does, as options.
 struct PerturbOptions {
-  std::string data;        ///< source dataset (any format OpenDataset reads)
-  std::string format;      ///< its format ("" = detect)
-  std::string out;         ///< output dataset folder (AgiBot World layout)
-  std::string kind;        ///< a PerturbKindNames() entry
-  double severity = 0.5;   ///< [0, 1]
-  uint64_t seed = 0;       ///< the draws (see the header)
+  std::string data;            ///< source dataset (any format OpenDataset reads)
+  std::string format;          ///< its format ("" = detect)
+  std::string out;             ///< output dataset folder (AgiBot World layout)
+  std::string kind;            ///< a PerturbKindNames() entry
+  double severity = 0.5;       ///< [0, 1]
+  uint64_t seed = 0;           ///< the draws (see the header)
   std::string split = "eval";  ///< episodes perturbed and written ("" = all)
+  /// The first N complete episodes of the split in the dataset's order (0 = all): quick curves
+  /// on a subset (not balanced over tasks: the first 20 eval episodes of the default benchmark
+  /// hold 9 of its 10 tasks).
+  int max_episodes = 0;
   bool corrupt_masks = false;  ///< SAM-like corruption of the written `masks` (see the header)
-  int workers = 1;         ///< episodes processed in parallel (>= 1)
+  int workers = 1;             ///< episodes processed in parallel (>= 1)
   /// Throws InputError(field, expected, found) for an unknown kind (listing the known ones), a
-  /// severity outside [0, 1] or not finite, an empty data/out, workers < 1, out == data.
+  /// severity outside [0, 1] or not finite, an empty data/out, workers < 1, max_episodes < 0,
+  /// out == data.
   void Check() const;
   /// Every option but `out` and `workers` (what must match on resume).
   nlohmann::json ToJson() const;

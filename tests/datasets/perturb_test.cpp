@@ -260,9 +260,9 @@ TEST(Perturb, BadInput) {
   EXPECT_THROW(PerturbEpisode(PerturbKind::kWarp, -0.1, 0, frames), InputError);
   EXPECT_THROW(PerturbEpisode(PerturbKind::kWarp, std::nan(""), 0, frames), InputError);
   // A mask set of another length.
-  EXPECT_THROW(PerturbEpisode(PerturbKind::kWarp, 0.5, 0, frames,
-                              {{cv::Mat::zeros(16, 16, CV_8UC1)}}),
-               InputError);
+  EXPECT_THROW(
+      PerturbEpisode(PerturbKind::kWarp, 0.5, 0, frames, {{cv::Mat::zeros(16, 16, CV_8UC1)}}),
+      InputError);
   PerturbOptions o;
   o.data = "x";
   o.out = "y";
@@ -360,7 +360,8 @@ TEST(PerturbDataset, SameSeedSameBytesLabelsCopiedAndResume) {
     int moved = 0;
     for (size_t t = 0; t < m_in.size(); ++t) moved += !Same(m_in[t], m_out[t]);
     EXPECT_GT(moved, 0) << "masks follow the warp";
-    EXPECT_TRUE(fs::exists(fs::path(r.mask_dir).parent_path() / "masks_corrupted" / "robot_mask.h5"));
+    EXPECT_TRUE(
+        fs::exists(fs::path(r.mask_dir).parent_path() / "masks_corrupted" / "robot_mask.h5"));
     EXPECT_TRUE(out->Check(r).empty());
   }
   // Another seed, other frames.
@@ -368,8 +369,7 @@ TEST(PerturbDataset, SameSeedSameBytesLabelsCopiedAndResume) {
   o.out = (fs::path(dir.path()) / "c").string();
   RunPerturb(o);
   const auto c = OpenDataset(o.out);
-  EXPECT_FALSE(Same(c->ReadFrames(c->Episodes()[0])[5],
-                    out->ReadFrames(out->Episodes()[0])[5]));
+  EXPECT_FALSE(Same(c->ReadFrames(c->Episodes()[0])[5], out->ReadFrames(out->Episodes()[0])[5]));
   // Resume: an episode without its record is rewritten, the other skipped, same bytes.
   o.seed = 4;
   o.out = (fs::path(dir.path()) / "a").string();

@@ -2,6 +2,8 @@
 # gnuplot), and `idm figures` against the library (runs the executable).
 idm_add_test(NAME diagnostics SRCS figures_test.cpp make_figures_test.cpp own_figure_test.cpp
   DEPS idm::diagnostics TORCH_FREE)
+# Robustness curves and tables over idm perturb evals (diagnostics/robustness.h).
+idm_add_test(NAME robustness SRCS robustness_test.cpp DEPS idm::diagnostics TORCH_FREE)
 idm_add_test(NAME diagnostics_cli SRCS cli_parity_test.cpp DEPS idm::diagnostics)
 target_compile_definitions(test_diagnostics_cli PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_diagnostics_cli idm)
