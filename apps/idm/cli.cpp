@@ -34,6 +34,8 @@ const std::vector<Command>& Commands() {
        RunRender},
       {"occupancy", "per-frame arm occupancy, border contact, light/heavy, geometric truncation",
        RunOccupancy},
+      {"masks", "render robot link-ID masks of real episodes from joint states + calibration",
+       RunMasks},
       {"smooth", "smoothness (SPARC, LDLJ, RMS jerk, jitter) of predicted and GT trajectories",
        RunSmooth},
       {"orient", "link orientation (mask, kinematics) vs DFA direction weights", RunOrient},

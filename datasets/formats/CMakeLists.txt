@@ -21,6 +21,8 @@ idm_add_library(NAME formats
     lerobot_source.cpp
     lerobot_writer.cpp
     dataset_show.cpp
+    body_joints.cpp
+    mask_writer.cpp
   PUBLIC_DEPS idm::geometry ${OpenCV_LIBS}
   PRIVATE_DEPS idm::parquet spdlog::spdlog ${HDF5_C_LIBRARIES})
 target_include_directories(idm_formats PUBLIC ${OpenCV_INCLUDE_DIRS})

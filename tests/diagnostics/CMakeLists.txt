@@ -16,3 +16,7 @@ idm_add_test(NAME diagnostics_render SRCS render_episode_test.cpp make_report_te
 # The drivers of idm occupancy / smooth / geomerr / orient in-process, on a small synth dataset.
 idm_add_test(NAME diagnostics_drivers SRCS drivers_test.cpp DEPS idm::diagnostics idm::synth
   TORCH_FREE)
+# idm masks (RenderKinematicMasks) in-process: synth's masks reproduced from labels + calibration,
+# the real G1 over the real proprio_stats.h5 (../shared; skips without), resume and bad input.
+idm_add_test(NAME kinematic_masks SRCS kinematic_masks_test.cpp DEPS idm::diagnostics idm::synth
+  TORCH_FREE)
