@@ -180,8 +180,8 @@ RobotOverFrameResult RenderRobotOverFrame(const RobotModel& model, const RobotOv
       static_cast<double>(cv::countNonZero(r.id)) / (static_cast<double>(r.id.total()));
   summary << "camera " << o.calibration << " frame " << o.frame << ": " << note << "\n";
   if (!moved.empty()) {
-    summary << "drawn " << o.gripper_mount_offset << " m out along the flange: " << JoinList(moved)
-            << " and the links below\n";
+    summary << std::setprecision(3) << "drawn " << o.gripper_mount_offset
+            << " m out along the flange: " << JoinList(moved) << " and the links below\n";
   }
   if (!hidden.empty()) {
     summary << "not drawn (the camera is inside their bounding box): " << JoinList(hidden) << "\n";
