@@ -372,3 +372,53 @@ TEST(KinematicMasksReal, G1RealFirstFrameThroughTheHeadCamera) {
 }
 
 }  // namespace
+
+namespace {
+
+// The real LeRobot v2.0 A2D sample (no videos, no calibration): masks from its state, with the
+// head and waist from the elements field_descriptions names, through the head camera (the
+// built-in robot, which has the G1's joint names, keeps it fast), written where the LeRobot
+// reader finds them.
+TEST(KinematicMasksReal, LeRobotA2DSampleMasksWhereTheReaderFindsThem) {
+  const fs::path sample = kShared / "agibot_samples/RSgap_H3_example_lerobot_v2.0_a2d";
+  if (!fs::exists(sample)) GTEST_SKIP() << "shared test data not found: " << sample;
+  const idm::testing::TempDir dir("kinematic_masks_lerobot");
+  const std::string root = dir / "a2d";
+  fs::copy(sample, root, fs::copy_options::recursive);
+  dx::KinematicMaskOptions o;
+  o.data = root;
+  o.camera = "head";
+  o.width = 64;
+  o.height = 48;
+  const dx::KinematicMaskResult r = dx::RenderKinematicMasks(o);
+  ASSERT_EQ(r.episodes.size(), 1u);
+  EXPECT_EQ(r.summary["format"], "lerobot");
+  EXPECT_EQ(r.frames, 913);
+  const dx::KinematicMaskEpisode& ep = r.episodes[0];
+  EXPECT_NE(ep.head.find("observation.state (state/head/position)"), std::string::npos) << ep.head;
+  EXPECT_NE(ep.waist.find("observation.state (state/waist/position)"), std::string::npos)
+      << ep.waist;
+  EXPECT_EQ(fs::path(ep.mask_file).parent_path(),
+            fs::path(root) / "masks" / "observation.images.top_head" / "episode_000043");
+  idm::DatasetOptions options;
+  options.require_video = false;
+  const auto source = idm::OpenDataset(root, options);
+  const idm::EpisodeRef& ref = source->Episodes()[0];
+  EXPECT_TRUE(source->Has(ref, idm::EpisodePart::kMasks));
+  const std::vector<cv::Mat> masks = source->ReadMasks(ref);
+  ASSERT_EQ(masks.size(), 913u);
+  EXPECT_EQ(masks[0].size(), cv::Size(64, 48));
+  const idm::BodyJointStates states = idm::ReadBodyJointStates(*source, ref, 913);
+  ASSERT_EQ(states.head.rows(), 913);
+  ASSERT_EQ(states.waist.rows(), 913);
+  for (int t = 0; t < 913; ++t) {
+    EXPECT_LE(std::abs(states.head(t, 0)), 1.571) << t;  // yaw inside its limits
+    EXPECT_GE(states.waist(t, 1), -1e-3) << t;           // lift [m] inside 0..0.55
+    EXPECT_LE(states.waist(t, 1), 0.551) << t;
+  }
+  double mean = 0;
+  for (float v : ep.occupancy) mean += v;
+  EXPECT_GT(mean / 913, 0.005) << "the arms are in front of the head camera";
+}
+
+}  // namespace
