@@ -28,3 +28,8 @@ add_dependencies(test_cli_plugin idm idm_test_plugin)
 idm_add_test(NAME cli_real_frame SRCS cli_real_frame_test.cpp DEPS ${OpenCV_LIBS})
 target_compile_definitions(test_cli_real_frame PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli_real_frame idm)
+
+# idm perturb through the executable: exit codes of bad input, a checked dataset out, resume.
+idm_add_test(NAME cli_perturb SRCS cli_perturb_test.cpp DEPS idm::formats ${OpenCV_LIBS})
+target_compile_definitions(test_cli_perturb PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_perturb idm)
