@@ -156,8 +156,8 @@ Figure RobustnessFigure(const std::vector<RobustnessPoint>& points,
                    "kind " + std::to_string(k) + " = " + kinds[k]}};
       for (const RobustnessPoint* p : Curve(points, methods[m], kinds[k])) {
         const MetricValues& a = p->metrics.all;
-        b.rows.push_back({p->severity, 100 * a.acc, 100 * a.acc_per_dim, a.l1,
-                          static_cast<double>(a.frames)});
+        b.rows.push_back(
+            {p->severity, 100 * a.acc, 100 * a.acc_per_dim, a.l1, static_cast<double>(a.frames)});
         max_l1 = std::max(max_l1, a.l1);
         max_acc = std::max(max_acc, 100 * a.acc);
       }
@@ -204,9 +204,8 @@ Figure RobustnessFigure(const std::vector<RobustnessPoint>& points,
       }
       s << "plot ";
       for (size_t m = 0; m < methods.size(); ++m) {
-        s << (m ? ", " : "") << "datafile index " << m * K + k << " using 1:"
-          << (row == 0 ? 2 : 4) << " with linespoints lw 1.5 pt 7 ps 0.4 lc rgb " << Colour(m)
-          << " notitle";
+        s << (m ? ", " : "") << "datafile index " << m * K + k << " using 1:" << (row == 0 ? 2 : 4)
+          << " with linespoints lw 1.5 pt 7 ps 0.4 lc rgb " << Colour(m) << " notitle";
       }
       if (constant) {
         s << ", " << (row == 0 ? 100 * constant->all.acc : constant->all.l1)
@@ -264,14 +263,14 @@ std::string RobustnessTables(const std::vector<RobustnessPoint>& points,
       md << "\n";
       if (curve.size() >= 2 && curve.front()->severity == 0 && curve.front()->metrics.all.l1 > 0) {
         const double pct = 100 * (curve.back()->metrics.all.l1 / curve.front()->metrics.all.l1 - 1);
-        changes.push_back(LabelOf(m, labels) + " " +
-                          (std::abs(pct) < 0.5 ? std::string("±0") : (pct > 0 ? "+" : "") + Num(pct, 0)) +
-                          " %");
+        changes.push_back(
+            LabelOf(m, labels) + " " +
+            (std::abs(pct) < 0.5 ? std::string("±0") : (pct > 0 ? "+" : "") + Num(pct, 0)) + " %");
       }
     }
     if (!changes.empty()) {
-      md << "\nDistance at s = " << Fmt("%g", sevs.back()) << " against s = 0: "
-         << JoinList(changes) << ".\n";
+      md << "\nDistance at s = " << Fmt("%g", sevs.back())
+         << " against s = 0: " << JoinList(changes) << ".\n";
     }
     md << "\n";
   }

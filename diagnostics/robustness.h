@@ -38,8 +38,8 @@ std::vector<RobustnessPoint> LoadRobustness(const std::string& root);
 /// method; the shared severity-0 point starts every curve; the constant reference (the mean
 /// training pose, which ignores the frames and so scores the same at every severity) as a dashed
 /// line when given. Blocks: one per (method m, kind k), index m * kinds + k, kinds in name order
-/// (severity, acc_pct, acc_per_dim_pct, l1, frames). `labels`: display names per method folder (missing ones: the folder name). Not made
-/// (a note) without points.
+/// (severity, acc_pct, acc_per_dim_pct, l1, frames). `labels`: display names per method folder
+/// (missing ones: the folder name). Not made (a note) without points.
 Figure RobustnessFigure(const std::vector<RobustnessPoint>& points,
                         const std::optional<EvalMetrics>& constant,
                         const std::vector<std::pair<std::string, std::string>>& labels = {});

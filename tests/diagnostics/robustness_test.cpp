@@ -64,8 +64,9 @@ TEST(Robustness, LoadsTheLayoutAndBuildsCurvesAndTables) {
   const std::string md = RobustnessTables(points, constant, {{"stableidm", "StableIDM"}},
                                           {"stableidm", "resnet", "stableidm"});
   EXPECT_NE(md.find("**warp**"), std::string::npos) << md;
-  EXPECT_NE(md.find("| *Constant (mean training pose)* | 1.0 / 2.500 | 1.0 / 2.500 | 1.0 / 2.500 |"),
-            std::string::npos)
+  EXPECT_NE(
+      md.find("| *Constant (mean training pose)* | 1.0 / 2.500 | 1.0 / 2.500 | 1.0 / 2.500 |"),
+      std::string::npos)
       << md;
   EXPECT_NE(md.find("| StableIDM | 10.0 / 1.300 | 8.0 / 1.500 | 4.0 / 1.950 |"), std::string::npos)
       << md;
