@@ -19,6 +19,7 @@
 #include "datasets/formats/episode_source.h"
 #include "datasets/formats/mask_writer.h"
 #include "geometry/builtin_robot.h"
+#include "geometry/ee_pose_ik.h"
 
 namespace idm::diagnostics {
 namespace fs = std::filesystem;
@@ -207,6 +208,7 @@ KinematicMaskRenderer::~KinematicMaskRenderer() = default;
 
 cv::Mat KinematicMaskRenderer::Render(const Eigen::VectorXd& q, Camera camera) {
   ForwardKinematics(*model_, q, &data_);
+  ShiftGripperMounts(*model_, gripper_mount_offset_, &data_);
   if (!camera.mount_link.empty()) camera.Attach(*model_, data_);
   scene_.instances.clear();
   // Per-link colours at alpha 1: every visual opaque, so every one writes its id.
@@ -255,6 +257,11 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
                       "'" + o.base_link + "'");
     }
     if (base_link == model.root_link()) base_link = -1;
+  }
+  if (o.gripper_mount_offset != 0.0) {  // the robot has the G1's gripper links, or an error now
+    KinematicsData probe(model);
+    ForwardKinematics(model, Eigen::VectorXd::Zero(model.num_q()), &probe);
+    ShiftGripperMounts(model, o.gripper_mount_offset, &probe, "--gripper-mount-offset");
   }
   const GivenCamera given = LoadGivenCamera(o, model);
   MaskOccupancyOptions occupancy_options;
@@ -318,6 +325,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
       {"camera", o.camera.empty() ? "episode calibration" : o.camera},
       {"camera_file_hash", fs::is_regular_file(o.camera, hash_ec) ? HashFile(o.camera) : ""},
       {"base_link", o.base_link},
+      {"gripper_mount_offset", o.gripper_mount_offset},
       {"width", o.width},
       {"height", o.height},
       {"gripper_raw_open", o.dataset.gripper.raw_open},
@@ -370,7 +378,10 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
   }
 
   std::unique_ptr<KinematicMaskRenderer> renderer;
-  if (frames_to_render > 0) renderer = std::make_unique<KinematicMaskRenderer>(model);
+  if (frames_to_render > 0) {
+    renderer = std::make_unique<KinematicMaskRenderer>(model);
+    renderer->set_gripper_mount_offset(o.gripper_mount_offset);
+  }
   const std::vector<std::string> missing = LinksWithoutGeometry(model);
   result.links_without_geometry = missing;
   if (!missing.empty() && o.log != nullptr) {

@@ -105,6 +105,8 @@ class KinematicMaskRenderer {
   /// attached to this pose, a world-fixed one used as is (world = the robot's root link).
   /// CV_8UC1 of the camera's image size, link index + 1, 0 = background.
   cv::Mat Render(const Eigen::VectorXd& q, Camera camera);
+  /// Every later Render draws the grippers this far out (ShiftGripperMounts); default 0.
+  void set_gripper_mount_offset(double offset) { gripper_mount_offset_ = offset; }
   /// The FK result of the last Render.
   const KinematicsData& data() const { return data_; }
   /// LinksWithoutGeometry(model).
@@ -120,6 +122,7 @@ class KinematicMaskRenderer {
   viz::RenderScene scene_;
   std::vector<std::string> missing_;
   int64_t triangles_ = 0;
+  double gripper_mount_offset_ = 0.0;
 };
 
 struct KinematicMaskOptions {
@@ -151,6 +154,11 @@ struct KinematicMaskOptions {
   std::string camera;
   /// The link the calibration's camera-to-base extrinsics are relative to; "" = the root link.
   std::string base_link;
+  /// Draws the AgiBot G1's grippers this far [m] out along the flange (ShiftGripperMounts,
+  /// geometry/ee_pose_ik.h): 0.084 makes the masks cover the real OmniPicker, which sits on an
+  /// adapter the URDF lacks; 0 = as the URDF says. An InputError for a robot without the G1's
+  /// gripper links.
+  double gripper_mount_offset = 0.0;
   int width = 0, height = 0;  ///< mask size; 0 = the calibration's image size (else 640x480)
   /// Replace masks in the folder that `idm masks` did not write (else an InputError).
   bool overwrite = false;

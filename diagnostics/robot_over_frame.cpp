@@ -137,23 +137,8 @@ RobotOverFrameResult RenderRobotOverFrame(const RobotModel& model, const RobotOv
     r.right_ee_px = r.camera.Project(ee_world(convention.right));
   }
 
-  std::vector<std::string> moved;
-  if (o.gripper_mount_offset != 0.0) {
-    for (const char* name : {"gripper_l_base_link", "gripper_r_base_link"}) {
-      const int base = model.FindLink(name);
-      if (base < 0) continue;
-      const Eigen::Isometry3d w = data.world_from_link[base];
-      const Eigen::Isometry3d shift =
-          w * Eigen::Translation3d(0, 0, o.gripper_mount_offset) * w.inverse();
-      for (int l : model.Subtree(base)) data.world_from_link[l] = shift * data.world_from_link[l];
-      moved.push_back(name);
-    }
-    if (moved.empty()) {
-      ThrowInputError("--gripper-mount-offset", model.name(),
-                      "a robot with gripper_l_base_link / gripper_r_base_link (the AgiBot G1)",
-                      "neither link");
-    }
-  }
+  const std::vector<std::string> moved =
+      ShiftGripperMounts(model, o.gripper_mount_offset, &data, "--gripper-mount-offset");
   viz::RenderScene scene;
   viz::AddRobot(model, data, &scene,
                 o.color_by_link ? viz::RobotColoring::kPerLink : viz::RobotColoring::kMaterial);

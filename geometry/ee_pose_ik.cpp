@@ -138,4 +138,24 @@ EePoseIkResult SolveDualArmEePoses(const RobotModel& model, const ActionLayout& 
   return result;
 }
 
+std::vector<std::string> ShiftGripperMounts(const RobotModel& model, double offset,
+                                            KinematicsData* data, const std::string& flag) {
+  std::vector<std::string> moved;
+  if (offset == 0.0) return moved;
+  for (const char* name : {"gripper_l_base_link", "gripper_r_base_link"}) {
+    const int base = model.FindLink(name);
+    if (base < 0) continue;
+    const Eigen::Isometry3d w = data->world_from_link[base];
+    const Eigen::Isometry3d shift = w * Eigen::Translation3d(0, 0, offset) * w.inverse();
+    for (int l : model.Subtree(base)) data->world_from_link[l] = shift * data->world_from_link[l];
+    moved.push_back(name);
+  }
+  if (moved.empty()) {
+    ThrowInputError(flag, model.name(),
+                    "a robot with gripper_l_base_link / gripper_r_base_link (the AgiBot G1)",
+                    "neither link");
+  }
+  return moved;
+}
+
 }  // namespace idm

@@ -92,4 +92,14 @@ EePoseIkResult SolveDualArmEePoses(const RobotModel& model, const ActionLayout& 
                                    const EePoseConvention& convention, const DualArmEePoses& poses,
                                    const EePoseIkOptions& options = {});
 
+/// Moves the AgiBot G1's grippers (every link of the subtrees of gripper_l_base_link and
+/// gripper_r_base_link) `offset` m further out along their base link's z in `data` (a result of
+/// ForwardKinematics): the real OmniPicker sits on an adapter the URDF lacks, measured 0.084 m
+/// (0.227 - 0.14308; docs/FORMATS.md "Real-frame check"). For drawing and masks only: the joint
+/// values and the EE points do not change. Returns the base links moved; throws InputError naming
+/// `flag` when offset != 0 and the robot has neither link. offset == 0 does nothing.
+std::vector<std::string> ShiftGripperMounts(const RobotModel& model, double offset,
+                                            KinematicsData* data,
+                                            const std::string& flag = "gripper mount offset");
+
 }  // namespace idm

@@ -64,6 +64,10 @@ int RunMasks(int argc, char** argv) {
                  "or a camera JSON / calibration file for every episode");
   app.add_option("--base-link", o.base_link,
                  "link the camera-to-base extrinsics are relative to (default: the root link)");
+  app.add_option("--gripper-mount-offset", o.gripper_mount_offset,
+                 "AgiBot G1: draw the grippers this far [m] out along the flange; 0.084 covers "
+                 "the real OmniPicker's adapter (docs/FORMATS.md, Real-frame check)")
+      ->capture_default_str();
   app.add_option("--size", size, "mask size WxH (default: the calibration's image size)");
   app.add_option("--camera-name", o.dataset.camera_name,
                  "AgiBot camera name (intrinsic_<name>.npy, <name>_color.mp4)")

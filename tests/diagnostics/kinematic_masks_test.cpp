@@ -369,6 +369,35 @@ TEST(KinematicMasksReal, G1RealFirstFrameThroughTheHeadCamera) {
   const cv::Mat other =
       renderer.Render(poser.Q(actions.row(0).transpose().cast<double>(), down, 0), head);
   EXPECT_GT(cv::countNonZero(mask != other), 1000);
+
+  // The real OmniPicker sits 0.084 m further out than the URDF puts it (docs/FORMATS.md,
+  // "Real-frame check"): drawn there, the gripper links' pixels move, while the arm links above
+  // the flange stay where they were.
+  renderer.set_gripper_mount_offset(0.084);
+  const cv::Mat mounted = renderer.Render(q, head);
+  renderer.set_gripper_mount_offset(0.0);
+  const std::vector<int> gripper_links = [&] {
+    std::vector<int> ids;
+    for (const char* name : {"gripper_l_base_link", "gripper_r_base_link"}) {
+      for (int l : g1.Subtree(g1.LinkIndex(name))) ids.push_back(l + 1);
+    }
+    return ids;
+  }();
+  int gripper_moved = 0, arm_moved = 0;
+  for (int y = 0; y < mask.rows; ++y) {
+    for (int x = 0; x < mask.cols; ++x) {
+      const int a = mask.at<uint8_t>(y, x), b = mounted.at<uint8_t>(y, x);
+      if (a == b) continue;
+      const bool gripper =
+          std::find(gripper_links.begin(), gripper_links.end(), a) != gripper_links.end() ||
+          std::find(gripper_links.begin(), gripper_links.end(), b) != gripper_links.end();
+      ++(gripper ? gripper_moved : arm_moved);
+    }
+  }
+  EXPECT_GT(gripper_moved, 500);
+  // Pixels no gripper link covers before or after: only those the shifted gripper uncovers or
+  // hides, i.e. none where neither image shows a gripper.
+  EXPECT_EQ(arm_moved, 0);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include "common/error.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
+#include "geometry/ee_pose_ik.h"
 #include "geometry/robot_model.h"
 
 namespace idm {
@@ -284,6 +285,50 @@ TEST(InverseKinematics, RestPostureOfTheWrongSizeOrABadGainIsAnInputError) {
   options.null_space_gain = 0;
   EXPECT_THROW(SolveIk(model, model.LinkIndex("tool"), target, Eigen::Vector2d(0.1, 0.5), options),
                InputError);
+}
+
+// ShiftGripperMounts moves the gripper subtrees (and nothing else) along their base's z, and is
+// an error for a robot without the G1's gripper links.
+TEST(ShiftGripperMounts, MovesTheGripperSubtreesAlongTheirZ) {
+  UrdfLoadOptions lo;
+  lo.load_meshes = false;
+  const RobotModel model = LoadRobot("builtin", lo);
+  KinematicsData before(model);
+  ForwardKinematics(model, model.NeutralQ(), &before);
+  KinematicsData after = before;
+  const std::vector<std::string> moved = ShiftGripperMounts(model, 0.084, &after);
+  ASSERT_EQ(moved.size(), 2u);
+  std::vector<bool> in_gripper(model.links().size(), false);
+  for (const std::string& name : moved) {
+    const int base = model.LinkIndex(name);
+    const Eigen::Vector3d z = before.world_from_link[base].linear().col(2);
+    for (int l : model.Subtree(base)) {
+      in_gripper[l] = true;
+      const Eigen::Vector3d d =
+          after.world_from_link[l].translation() - before.world_from_link[l].translation();
+      EXPECT_NEAR((d - 0.084 * z).norm(), 0.0, 1e-12) << model.links()[l].name;
+      EXPECT_TRUE(after.world_from_link[l].linear().isApprox(before.world_from_link[l].linear()));
+    }
+  }
+  for (size_t l = 0; l < in_gripper.size(); ++l) {
+    if (!in_gripper[l]) {
+      EXPECT_TRUE(after.world_from_link[l].isApprox(before.world_from_link[l]))
+          << model.links()[l].name;
+    }
+  }
+  KinematicsData same = before;
+  EXPECT_TRUE(ShiftGripperMounts(model, 0.0, &same).empty());
+
+  const RobotModel arm = Parse(kTwoLink);
+  KinematicsData d(arm);
+  ForwardKinematics(arm, Eigen::VectorXd::Zero(arm.num_q()), &d);
+  try {
+    ShiftGripperMounts(arm, 0.084, &d, "--gripper-mount-offset");
+    FAIL() << "a robot without gripper links must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), "--gripper-mount-offset");
+    EXPECT_EQ(e.found(), "neither link");
+  }
 }
 
 }  // namespace
