@@ -14,7 +14,7 @@ namespace idm::cli {
 const std::vector<Command>& Commands() {
   static const std::vector<Command> table = {
       {"demo", "render the built-in robot from its head camera and report arm occupancy", RunDemo},
-      {"dataset", "summarise (info) or check (check) a dataset in the AgiBot World layout",
+      {"dataset", "summarise, check or list the rows of a dataset (AgiBot World, LeRobot)",
        RunDataset},
       {"synth", "generate the synthetic truncation benchmark (AgiBot World layout)", RunSynth},
       {"perturb",

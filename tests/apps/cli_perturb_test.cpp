@@ -22,16 +22,19 @@ TEST(CliPerturb, BadInput) {
   const std::string data = dir / "data";
   idm::EpisodeWriter(data).Write(idm::testing::MakeEpisode("7", "100"), idm::testing::MakeFrames(),
                                  idm::testing::MakeMasks());
-  CmdResult r = Idm("perturb --data " + data + " --out " + dir / "o" + " --kind sparkle --severity 0.5");
+  CmdResult r =
+      Idm("perturb --data " + data + " --out " + dir / "o" + " --kind sparkle --severity 0.5");
   EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_TRUE(Contains(r.out, "one of flicker, motion_blur, defocus, frame_drop, jpeg, warp, ghost"))
+  EXPECT_TRUE(
+      Contains(r.out, "one of flicker, motion_blur, defocus, frame_drop, jpeg, warp, ghost"))
       << r.out;
   EXPECT_TRUE(Contains(r.out, "sparkle")) << r.out;
   r = Idm("perturb --data " + data + " --out " + dir / "o" + " --kind warp --severity 1.5");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_TRUE(Contains(r.out, "a number in [0, 1]")) << r.out;
   fs::create_directories(dir / "nodata/images");
-  r = Idm("perturb --data " + dir / "nodata" + " --out " + dir / "o" + " --kind warp --severity 0.5");
+  r = Idm("perturb --data " + dir / "nodata" + " --out " + dir / "o" +
+          " --kind warp --severity 0.5");
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(Contains(r.out, "expected a dataset")) << r.out;
 }
