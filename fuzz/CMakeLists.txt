@@ -12,7 +12,8 @@ find_library(IDM_CONSOLE_BRIDGE_LIB console_bridge REQUIRED)
 set(C ${PROJECT_SOURCE_DIR}/common)
 set(G ${PROJECT_SOURCE_DIR}/geometry)
 add_library(idm_fuzz_geometry STATIC ${C}/error.cpp ${C}/io.cpp ${G}/mesh.cpp ${G}/mesh_simplify.cpp
-  ${G}/robot_model.cpp ${G}/urdf_loader.cpp ${G}/kinematics.cpp ${G}/camera.cpp)
+  ${G}/robot_model.cpp ${G}/urdf_loader.cpp ${G}/kinematics.cpp ${G}/camera.cpp
+  ${G}/action_layout.cpp)
 target_include_directories(idm_fuzz_geometry PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(idm_fuzz_geometry PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   spdlog::spdlog PRIVATE assimp::assimp urdfdom::urdfdom_model ${IDM_TINYXML_LIB}
