@@ -27,6 +27,7 @@
 #include "diagnostics/orient_report.h"
 #include "diagnostics/smoothness_report.h"
 #include "geometry/builtin_robot.h"
+#include "tests/support/input_error.h"
 #include "tests/support/temp_dir.h"
 
 namespace {
@@ -63,17 +64,7 @@ nlohmann::json ReadJson(const std::string& path) {
   return nlohmann::json::parse(in);
 }
 
-// Runs `f` and returns the InputError it throws (a failed expectation when it throws none).
-template <typename F>
-idm::InputError ErrorOf(F f) {
-  try {
-    f();
-  } catch (const idm::InputError& e) {
-    return e;
-  }
-  ADD_FAILURE() << "no InputError";
-  return idm::InputError("", "", "", "");
-}
+using idm::testing::ErrorOf;
 
 class Drivers : public ::testing::Test {
  protected:

@@ -23,6 +23,7 @@
 #include "diagnostics/kinematic_masks.h"
 #include "geometry/action_layout.h"
 #include "geometry/builtin_robot.h"
+#include "tests/support/input_error.h"
 #include "tests/support/temp_dir.h"
 
 namespace {
@@ -34,16 +35,7 @@ const fs::path kShared = IDM_SHARED_DIR;
 const fs::path kG1 = kShared / "robots/agibot_g1/agibot_g1/agibot_g1.urdf";
 const fs::path kProprio = kShared / "agibot_samples/soul667_DatasetTools/scripts/proprio_stats.h5";
 
-template <typename F>
-idm::InputError ErrorOf(F f) {
-  try {
-    f();
-  } catch (const idm::InputError& e) {
-    return e;
-  }
-  ADD_FAILURE() << "no InputError";
-  return idm::InputError("", "", "", "");
-}
+using idm::testing::ErrorOf;
 
 struct Agreement {
   double mean_iou = 0, min_iou = 1;  ///< robot pixels (non-zero), over frames with robot pixels
