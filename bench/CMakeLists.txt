@@ -27,10 +27,11 @@ add_executable(reproduce_results reproduce_results.cpp)
 target_link_libraries(reproduce_results PRIVATE idm::diagnostics idm::model_registry CLI11::CLI11)
 set_target_properties(reproduce_results PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
 if(IDM_BUILD_TESTS)
-  # Smoke test of the whole table pipeline (not of the numbers): tiny data, tiny models.
+  # The whole table pipeline (not its numbers): tiny data, tiny models, then every section of
+  # RESULTS.md with its floor row (bench/reproduce_quick_test.sh).
   add_test(NAME reproduce_tables_quick
-    COMMAND bash ${PROJECT_SOURCE_DIR}/bench/reproduce_tables.sh --quick --clean
-            --out ${CMAKE_CURRENT_BINARY_DIR}/reproduce_quick --idm $<TARGET_FILE:idm>
-            --writer $<TARGET_FILE:reproduce_results>)
+    COMMAND bash ${PROJECT_SOURCE_DIR}/bench/reproduce_quick_test.sh
+            ${CMAKE_CURRENT_BINARY_DIR}/reproduce_quick $<TARGET_FILE:idm>
+            $<TARGET_FILE:reproduce_results>)
   set_tests_properties(reproduce_tables_quick PROPERTIES LABELS bench TIMEOUT 900)
 endif()

@@ -23,6 +23,7 @@
 #include <iostream>
 #include <map>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -251,17 +252,30 @@ int main(int argc, char** argv) {
   app.add_option("--mode", mode, "full or quick")->check(CLI::IsMember({"full", "quick"}));
   app.add_option("--steps", steps, "training steps of every run (0: budget by --epochs)");
   app.add_option("--epochs", epochs, "training budget of every run in passes over the windows");
-  app.add_option("--out", out, "RESULTS.md to write")->required();
+  app.add_option("--out", out, "RESULTS.md to write (required unless --print-worst-kinds)");
   app.add_option("--figures", figures, "folder with the figure PNGs RESULTS.md links to");
   app.add_option("--notes", notes, "markdown appended as the discussion (hand-written)");
   app.add_option("--wall-s", wall_s, "wall time of the whole run [s]");
   app.add_option("--command", command, "the command that produced the folder");
+  int worst_kinds = 0;
+  app.add_option("--print-worst-kinds", worst_kinds,
+                 "print the N perturbation points (<kind>-s<largest severity>) that raise the "
+                 "distance most over s = 0 (diagnostics/robustness.h RankKindsByHarm), one per "
+                 "line, and exit (what the replay step of reproduce_tables.sh replays)");
   try {
     app.parse(argc, argv);
+    if (worst_kinds == 0 && out.empty()) throw CLI::RequiredError("--out");
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   try {
+    if (worst_kinds > 0) {
+      const std::vector<diagnostics::KindHarm> ranked = diagnostics::RankKindsByHarm(
+          diagnostics::LoadRobustness((fs::path(root) / "robustness" / "evals").string()));
+      for (size_t i = 0; i < ranked.size() && static_cast<int>(i) < worst_kinds; ++i)
+        std::cout << ranked[i].point() << "\n";
+      return 0;
+    }
     // Runs: runs/seed-S/MODEL.
     std::map<std::string, std::vector<Run>> runs;
     std::vector<std::string> incomplete;
@@ -859,6 +873,19 @@ int main(int argc, char** argv) {
       md << "| *ground truth (control)* | " << Num(rate(gt["all"]), 2) << " |";
       for (const std::string& t : templates) md << " " << Num(rate(gt["templates"][t]), 2) << " |";
       md << " " << Num(rate(gt["heavy_truncation"]), 2) << " | – |\n";
+      // The floor: the constant reference's eval predictions (the mean training pose) replayed.
+      const fs::path constant_replay = replay / kConstantDir / "summary.json";
+      if (fs::exists(constant_replay)) {
+        const json cr = ReadJson(constant_replay);
+        md << "| *constant (floor: the mean training pose)* | " << Num(rate(cr["all"]), 2) << " |";
+        for (const std::string& t : templates) {
+          md << " " << Num(cr["templates"].contains(t) ? rate(cr["templates"][t]) : std::nan(""), 2)
+             << " |";
+        }
+        md << " " << Num(rate(cr["heavy_truncation"]), 2) << " | "
+           << mm(cr["all"]["median_grasp_ee_error_mm_success"]) << " / "
+           << mm(cr["all"]["median_grasp_ee_error_mm_failure"]) << " |\n";
+      }
       for (const std::string& m : order) {
         std::vector<json> seeds;
         for (int seed = 0; seed < 10; ++seed) {
@@ -888,6 +915,53 @@ int main(int argc, char** argv) {
             "kinematics of the commanded trajectory), for the episodes that succeeded and those "
             "that failed. Simulated seconds per wall second of the GT replay (one worker): "
          << Num(gt.value("simulated_s_per_wall_s", 0.0), 2) << ".\n\n";
+      // Replays of the perturbed videos' predictions: REPLAY/perturbed/<point>/<model>/.
+      const fs::path perturbed = replay / "perturbed";
+      std::vector<std::string> ppoints;
+      if (fs::is_directory(perturbed)) {
+        for (const auto& d : fs::directory_iterator(perturbed))
+          if (d.is_directory()) ppoints.push_back(d.path().filename().string());
+        std::sort(ppoints.begin(), ppoints.end());
+      }
+      if (!ppoints.empty()) {
+        std::map<std::string, double> harm;  // point -> mean distance ratio over s = 0
+        for (const diagnostics::KindHarm& h : diagnostics::RankKindsByHarm(points))
+          harm[h.point()] = h.l1_ratio;
+        md << "**Replay of the perturbed videos' predictions** (the seed-0 runs' evals of the "
+              "robustness step on the perturbed eval split, replayed as above; the scene and the "
+              "ground truth are the clean episode's, since idm perturb leaves the labels "
+              "unchanged). The points are the kinds whose largest severity raises the distance "
+              "most over s = 0 (mean over the methods; `reproduce_results --print-worst-kinds`). "
+              "Cells: success rate over the eval episodes / median grasp EE error of the failed "
+              "episodes [mm].\n\n| method | clean |";
+        for (const std::string& pt : ppoints) {
+          md << " " << pt
+             << (harm.count(pt) ? " (distance ×" + Num(harm[pt], 2) + ")" : std::string()) << " |";
+        }
+        md << "\n|---|---|";
+        for (size_t i = 0; i < ppoints.size(); ++i) md << "---|";
+        md << "\n";
+        auto pcell = [&](const fs::path& f) {
+          if (!fs::exists(f)) return std::string("–");
+          const json j = ReadJson(f);
+          return Num(rate(j["all"]), 2) + " / " + mm(j["all"]["median_grasp_ee_error_mm_failure"]);
+        };
+        std::set<std::string> pmodels;
+        for (const std::string& pt : ppoints)
+          for (const auto& d : fs::directory_iterator(perturbed / pt))
+            if (fs::exists(d.path() / "summary.json")) pmodels.insert(d.path().filename().string());
+        std::vector<std::string> porder = kMethods;
+        porder.insert(porder.end(), kAblations.begin(), kAblations.end() - 1);
+        for (const std::string& m : porder) {
+          if (!pmodels.count(m)) continue;
+          md << "| " << Label(m) << " | " << pcell(replay / "seed-0" / m / "summary.json") << " |";
+          for (const std::string& pt : ppoints)
+            md << " " << pcell(perturbed / pt / m / "summary.json") << " |";
+          md << "\n";
+        }
+        md << "\nThe constant reference does not look at the frames: its replay is the same on "
+              "every perturbed video (its row in the table above).\n\n";
+      }
     }
     if (!notes.empty()) {
       std::ifstream in(notes);

@@ -17,9 +17,10 @@
 #   idm perturb  the eval split under each generated-video artifact at each severity (and at 0:
 #                decoded and re-encoded only), then idm eval of the seed-0 runs of
 #                --perturb-models on each: the robustness curves and tables (docs/PERTURB.md)
-#   idm replay   the eval episodes in MuJoCo: ground truth (the control) and every run's eval
-#                predictions replayed open-loop, task success per template (docs/REPLAY.md);
-#                env REPLAY_STEP=none skips it
+#   idm replay   the eval episodes in MuJoCo: ground truth (the control), the constant reference
+#                (the floor) and every run's eval predictions replayed open-loop, task success
+#                per template (docs/REPLAY.md); then the robustness evals on the perturbed videos
+#                of the --replay-perturbed kinds that hurt most; env REPLAY_STEP=none skips it
 #   reproduce_results  assembles RESULTS.md (bench/reproduce_results.cpp)
 #
 # Usage:
@@ -34,10 +35,11 @@
 #            resnet; seed 0 for all the others),
 #            --seed-models a,b,..., --idm PATH, --writer PATH, --results FILE, --build DIR,
 #            --clean (start over: removes OUT, only if this script wrote it),
-#            --perturb-models a,b,... (robustness step; full: stableidm,resnet,vidar; quick:
-#            stableidm; "none" skips the step), --perturb-kinds a,b,... (full: every kind of
-#            docs/PERTURB.md; quick: flicker,warp,frame_drop), --perturb-severities "s1 s2 ..."
-#            (full: 0.33 0.67 1; quick: 1)
+#            --perturb-models a,b,... (robustness step; full: all, every model of Table 1;
+#            quick: stableidm; "none" skips the step), --perturb-kinds a,b,... (full: every kind
+#            of docs/PERTURB.md; quick: flicker,warp,frame_drop), --perturb-severities "s1 s2 ..."
+#            (full: 0.33 0.67 1; quick: 1), --replay-perturbed N (the N most harmful kinds'
+#            perturbed videos replayed; full 2, quick 1, 0 = none)
 #
 # Every step resumes: a killed run continues where it stopped when started again with the same
 # arguments (idm synth/train/eval resume; geomerr/smooth/figures are skipped once their output exists).
@@ -76,7 +78,8 @@ while [[ $# -gt 0 ]]; do
     --perturb-models) PERTURB_MODELS=$2; shift ;;
     --perturb-kinds) PERTURB_KINDS=$2; shift ;;
     --perturb-severities) PERTURB_SEVERITIES=$2; shift ;;
-    -h|--help) sed -n 2,43p "$0"; exit 0 ;;
+    --replay-perturbed) REPLAY_PERTURBED=$2; shift ;;
+    -h|--help) sed -n 2,45p "$0"; exit 0 ;;
     *) echo "reproduce_tables.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -96,7 +99,8 @@ if [[ $QUICK == 1 ]]; then
   TRAIN=(--preset tiny --batch-size 2 --warmup 2 --checkpoint-every 1000 --log-every 4 --workers 1
          --threads 1 --device cpu)
   EVAL=(--workers 1 --threads 1 --device cpu)
-  GEOMERR=(--hausdorff-every 0)
+  # 2 cm voxels: the swept-volume IoU of a smoke test (2.5x faster than the default 1 cm).
+  GEOMERR=(--hausdorff-every 0 --voxel 0.02)
   PERTURB_MODELS=${PERTURB_MODELS:-stableidm}
   PERTURB_KINDS=${PERTURB_KINDS:-flicker,warp,frame_drop}
   PERTURB_SEVERITIES=${PERTURB_SEVERITIES:-1}
@@ -122,9 +126,13 @@ else
   TRAIN=(--preset cpu --batch-size 8 --warmup 50 --checkpoint-every 500 --log-every 10)
   EVAL=()
   GEOMERR=(--hausdorff-every 0)  # RESULTS.md reports EE errors and swept IoU, not Hausdorff
-  PERTURB_MODELS=${PERTURB_MODELS:-stableidm,resnet,vidar}
+  # Every model of Table 1 (resolved below from the registry): 22 perturbed datasets x 8 evals,
+  # about 70 min on the idle 2-core machine (AnyPos's eval alone is 90 s; docs/RESULTS.md).
+  PERTURB_MODELS=${PERTURB_MODELS:-all}
   PERTURB_SEVERITIES=${PERTURB_SEVERITIES:-0.33 0.67 1}
 fi
+REPLAY_PERTURBED=${REPLAY_PERTURBED:-$([[ $MODE == quick ]] && echo 1 || echo 2)}
+if ! [[ $REPLAY_PERTURBED =~ ^[0-9]+$ ]]; then echo "--replay-perturbed: expected a count, got '$REPLAY_PERTURBED'" >&2; exit 2; fi
 if [[ -n $STEPS ]] && ! [[ $STEPS =~ ^[1-9][0-9]*$ ]]; then echo "--steps: expected a positive integer, got '$STEPS'" >&2; exit 2; fi
 # The budget: --steps N when given, else EPOCHS passes over the training windows (window stride 4:
 # every frame is still supervised at each of the K window positions).
@@ -143,6 +151,7 @@ fi
 # Table 1's methods, in its order, from the model registry (libidm/models/model_registry.h).
 mapfile -t MODELS < <("$IDM" models --table1)
 ((${#MODELS[@]})) || { echo "reproduce_tables.sh: '$IDM models --table1' listed no models" >&2; exit 1; }
+if [[ $PERTURB_MODELS == all ]]; then PERTURB_MODELS=$(IFS=,; echo "${MODELS[*]}"); fi
 if [[ $CLEAN == 1 && -d $OUT ]]; then
   if [[ ! -f $OUT/.reproduce_tables ]]; then
     echo "--clean: $OUT was not written by reproduce_tables.sh (no .reproduce_tables marker); not removing it" >&2
@@ -297,21 +306,42 @@ if [[ $PERTURB_MODELS != none ]]; then
   done
 fi
 
-# Task success in open-loop replay (docs/REPLAY.md): the ground-truth trajectories (the control)
-# and every run's eval predictions replayed in MuJoCo (idm replay resumes per episode; a finished
-# folder is skipped once its summary.json exists). REPLAY/ground_truth/ and REPLAY/seed-N/<model>/
-# are what reproduce_results reads; env REPLAY_STEP=none skips the step.
+# Task success in open-loop replay (docs/REPLAY.md): the ground-truth trajectories (the control),
+# the constant reference's predictions (the floor) and every run's eval predictions replayed in
+# MuJoCo (idm replay resumes per episode; a finished folder is skipped once its summary.json
+# exists). Then the perturbed videos: the --replay-perturbed kinds that hurt most (the largest
+# distance at their largest severity over s = 0, reproduce_results --print-worst-kinds), each
+# robustness eval of --perturb-models on them replayed. REPLAY/ground_truth/,
+# REPLAY/reference/constant/, REPLAY/seed-N/<model>/ and REPLAY/perturbed/<point>/<model>/ are
+# what reproduce_results reads; env REPLAY_STEP=none skips the step.
 REPLAY=$OUT/replay
 if [[ ${REPLAY_STEP:-on} != none ]]; then
   if [[ ! -f $REPLAY/ground_truth/summary.json ]]; then
     log "replay ground truth"
     timed replay ground_truth "$IDM" replay --data "$DATA" --ground-truth --out "$REPLAY/ground_truth"
   fi
+  if [[ ! -f $REPLAY/reference/constant/summary.json ]]; then
+    log "replay reference constant"
+    timed replay reference/constant "$IDM" replay --data "$DATA" --run "$OUT/reference/constant/eval-masks" \
+      --out "$REPLAY/reference/constant"
+  fi
   for r in "${RUNS[@]}"; do
     if [[ -f $REPLAY/$r/summary.json ]]; then continue; fi
     log "replay $r"
     timed replay "$r" "$IDM" replay --data "$DATA" --run "$OUT/runs/$r/eval-masks" --out "$REPLAY/$r"
   done
+  if [[ $PERTURB_MODELS != none && $REPLAY_PERTURBED -gt 0 ]]; then
+    mapfile -t WORST < <("$WRITER" --root "$OUT" --print-worst-kinds "$REPLAY_PERTURBED")
+    for point in "${WORST[@]}"; do
+      for m in "${P_MODELS[@]}"; do
+        dst=$REPLAY/perturbed/$point/$m
+        if [[ -f $dst/summary.json ]]; then continue; fi
+        log "replay seed-0/$m on $point"
+        timed replay "perturbed/$point/$m" "$IDM" replay --data "$ROBUST/data/$point" \
+          --run "$ROBUST/evals/$point/$m" --out "$dst"
+      done
+    done
+  fi
 fi
 
 T_END=$(date +%s)

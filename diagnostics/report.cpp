@@ -339,6 +339,55 @@ std::string ImageKind(int rendered, int outlined, const std::string& fallback_re
 
 }  // namespace
 
+viz::ReportReplay ReadReplaySummary(const std::string& replay_dir) {
+  const std::string path = (fs::path(replay_dir) / "summary.json").string();
+  if (!fs::is_regular_file(path)) {
+    ThrowInputError(path, "summary.json", "an idm replay output folder", "missing");
+  }
+  const nlohmann::json j = ReadJsonFile(path);
+  auto object = [&](const nlohmann::json& parent, const std::string& key,
+                    const std::string& field) -> const nlohmann::json& {
+    if (!parent.is_object() || !parent.contains(key) || !parent[key].is_object())
+      ThrowInputError(path, field, "an object", "missing or not an object");
+    return parent[key];
+  };
+  auto count = [&](const nlohmann::json& c, const std::string& field) {
+    viz::ReportReplayCount n;
+    for (const char* k : {"episodes", "successes"}) {
+      if (!c.contains(k) || !c[k].is_number_integer() || c[k].get<int64_t>() < 0)
+        ThrowInputError(path, field + "." + k, "a non-negative integer", "missing or other");
+    }
+    n.episodes = c["episodes"].get<int>();
+    n.successes = c["successes"].get<int>();
+    if (n.successes > n.episodes)
+      ThrowInputError(path, field + ".successes", "at most " + field + ".episodes",
+                      std::to_string(n.successes));
+    return n;
+  };
+  auto mm = [&](const nlohmann::json& c, const std::string& key, const std::string& field) {
+    if (!c.contains(key) || c[key].is_null()) return std::nan("");
+    if (!c[key].is_number()) ThrowInputError(path, field + "." + key, "a number or null", "other");
+    return c[key].get<double>();
+  };
+  viz::ReportReplay r;
+  r.source = replay_dir;
+  if (!j.contains("trajectory") || !j["trajectory"].is_string())
+    ThrowInputError(path, "trajectory", "\"ground truth\" or \"predictions\"", "missing");
+  r.control = j["trajectory"] == "ground truth";
+  r.name = r.control ? "ground truth (control)" : j.value("model", std::string());
+  if (r.name.empty()) r.name = fs::path(replay_dir).filename().string();
+  const nlohmann::json& all = object(j, "all", "all");
+  r.all = count(all, "all");
+  r.heavy = count(object(j, "heavy_truncation", "heavy_truncation"), "heavy_truncation");
+  r.grasp_error_success_mm = mm(all, "median_grasp_ee_error_mm_success", "all");
+  r.grasp_error_failure_mm = mm(all, "median_grasp_ee_error_mm_failure", "all");
+  const nlohmann::json& templates = object(j, "templates", "templates");
+  for (auto it = templates.begin(); it != templates.end(); ++it) {
+    r.templates.push_back({it.key(), count(it.value(), "templates." + it.key())});
+  }
+  return r;
+}
+
 ReportResult MakeReport(const ReportOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   if (o.evals.empty()) ThrowInputError("", "--eval", "at least one idm eval output folder", "none");
@@ -360,6 +409,30 @@ ReportResult MakeReport(const ReportOptions& o) {
       page_of[episodes[i]] = pages.back();
     }
     input.episodes = true;
+  }
+  for (const std::string& dir : o.replays) {
+    viz::ReportReplay r = ReadReplaySummary(dir);
+    const nlohmann::json j = ReadJsonFile((fs::path(dir) / "summary.json").string());
+    std::error_code ec;
+    auto same = [&](const std::string& a, const std::string& b) {
+      return !a.empty() && !b.empty() && fs::equivalent(a, b, ec);
+    };
+    const std::string pred = j.value("predictions", std::string());
+    for (const Method& m : methods) {
+      if (!r.control && same(pred, m.pred_path)) r.name = m.name;
+    }
+    const std::string data = j.value("data", std::string());
+    if (!same(data, o.data)) {
+      input.notes.push_back("replay " + dir + " was replayed on " + data +
+                            ", not on this report's dataset");
+    }
+    input.replays.push_back(std::move(r));
+  }
+  // Two replays of one name (e.g. one model's seeds): told apart by their folders.
+  std::map<std::string, int> replay_names;
+  for (const viz::ReportReplay& r : input.replays) ++replay_names[r.name];
+  for (viz::ReportReplay& r : input.replays) {
+    if (replay_names[r.name] > 1) r.name += " [" + r.source + "]";
   }
   if (!o.flags.empty()) {
     input.flags = viz::ReadReportFlags(o.flags);
@@ -484,6 +557,7 @@ ReportResult MakeReport(const ReportOptions& o) {
     result.three = v.three;
   }
   result.flags = static_cast<int>(input.flags.size());
+  result.replays = static_cast<int>(input.replays.size());
   result.methods = static_cast<int>(methods.size());
   result.cases = total;
   result.figures = static_cast<int>(input.figures.size());

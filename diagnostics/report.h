@@ -14,6 +14,7 @@
 #include "datasets/formats/episode.h"
 #include "diagnostics/job_progress.h"
 #include "geometry/robot_model.h"
+#include "viz/html_report.h"
 
 namespace idm::diagnostics {
 
@@ -42,6 +43,9 @@ struct ReportOptions {
   bool episode_videos = true;  ///< the overlay video of each episode page (WebM VP8)
   bool three = true;           ///< the 3D view (three.js from libjs-three, the robot's meshes)
   int video_min_height = 256;  ///< the episode videos' height: the smallest N x frame >= this
+  /// `idm replay` output folders (summary.json; docs/REPLAY.md): the task-success table on
+  /// index.html, the ground-truth replay as the control row. Empty = no such table.
+  std::vector<std::string> replays;
   /// A flags file exported by the episode pages (viz/report_viewer.h ReadReportFlags), listed
   /// on index.html; "" = none.
   std::string flags;
@@ -56,11 +60,18 @@ struct ReportResult {
   int figures = 0;          ///< figures copied from options.figures
   int episodes = 0;         ///< episode pages written
   int flags = 0;            ///< flags read from options.flags
+  int replays = 0;          ///< rows of the task-success table (options.replays)
   int64_t video_bytes = 0;  ///< the episode videos together
   bool three = false;       ///< the episode pages have the 3D view
   double seconds = 0;
   std::string index_html;  ///< absolute path of out/index.html
 };
+
+/// One `idm replay` folder as the report shows it: DIR/summary.json's totals, templates,
+/// heavy-truncation episodes and grasp EE errors. The name: "ground truth (control)" for a
+/// --ground-truth replay, else the summary's model. Throws InputError naming summary.json and
+/// the field when it is missing or malformed.
+viz::ReportReplay ReadReplaySummary(const std::string& replay_dir);
 
 /// Writes the report into options.out, as `idm report`: reads every eval folder (predictions
 /// checked against the dataset: InputError naming the predictions file; metrics.json checked
@@ -71,8 +82,10 @@ struct ReportResult {
 /// path that leaves FIGDIR or a missing file) and writes index.html, cases.html, report.css,
 /// report.js and cases/*.png (viz::WriteHtmlReport), then, with options.episodes, the episode
 /// pages, their videos and the episode index (report_episodes.h WriteEpisodeViewer), each file
-/// atomically. A bad flags file (options.flags) is an InputError naming it and the field, before
-/// the lock. Nothing is written when an input is refused before the lock.
+/// atomically. A bad flags file (options.flags) or replay folder (options.replays) is an
+/// InputError naming it and the field, before the lock. A replay of predictions that are one of
+/// the --eval folders' is named as that method; one replayed on another dataset gets a note.
+/// Nothing is written when an input is refused before the lock.
 ReportResult MakeReport(const ReportOptions& options);
 
 }  // namespace idm::diagnostics

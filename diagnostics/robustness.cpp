@@ -277,4 +277,36 @@ std::string RobustnessTables(const std::vector<RobustnessPoint>& points,
   return md.str();
 }
 
+std::string KindHarm::point() const { return kind + "-s" + Fmt("%g", severity); }
+
+std::vector<KindHarm> RankKindsByHarm(const std::vector<RobustnessPoint>& points) {
+  std::vector<KindHarm> out;
+  for (const std::string& kind : Kinds(points)) {
+    double top = 0;
+    for (const RobustnessPoint& p : points) {
+      if (p.kind == kind) top = std::max(top, p.severity);
+    }
+    KindHarm h;
+    h.kind = kind;
+    h.severity = top;
+    double sum = 0;
+    for (const std::string& m : Methods(points, {})) {
+      const RobustnessPoint *base = nullptr, *hit = nullptr;
+      for (const RobustnessPoint* p : Curve(points, m, kind)) {
+        if (p->kind.empty()) base = p;
+        if (p->kind == kind && p->severity == top) hit = p;
+      }
+      if (base == nullptr || hit == nullptr || !(base->metrics.all.l1 > 0)) continue;
+      sum += hit->metrics.all.l1 / base->metrics.all.l1;
+      ++h.methods;
+    }
+    if (h.methods == 0) continue;
+    h.l1_ratio = sum / h.methods;
+    out.push_back(h);
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const KindHarm& a, const KindHarm& b) { return a.l1_ratio > b.l1_ratio; });
+  return out;
+}
+
 }  // namespace idm::diagnostics

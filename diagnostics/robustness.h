@@ -53,4 +53,19 @@ std::string RobustnessTables(const std::vector<RobustnessPoint>& points,
                              const std::vector<std::pair<std::string, std::string>>& labels = {},
                              const std::vector<std::string>& methods = {});
 
+/// How much one kind hurts: at its largest severity, the distance (mean L1 per frame, all eval
+/// frames) over the shared severity-0 distance, averaged over the methods that have both points.
+struct KindHarm {
+  std::string kind;
+  double severity = 0;        ///< the kind's largest severity among those points
+  double l1_ratio = 0;        ///< mean over methods of l1(kind, severity) / l1(s = 0)
+  int methods = 0;            ///< methods averaged
+  std::string point() const;  ///< the point's folder name, "<kind>-s<severity>" (%g)
+};
+
+/// Every kind with at least one method at severity 0 and at a positive severity, the most
+/// harmful (largest l1_ratio) first; ties by kind name. This is how bench/reproduce_tables.sh
+/// picks the kinds whose perturbed videos it replays in physics.
+std::vector<KindHarm> RankKindsByHarm(const std::vector<RobustnessPoint>& points);
+
 }  // namespace idm::diagnostics

@@ -1,6 +1,7 @@
 // The static HTML report (viz/html_report.h, docs/REPORT.md).
 #include "viz/html_report.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -409,6 +410,84 @@ const std::vector<std::pair<std::string, std::string>>& ReportSubsetColumns() {
 
 namespace {
 
+// "0.83 (50/60)"; "–" without episodes. data-v: the rate (-1 without episodes).
+std::string ReplayCell(const ReportReplayCount& n) {
+  if (n.episodes == 0) return "<td class=\"num\" data-v=\"-1\">&ndash;</td>";
+  const double rate = static_cast<double>(n.successes) / n.episodes;
+  return "<td class=\"num\" data-v=\"" + HtmlEscape(Fixed(rate, 6)) + "\">" +
+         HtmlEscape(Fixed(rate, 2)) + " <span class=\"note\">(" + std::to_string(n.successes) +
+         "/" + std::to_string(n.episodes) + ")</span></td>";
+}
+
+std::string MmCell(double mm) {
+  if (!std::isfinite(mm)) return "<td class=\"num\" data-v=\"-1\">&ndash;</td>";
+  return "<td class=\"num\" data-v=\"" + HtmlEscape(Fixed(mm, 3)) + "\">" +
+         HtmlEscape(Fixed(mm, 0)) + "</td>";
+}
+
+// index.html's task-success table: a row per replay (the control first), a column per template
+// any replay has (those whose control success is below 90 % marked with a dagger).
+std::string ReplayTableHtml(const std::vector<ReportReplay>& replays) {
+  std::vector<std::string> templates;
+  for (const ReportReplay& r : replays) {
+    for (const auto& t : r.templates) {
+      if (std::find(templates.begin(), templates.end(), t.first) == templates.end())
+        templates.push_back(t.first);
+    }
+  }
+  std::sort(templates.begin(), templates.end());
+  const ReportReplay* control = nullptr;
+  for (const ReportReplay& r : replays) {
+    if (r.control && control == nullptr) control = &r;
+  }
+  auto count = [](const ReportReplay& r, const std::string& t) {
+    for (const auto& x : r.templates) {
+      if (x.first == t) return x.second;
+    }
+    return ReportReplayCount{};
+  };
+  std::ostringstream h;
+  h << "<h2>Task success in open-loop replay</h2>\n<p class=\"note\">Each trajectory replayed "
+       "open-loop in MuJoCo on the episode's scene, success judged by the template's own goal "
+       "(idm replay, docs/REPLAY.md). Cells: success rate (successes/episodes); heavy: episodes "
+       "with at least half of their frames heavily truncated; grasp EE error: the median "
+       "distance between the predicted and the ground-truth gripper centre at the plan's grasp "
+       "frames [mm], over the episodes that succeeded / failed.";
+  if (control != nullptr) {
+    h << " The ground-truth replay is the control; &dagger;: a template where the control "
+         "itself succeeds on less than 90 % of the episodes (the simulation of its plan, not a "
+         "model, limits it).";
+  } else {
+    h << " No ground-truth replay given (idm replay --ground-truth): there is no control row.";
+  }
+  h << "</p>\n<div class=\"table-wrap\"><table class=\"sortable-table\" id=\"replay-table\">\n"
+       "<thead><tr><th data-col=\"0\">replay</th><th data-col=\"1\">all</th>";
+  int col = 2;
+  for (const std::string& t : templates) {
+    const ReportReplayCount c = control ? count(*control, t) : ReportReplayCount{};
+    const bool weak = c.episodes > 0 && c.successes < 0.9 * c.episodes;
+    h << "<th data-col=\"" << col++ << "\">" << HtmlEscape(t) << (weak ? " &dagger;" : "")
+      << "</th>";
+  }
+  h << "<th data-col=\"" << col << "\">heavy</th><th data-col=\"" << col + 1
+    << "\">grasp EE error, success</th><th data-col=\"" << col + 2
+    << "\">grasp EE error, failure</th></tr></thead>\n<tbody>\n";
+  std::vector<const ReportReplay*> rows;
+  if (control != nullptr) rows.push_back(control);
+  for (const ReportReplay& r : replays) {
+    if (&r != control) rows.push_back(&r);
+  }
+  for (const ReportReplay* r : rows) {
+    h << "<tr class=\"replay-row" << (r->control ? " control" : "") << "\"><td title=\""
+      << HtmlEscape(r->source) << "\">" << HtmlEscape(r->name) << "</td>" << ReplayCell(r->all);
+    for (const std::string& t : templates) h << ReplayCell(count(*r, t));
+    h << ReplayCell(r->heavy) << MmCell(r->grasp_error_success_mm)
+      << MmCell(r->grasp_error_failure_mm) << "</tr>\n";
+  }
+  h << "</tbody></table></div>\n";
+  return h.str();
+}
+
 std::string IndexHtml(const ReportInput& in) {
   std::ostringstream h;
   h << PageHead(in.title + " - summary", in.episodes);
@@ -461,6 +540,7 @@ std::string IndexHtml(const ReportInput& in) {
     h << "</tr>\n";
   }
   h << "</tbody></table></div>\n";
+  if (!in.replays.empty()) h << ReplayTableHtml(in.replays);
   if (in.episodes) {
     h << "<p>Every evaluated episode has a page with the overlay video, trajectories, occupancy, "
          "DFA weights and a 3D view: <a href=\"episodes.html\">episode index</a>.</p>\n";

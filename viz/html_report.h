@@ -14,6 +14,7 @@
 // turns predictions, metrics and episodes into a ReportInput.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -86,6 +87,25 @@ struct ReportFlag {
   std::string page;     ///< the episode's page when the report has it, else ""
 };
 
+/// Successes out of episodes.
+struct ReportReplayCount {
+  int successes = 0, episodes = 0;
+};
+
+/// One `idm replay` folder (sim/replay.h, docs/REPLAY.md): the task success of a trajectory
+/// replayed open-loop in MuJoCo, a row of index.html's "Task success" table.
+struct ReportReplay {
+  std::string name;              ///< shown in the table
+  std::string source;            ///< the replay folder
+  bool control = false;          ///< the ground-truth replay (the first row; templates whose
+                                 ///< control success is below 90 % are marked)
+  ReportReplayCount all, heavy;  ///< heavy: the replay's heavy-truncation episodes
+  std::vector<std::pair<std::string, ReportReplayCount>> templates;  ///< by template name
+  /// Medians of the predicted vs ground-truth gripper-centre distance at the grasp frames, over
+  /// the episodes that succeeded / failed [mm]; NaN when there were none.
+  double grasp_error_success_mm = std::nan(""), grasp_error_failure_mm = std::nan("");
+};
+
 struct ReportInput {
   std::string title = "IDM failure cases";
   std::string dataset;                    ///< dataset root, shown on the pages
@@ -102,7 +122,10 @@ struct ReportInput {
   /// Episode pages were written (report_viewer.h): the pages link to episodes.html.
   bool episodes = false;
   std::vector<ReportFlag> flags;  ///< from `idm report --flags FILE`, listed on index.html
-  std::string flags_source;       ///< that FILE ("" = none given)
+  /// From `idm report --replay DIR`: the "Task success in open-loop replay" table of index.html
+  /// (the control first); empty = no such section.
+  std::vector<ReportReplay> replays;
+  std::string flags_source;  ///< that FILE ("" = none given)
 };
 
 /// &, <, >, " and ' as entities.

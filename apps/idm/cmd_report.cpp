@@ -61,6 +61,9 @@ int RunReport(int argc, char** argv) {
                  "episode videos: the smallest N x the frame height >= this [px]")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
+  app.add_option("--replay", o.replays,
+                 "idm replay output folder (summary.json): a row of the task-success table; "
+                 "repeat per replay, the --ground-truth replay is the control row");
   app.add_option("--flags", o.flags,
                  "flags file exported by the episode pages (idm-report-flags.json), listed on "
                  "the summary page");
@@ -82,6 +85,7 @@ int RunReport(int argc, char** argv) {
               << " figures, " << r.episodes << " episode pages (" << (r.three ? "with" : "without")
               << " 3D view, videos " << r.video_bytes / 1000 << " kB)";
     if (!o.flags.empty()) std::cout << ", " << r.flags << " flags";
+    if (!o.replays.empty()) std::cout << ", " << r.replays << " replays";
     std::cout << " in " << r.seconds << " s\n  open " << r.index_html << "\n";
     return kExitOk;
   });

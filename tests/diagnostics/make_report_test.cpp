@@ -158,5 +158,102 @@ TEST(MakeReport, BadInputIsAnInputErrorNamingTheFile) {
   EXPECT_FALSE(fs::exists(tmp / "out/cases.html"));
 }
 
+/// A summary.json as idm replay writes it (sim/replay_driver.cpp), with the fields the report
+/// reads.
+nlohmann::json ReplaySummaryJson(bool control, const std::string& model, const std::string& pred,
+                                 const std::string& data, int ok, int n, int push_ok) {
+  nlohmann::json push = {{"episodes", 2}, {"successes", push_ok}};
+  nlohmann::json reach = {{"episodes", n - 2}, {"successes", ok - push_ok}};
+  return {
+      {"trajectory", control ? "ground truth" : "predictions"},
+      {"model", model},
+      {"predictions", pred},
+      {"data", data},
+      {"all",
+       {{"episodes", n},
+        {"successes", ok},
+        {"median_grasp_ee_error_mm_success", control ? nlohmann::json() : nlohmann::json(12.4)},
+        {"median_grasp_ee_error_mm_failure", control ? nlohmann::json() : nlohmann::json(48.6)}}},
+      {"heavy_truncation", {{"episodes", 1}, {"successes", 0}}},
+      {"templates", {{"push", push}, {"reach_far", reach}}}};
+}
+
+TEST(MakeReport, ReplayTableHasTheControlFirstAndNamesTheEvalsMethod) {
+  const testing::SynthEval& d = SharedSynthEval();
+  TempDir tmp("make_report_replay");
+  const std::string model_dir = tmp / "replay_model", gt_dir = tmp / "replay_gt",
+                    other_dir = tmp / "replay_other";
+  for (const std::string& dir : {model_dir, gt_dir, other_dir}) fs::create_directories(dir);
+  WriteJsonFile(
+      model_dir + "/summary.json",
+      ReplaySummaryJson(false, "some_model", d.eval_dir + "/predictions.h5", d.root, 1, 5, 1));
+  WriteJsonFile(gt_dir + "/summary.json",
+                ReplaySummaryJson(true, "ground_truth", "", d.root, 4, 5, 1));  // push 1/2: dagger
+  WriteJsonFile(other_dir + "/summary.json",
+                ReplaySummaryJson(false, "constant", "/elsewhere/predictions.h5",
+                                  "/another/dataset", 0, 5, 0));
+  diagnostics::ReportOptions o = Options(tmp / "out");
+  o.episodes = false;
+  o.worst = 1;
+  o.worst_light = 0;
+  o.replays = {model_dir, gt_dir, other_dir};
+  const diagnostics::ReportResult r = diagnostics::MakeReport(o);
+  EXPECT_EQ(r.replays, 3);
+  std::ifstream in(tmp / "out/index.html");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string html = ss.str();
+  const size_t table = html.find("<table class=\"sortable-table\" id=\"replay-table\">");
+  ASSERT_NE(table, std::string::npos) << html;
+  // Header: a column per template, push marked (control 1/2 < 90 %), reach_far not (3/3).
+  EXPECT_NE(
+      html.find("<th data-col=\"2\">push &dagger;</th><th data-col=\"3\">reach_far</th>", table),
+      std::string::npos);
+  // The control row first, then the others in the given order.
+  const size_t gt_row = html.find("<tr class=\"replay-row control\"><td title=\"" + gt_dir +
+                                  "\">ground truth (control)</td><td class=\"num\" "
+                                  "data-v=\"0.800000\">0.80 <span class=\"note\">(4/5)</span>");
+  ASSERT_NE(gt_row, std::string::npos) << html.substr(table, 3000);
+  EXPECT_GT(gt_row, table);
+  // The model's replay of the report's eval folder takes that method's name in the metrics table.
+  const std::string method_cell = "<tr class=\"method-row\"><td title=\"" + d.eval_dir + "\">";
+  const size_t mc = html.find(method_cell);
+  ASSERT_NE(mc, std::string::npos);
+  const std::string method_name =
+      html.substr(mc + method_cell.size(), html.find("</td>", mc) - mc - method_cell.size());
+  const size_t model_row = html.find("<tr class=\"replay-row\"><td title=\"" + model_dir + "\">" +
+                                     method_name + "</td>");
+  EXPECT_NE(model_row, std::string::npos) << method_name;
+  EXPECT_GT(model_row, gt_row);
+  EXPECT_NE(
+      html.find("data-v=\"12.400\">12</td><td class=\"num\" data-v=\"48.600\">49</td>", model_row),
+      std::string::npos);
+  // The other dataset's replay keeps its model's name and gets a note.
+  EXPECT_GT(html.find("<td title=\"" + other_dir + "\">constant</td>"), model_row);
+  EXPECT_NE(html.find("replay " + other_dir + " was replayed on /another/dataset"),
+            std::string::npos);
+}
+
+TEST(MakeReport, BadReplaySummaryIsAnInputErrorNamingTheField) {
+  TempDir tmp("make_report_bad_replay");
+  const std::string dir = tmp / "replay";
+  fs::create_directories(dir);
+  diagnostics::ReportOptions o = Options(tmp / "out");
+  o.replays = {dir};
+  std::string msg = InputErrorOf([&] { diagnostics::MakeReport(o); });
+  EXPECT_NE(msg.find(dir + "/summary.json"), std::string::npos) << msg;
+  nlohmann::json j = ReplaySummaryJson(false, "m", "", "", 1, 5, 1);
+  j["all"]["successes"] = 9;  // more than the episodes
+  WriteJsonFile(dir + "/summary.json", j);
+  msg = InputErrorOf([&] { diagnostics::MakeReport(o); });
+  EXPECT_NE(msg.find(dir + "/summary.json: all.successes"), std::string::npos) << msg;
+  j = ReplaySummaryJson(false, "m", "", "", 1, 5, 1);
+  j["templates"]["push"].erase("episodes");
+  WriteJsonFile(dir + "/summary.json", j);
+  msg = InputErrorOf([&] { diagnostics::MakeReport(o); });
+  EXPECT_NE(msg.find("templates.push.episodes"), std::string::npos) << msg;
+  EXPECT_FALSE(fs::exists(tmp / "out"));  // refused before anything is written
+}
+
 }  // namespace
 }  // namespace idm

@@ -89,7 +89,37 @@ TEST(Robustness, LoadsTheLayoutAndBuildsCurvesAndTables) {
   }
 }
 
+TEST(Robustness, RanksKindsByTheirHarmAtTheLargestSeverity) {
+  std::vector<RobustnessPoint> points;
+  auto add = [&](const std::string& method, const std::string& kind, double sev, double l1) {
+    RobustnessPoint p;
+    p.method = method;
+    p.kind = kind;
+    p.severity = sev;
+    p.metrics = Metrics(0.1, l1);
+    points.push_back(p);
+  };
+  add("a", "", 0, 1.0);
+  add("b", "", 0, 2.0);
+  add("a", "blur", 0.5, 5.0);  // not the largest severity of blur: ignored
+  add("a", "blur", 1, 1.2);
+  add("b", "blur", 1, 2.8);    // ratios 1.2 and 1.4: mean 1.3
+  add("a", "warp", 0.7, 2.0);  // 2.0 from a alone (b has no warp point)
+  add("c", "jpeg", 1, 9.0);    // c has no s = 0 point: jpeg cannot be ranked
+  const std::vector<KindHarm> ranked = RankKindsByHarm(points);
+  ASSERT_EQ(ranked.size(), 2u);
+  EXPECT_EQ(ranked[0].kind, "warp");
+  EXPECT_DOUBLE_EQ(ranked[0].l1_ratio, 2.0);
+  EXPECT_EQ(ranked[0].methods, 1);
+  EXPECT_EQ(ranked[0].point(), "warp-s0.7");
+  EXPECT_EQ(ranked[1].kind, "blur");
+  EXPECT_NEAR(ranked[1].l1_ratio, 1.3, 1e-12);
+  EXPECT_EQ(ranked[1].methods, 2);
+  EXPECT_EQ(ranked[1].point(), "blur-s1");
+}
+
 TEST(Robustness, NothingToShow) {
+  EXPECT_TRUE(RankKindsByHarm({}).empty());
   EXPECT_TRUE(LoadRobustness("/nonexistent/robustness").empty());
   const Figure fig = RobustnessFigure({}, std::nullopt);
   EXPECT_FALSE(fig.made());

@@ -15,6 +15,7 @@
 #include "datasets/formats/episode_source.h"
 #include "datasets/formats/predictions.h"
 #include "datasets/synth/synth.h"
+#include "diagnostics/report.h"
 #include "geometry/builtin_robot.h"
 #include "sim/replay.h"
 #include "tests/support/temp_dir.h"
@@ -251,6 +252,15 @@ TEST(Replay, DriverWritesAndResumes) {
   EXPECT_EQ(b.replayed, 0);
   EXPECT_EQ(b.skipped, 1);
   EXPECT_EQ(b.json["all"]["successes"], 1);
+  // What idm report --replay reads of it (diagnostics/report.h): the same counts.
+  const viz::ReportReplay shown = diagnostics::ReadReplaySummary(o.out);
+  EXPECT_TRUE(shown.control);
+  EXPECT_EQ(shown.all.episodes, 1);
+  EXPECT_EQ(shown.all.successes, 1);
+  ASSERT_EQ(shown.templates.size(), 1u);
+  EXPECT_EQ(shown.templates[0].first, ReadJsonFile(ep).at("template").get<std::string>());
+  EXPECT_EQ(shown.templates[0].second.successes, 1);
+  EXPECT_EQ(shown.heavy.episodes, b.json["heavy_truncation"]["episodes"].get<int>());
   // Other settings into the same folder: refused, naming what differs.
   o.settings.friction_robot = 0.1;
   try {
