@@ -9,12 +9,19 @@
 //    body joints: kp per ReplaySettings, force limited by the URDF effort; each gripper finger
 //    its own servo, mimic fingers included) with ideal gravity / Coriolis compensation of the
 //    robot's own links (qfrc_applied = qfrc_bias of the robot's dofs; the weight of a held
-//    object is not compensated). Robot links do not collide with each other.
+//    object is not compensated). Robot links do not collide with each other, nor with the
+//    table and fixtures. A task object collides with the robot's body and with the arms the plan
+//    lets handle it (an attach event or a gripper key naming it; both arms when none does): the
+//    plans are kinematic and move the other arm through placed objects. An object the robot
+//    already penetrates at the start ignores the robot until it no longer does.
 //  * the table (a static slab at the episode's table height and extent), the task objects of the
 //    plan (synth.json "plan": blocks, bar, boxes, sponge as free bodies; the drawer on a slide
 //    joint inside a static cabinet; the tray and markers static), gravity, contacts with
 //    elliptic friction cones and the noslip solver. Distractors are left out (they never take
-//    part in a task and the synthetic arms may pass through them).
+//    part in a task and the synthetic arms may pass through them). MuJoCo 2.2's box-box
+//    collision is guarded: contacts deeper than the smaller box's smallest half-size (bogus,
+//    metre-deep contacts it returns for some resting boxes) are dropped and counted
+//    (measurement "dropped_box_contacts").
 //  * the commanded trajectory: row t of the 16-dim action (left 7 joints, gripper, right 7,
 //    gripper; state convention: the configuration at frame t) is the servo target at t / fps,
 //    linearly interpolated in between; after the last frame the last row is held for
@@ -81,6 +88,10 @@ struct ReplaySettings {
   /// at its current relative pose, until the command opens by `grasp_release_open` (or below
   /// grasp_min_closed). false: friction grasps only.
   bool grasp_weld = true;
+  /// [m] an object the robot's collision geometry penetrates deeper than this at the start
+  /// (kinematic plans: a finger may start inside a block) ignores the robot's contacts until the
+  /// penetration is gone (checked at every frame); the count is measurement "start_overlaps".
+  double overlap_tolerance = 0.001;
   double grasp_min_closed = 0.1;
   double grasp_release_open = 0.08;
   // Goal tolerances.

@@ -5,10 +5,12 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <iomanip>
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -33,11 +35,40 @@ std::mutex& CompilerMutex() {
 // MuJoCo's default error handler exits the process; ours throws, so a library call never exits.
 void ThrowMujocoError(const char* msg) { throw std::runtime_error(std::string("MuJoCo: ") + msg); }
 void IgnoreMujocoWarning(const char*) {}
+// MuJoCo 2.2's box-box collision (mjCOLLISIONFUNC[box][box]) now and then returns contacts a
+// metre deep between a box resting flat on another (seen: a block on the table slab, dist
+// -0.82 and -1.18 m, which shot the block away at 5 m/s). A box cannot be penetrated deeper
+// than its own half thickness without passing through it, so the guard drops box-box contacts
+// deeper than the smaller of the two boxes' smallest half-sizes and counts them per thread
+// (each episode runs on one thread: ReplayEpisode reports its count).
+mjfCollision g_box_box = nullptr;
+thread_local int g_dropped_box_contacts = 0;
+int GuardedBoxBox(const mjModel* m, const mjData* d, mjContact* con, int g1, int g2,
+                  mjtNum margin) {
+  const int n = g_box_box(m, d, con, g1, g2, margin);
+  auto half = [&](int g) {
+    return std::min({m->geom_size[3 * g], m->geom_size[3 * g + 1], m->geom_size[3 * g + 2]});
+  };
+  const double deepest = std::min(half(g1), half(g2));
+  int kept = 0;
+  for (int i = 0; i < n; ++i) {
+    if (-con[i].dist > deepest) {
+      ++g_dropped_box_contacts;
+      continue;
+    }
+    if (kept != i) con[kept] = con[i];
+    ++kept;
+  }
+  return kept;
+}
+
 void InstallHandlers() {
   static std::once_flag once;
   std::call_once(once, [] {
     mju_user_error = ThrowMujocoError;
     mju_user_warning = IgnoreMujocoWarning;
+    g_box_box = mjCOLLISIONFUNC[mjGEOM_BOX][mjGEOM_BOX];
+    mjCOLLISIONFUNC[mjGEOM_BOX][mjGEOM_BOX] = GuardedBoxBox;
   });
 }
 
@@ -320,6 +351,7 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
   r.template_name = plan.template_name;
   r.frames = T;
   const ModelPtr m = CompileXml(SceneXml(robot, plan, s), plan.source);
+  g_dropped_box_contacts = 0;
   const DataPtr d(mj_makeData(m.get()));
   const int steps = std::max(1, static_cast<int>(std::lround(1.0 / plan.fps / m->opt.timestep)));
 
@@ -355,15 +387,115 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
     return out;
   };
 
+  // Which robot geoms meet which objects. Robot geoms compile with contype 2 (kRobotBit); those
+  // on an arm's chain (below one of its 7 joints) get that arm's bit instead. A task object
+  // collides with the robot's body and with the arms the plan lets handle it (an attach event
+  // or a gripper key naming it): synth's plans are kinematic and move the other arm with no
+  // regard for the objects (it may sweep through a placed block), so that arm passes through
+  // it, as in the plan. Objects no arm handles collide with both arms.
+  constexpr int kRobotBit = 2, kArmBit[2] = {4, 8}, kAllRobot = 2 | 4 | 8;
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (!(m->geom_contype[g] & kRobotBit)) continue;
+    for (int side = 0; side < 2; ++side) {
+      const std::vector<std::string>& arm = side == 0 ? layout.left.joints : layout.right.joints;
+      for (int b = m->geom_bodyid[g]; b > 0; b = m->body_parentid[b]) {
+        bool on_arm = false;
+        for (int k = 0; k < m->body_jntnum[b]; ++k) {
+          const char* name = mj_id2name(m.get(), mjOBJ_JOINT, m->body_jntadr[b] + k);
+          on_arm = on_arm || (name && std::find(arm.begin(), arm.end(), name) != arm.end());
+        }
+        if (on_arm) {
+          m->geom_contype[g] = kArmBit[side];
+          break;
+        }
+      }
+    }
+  }
+  std::vector<int> object_affinity(plan.objects.size(), 1 | kAllRobot);
+  {
+    std::vector<std::array<bool, 2>> handled(plan.objects.size(), {false, false});
+    for (const PlanAttach& a : plan.attach) {
+      if (a.object >= 0 && a.object < static_cast<int>(handled.size()))
+        handled[a.object][a.arm] = true;
+    }
+    for (int side = 0; side < 2; ++side) {
+      for (const PlanGripperKey& k : plan.gripper[side]) {
+        if (k.object >= 0 && k.object < static_cast<int>(handled.size()))
+          handled[k.object][side] = true;
+      }
+    }
+    for (size_t o = 0; o < handled.size(); ++o) {
+      if (handled[o][0] != handled[o][1])
+        object_affinity[o] = 1 | kRobotBit | kArmBit[handled[o][0] ? 0 : 1];
+    }
+  }
+
   // Initial state: the ground truth's first configuration, objects at their plan poses.
   const std::vector<double> q0 = joint_targets(gt.row(0).transpose(), false);
   for (size_t i = 0; i < servos.size(); ++i) d->qpos[qadr[i]] = q0[i];
   mj_forward(m.get(), d.get());
 
+  std::function<void()> record_state;  // set once the grasp state exists (below)
   std::vector<int> object_body(plan.objects.size());
   for (size_t i = 0; i < plan.objects.size(); ++i) {
     object_body[i] = mj_name2id(m.get(), mjOBJ_BODY, ("object_" + std::to_string(i)).c_str());
   }
+  // Start overlaps: synth's plans are kinematic, so the robot's collision geometry may start
+  // inside a task object (a finger resting in a block); the contact solver would shoot the
+  // object away. Such an object ignores the robot (its geoms' conaffinity loses the robot's bit)
+  // until the robot no longer penetrates it, checked at every frame.
+  std::vector<uint8_t> ghost(plan.objects.size(), 0);
+  auto robot_penetration = [&](size_t o) {  // deepest robot-object penetration [m], >= 0
+    double deepest = 0;
+    for (int c = 0; c < d->ncon; ++c) {
+      const mjContact& con = d->contact[c];
+      const int b1 = m->geom_bodyid[con.geom1], b2 = m->geom_bodyid[con.geom2];
+      const bool robot1 = (m->geom_contype[con.geom1] & kAllRobot) != 0,
+                 robot2 = (m->geom_contype[con.geom2] & kAllRobot) != 0;
+      if ((b1 == object_body[o] && robot2) || (b2 == object_body[o] && robot1))
+        deepest = std::max(deepest, -con.dist);
+    }
+    return deepest;
+  };
+  // Only the object's geoms that meet the robot at all (class "object", conaffinity with the
+  // robot's bit as compiled; markers meet nothing) are changed.
+  const std::vector<int> compiled_affinity(m->geom_conaffinity, m->geom_conaffinity + m->ngeom);
+  auto set_ghost = [&](size_t o, bool on) {
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (m->geom_bodyid[g] == object_body[o] && (compiled_affinity[g] & kRobotBit))
+        m->geom_conaffinity[g] = on ? (object_affinity[o] & ~kAllRobot) : object_affinity[o];
+    }
+    ghost[o] = on;
+  };
+  for (size_t o = 0; o < plan.objects.size(); ++o) {
+    if (object_body[o] >= 0) set_ghost(o, false);
+  }
+  mj_forward(m.get(), d.get());
+  int start_overlaps = 0;
+  for (size_t o = 0; o < plan.objects.size(); ++o) {
+    if (object_body[o] >= 0 && robot_penetration(o) > s.overlap_tolerance) {
+      set_ghost(o, true);
+      ++start_overlaps;
+    }
+  }
+  // Once per frame: a ghost whose robot penetration is gone collides with the robot again.
+  auto update_ghosts = [&] {
+    bool any = false;
+    for (size_t o = 0; o < ghost.size(); ++o) {
+      if (ghost[o]) set_ghost(o, false), any = true;
+    }
+    if (!any) return;
+    mj_forward(m.get(), d.get());
+    bool still = false;
+    for (size_t o = 0; o < ghost.size(); ++o) {
+      if (object_body[o] >= 0 && robot_penetration(o) > s.overlap_tolerance) {
+        set_ghost(o, true);
+        still = true;
+      }
+    }
+    if (still) mj_forward(m.get(), d.get());
+  };
+  if (start_overlaps > 0) mj_forward(m.get(), d.get());
   const int drawer_joint = mj_name2id(m.get(), mjOBJ_JOINT, "drawer_slide");
   const std::array<int, 2> end = internal::CenterLinks(model, layout);
   KinematicsData kin(model);
@@ -393,6 +525,7 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
                                      : Eigen::Vector3d::Zero());
     }
     if (drawer_joint >= 0) sim.drawer_open.push_back(-d->qpos[m->jnt_qposadr[drawer_joint]]);
+    if (record_state) record_state();
   };
   // Grasp welds: weld[side][object] equality id (-1 none); fingers' bodies per side.
   std::array<std::vector<int>, 2> weld;
@@ -414,6 +547,37 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
   }
   double command_closed[2] = {0, 0};
   int grasp_events = 0;
+  // Per recorded row, for the trace: the welds per side (object indices), the finger joint
+  // positions per side [m] and the objects the robot touches.
+  std::vector<nlohmann::json> row_state;
+  record_state = [&] {
+    nlohmann::json welds = nlohmann::json::array(), fingers = nlohmann::json::array();
+    for (int side = 0; side < 2; ++side) {
+      nlohmann::json w = nlohmann::json::array(), f = nlohmann::json::array();
+      for (size_t o = 0; o < plan.objects.size(); ++o) {
+        if (weld[side][o] >= 0 && m->eq_active[weld[side][o]]) w.push_back(o);
+      }
+      for (size_t i = 0; i < servos.size(); ++i) {
+        if (servos[i].gripper_side == side) f.push_back(d->qpos[qadr[i]]);
+      }
+      welds.push_back(w);
+      fingers.push_back(f);
+    }
+    std::set<size_t> touched;
+    for (int k = 0; k < d->ncon; ++k) {
+      const mjContact& con = d->contact[k];
+      for (size_t o = 0; o < plan.objects.size(); ++o) {
+        const int b1 = m->geom_bodyid[con.geom1], b2 = m->geom_bodyid[con.geom2];
+        if ((b1 == object_body[o] && (m->geom_contype[con.geom2] & kAllRobot)) ||
+            (b2 == object_body[o] && (m->geom_contype[con.geom1] & kAllRobot)))
+          touched.insert(o);
+      }
+    }
+    row_state.push_back({{"welds", welds},
+                         {"fingers", fingers},
+                         {"robot_touches", std::vector<size_t>(touched.begin(), touched.end())},
+                         {"command_closed", {command_closed[0], command_closed[1]}}});
+  };
   // Activates a weld when both fingers of a side touch one free object from opposite sides
   // (contact normals pointing against each other) while the gripper is commanded to close at
   // least `grasp_min_closed`; releases it when the command opens by `grasp_release_open` below
@@ -495,6 +659,7 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
   for (int t = 0; t < T; ++t) {
     record();
     if (t + 1 == T) break;
+    update_ghosts();
     for (int k = 0; k < steps; ++k) {
       const double a = static_cast<double>(k + 1) / steps;
       for (int side = 0; side < 2; ++side) {
@@ -512,6 +677,8 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
   record();
   r.simulated_s = d->time;
   r.measurement["grasp_welds"] = grasp_events;
+  r.measurement["start_overlaps"] = start_overlaps;
+  r.measurement["dropped_box_contacts"] = g_dropped_box_contacts;
   for (int w = 0; w < mjNWARNING; ++w) {
     if (d->warning[w].number > 0 &&
         (w == mjWARN_BADQACC || w == mjWARN_BADQPOS || w == mjWARN_BADQVEL)) {
@@ -530,6 +697,7 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
       j["objects_sim"].push_back(v3(sim.object[o][row].translation()));
       j["objects_plan"].push_back(v3(planned.object[o][row].translation()));
     }
+    if (row < row_state.size()) j.update(row_state[row]);
     r.trace.push_back(j);
   }
 

@@ -117,6 +117,7 @@ json ReplaySettings::ToJson() const {
           {"gripper_squeeze", gripper_squeeze},
           {"settle_s", settle_s},
           {"grasp_weld", grasp_weld},
+          {"overlap_tolerance", overlap_tolerance},
           {"grasp_min_closed", grasp_min_closed},
           {"grasp_release_open", grasp_release_open},
           {"place_tolerance", place_tolerance},

@@ -28,6 +28,9 @@ int RunReplay(int argc, char** argv) {
   app.add_option("--predictions", o.predictions, "predictions file (idm eval / annotate)");
   app.add_flag("--ground-truth", o.ground_truth, "replay the ground-truth trajectory (control)");
   app.add_option("--episode", o.episode, "one episode: EPISODE or TASK/EPISODE");
+  app.add_flag("--trace", o.trace,
+               "also write episodes/<task>_<episode>.trace.json: per frame the simulated and "
+               "planned gripper centres and object positions");
   app.add_option("--split", o.split, "split to replay (\"\" = all)")->capture_default_str();
   app.add_option("--robot", o.robot, "builtin or a URDF path")->capture_default_str();
   app.add_option("--workers", o.workers, "episodes replayed in parallel")

@@ -69,12 +69,14 @@ EpisodeReplay Replay(const EpisodeRef& ref, const Eigen::MatrixXd& cmd) {
   return ReplayEpisode(*d.robot, ReadScenePlan(d.SynthJson(ref)), d.Gt(ref), cmd, ReplaySettings{});
 }
 
-// The templates whose ground-truth replay succeeded on every episode of the default benchmark's
-// eval split (6 each, docs/RESULTS.md) and of this test's seed-3 dataset (docs/REPLAY.md): their
-// ground truth must keep succeeding. The others (below 90 % on the eval split, or bimanual_lift:
-// 6/6 there, 1/2 on seed 3) are replayed too and must not crash; most of them succeed.
-const std::set<std::string> kKeptTemplates = {"drawer_pull", "pick_place_right", "push",
-                                              "reach_far"};
+// The templates whose ground-truth replay succeeds on at least 90 % of the default benchmark's
+// eval split (docs/REPLAY.md "Ground-truth control") and on this test's seed-3 dataset: their
+// ground truth must keep succeeding. bimanual_lift (6/6 on the eval split) fails on seed 3 (the
+// two IK grasps pull against each other), handover and wipe are below 90 % on the eval split;
+// they are replayed too and must not crash, and 9 of the 10 episodes succeed.
+const std::set<std::string> kKeptTemplates = {"bimanual_tray",    "drawer_pull", "pick_place_left",
+                                              "pick_place_right", "push",        "reach_far",
+                                              "reach_high"};
 
 TEST(Replay, GroundTruthReachesTheKeptTemplatesGoals) {
   const Data& d = Shared();
@@ -93,7 +95,7 @@ TEST(Replay, GroundTruthReachesTheKeptTemplatesGoals) {
     if (!std::isnan(e.grasp_ee_error_mm)) EXPECT_NEAR(e.grasp_ee_error_mm, 0.0, 1e-6);
   }
   EXPECT_EQ(n.size(), 10u);
-  EXPECT_GE(ok, 8) << "ground-truth successes of 10";
+  EXPECT_GE(ok, 9) << "ground-truth successes of 10";
 }
 
 // Arm joints 0.3 rad off: no grasp lands, no push or reach succeeds.
