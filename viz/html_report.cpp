@@ -14,6 +14,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "viz/report_viewer_js.h"
 
 namespace idm::viz {
 namespace {
@@ -65,26 +66,8 @@ constexpr const char* kJs =
 // through textContent or setAttribute, never innerHTML.
 (function () {
   'use strict';
-  var SVGNS = 'http://www.w3.org/2000/svg';
   var DEFAULTS = {occ: 'all', task: '', episode: '', method: '', sort: 'rank', dir: 'asc'};
-
-  function el(tag, cls, text) {
-    var e = document.createElement(tag);
-    if (cls) e.className = cls;
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
-  function svg(tag, attrs, text) {
-    var e = document.createElementNS(SVGNS, tag);
-    for (var k in attrs) {
-      if (Object.prototype.hasOwnProperty.call(attrs, k)) e.setAttribute(k, String(attrs[k]));
-    }
-    if (text !== undefined) e.textContent = String(text);
-    return e;
-  }
-  function fmt(v, d) {
-    return (typeof v === 'number' && isFinite(v)) ? v.toFixed(d) : 'n/a';
-  }
+  var el = window.IdmDom.el, svg = window.IdmDom.svg, fmt = window.IdmDom.fmt;
 
   // Generic sortable static tables (index.html): click a header; cells sort by data-v when
   // present (numbers), else by text.
@@ -580,7 +563,8 @@ std::string IndexHtml(const ReportInput& in) {
     }
     h << "</figcaption></figure>\n";
   }
-  h << "</body>\n</html>\n";
+  // report.js makes the summary's tables sortable (it builds nothing else on this page).
+  h << "<script src=\"dom.js\"></script>\n<script src=\"report.js\"></script>\n</body>\n</html>\n";
   return h.str();
 }
 
@@ -615,7 +599,7 @@ std::string CasesHtml(const ReportInput& in) {
   h << "<th>trajectory</th></tr></thead>\n<tbody id=\"cases-body\"></tbody>\n</table></div>\n";
   h << "<script type=\"application/json\" id=\"report-data\">"
     << ScriptSafeJson(ReportCasesJson(in)) << "</script>\n";
-  h << "<script src=\"report.js\"></script>\n</body>\n</html>\n";
+  h << "<script src=\"dom.js\"></script>\n<script src=\"report.js\"></script>\n</body>\n</html>\n";
   return h.str();
 }
 
@@ -733,6 +717,7 @@ void WriteHtmlReport(const ReportInput& input, const std::string& out_dir) {
     }
   }
   WriteFileAtomic(SafeJoin(out_dir, "report.css", out_dir, "report.css"), kCss);
+  WriteFileAtomic(SafeJoin(out_dir, "dom.js", out_dir, "dom.js"), report_js::kDomJs);
   WriteFileAtomic(SafeJoin(out_dir, "report.js", out_dir, "report.js"), kJs);
   WriteFileAtomic(SafeJoin(out_dir, "cases.html", out_dir, "cases.html"), CasesHtml(input));
   WriteFileAtomic(SafeJoin(out_dir, "index.html", out_dir, "index.html"), IndexHtml(input));

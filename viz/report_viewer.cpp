@@ -217,7 +217,7 @@ void WriteEpisodePage(const ReportInput& in, const EpisodeView& v, const std::st
   h << "<h2>Trajectories per dimension</h2>\n<div id=\"trajectories\"></div>\n";
   h << "<script type=\"application/json\" id=\"episode-data\">"
     << ScriptSafeJson(EpisodeJson(in, v, prev, next, three)) << "</script>\n";
-  h << "<script src=\"../flags.js\"></script>\n";
+  h << "<script src=\"../dom.js\"></script>\n<script src=\"../flags.js\"></script>\n";
   if (three) {
     h << "<script src=\"../three.min.js\"></script>\n";
     if (fs::exists(fs::path(out_dir) / "OrbitControls.js")) {
@@ -277,7 +277,7 @@ void WriteEpisodeIndex(const ReportInput& in, const std::vector<EpisodeIndexRow>
        "<a id=\"flags-export\" href=\"#\">export flags</a>\n";
   h << "<script type=\"application/json\" id=\"episodes-data\">"
     << ScriptSafeJson(EpisodeIndexJson(in, rows)) << "</script>\n";
-  h << "<script src=\"flags.js\"></script>\n<script "
+  h << "<script src=\"dom.js\"></script>\n<script src=\"flags.js\"></script>\n<script "
        "src=\"episodes.js\"></script>\n</body>\n</html>\n";
   WriteFileAtomic(SafeJoin(out_dir, "episodes.html", out_dir, "episodes.html"), h.str());
 }
@@ -325,6 +325,7 @@ bool CopyThreeJs(const std::string& three_dir, const std::string& out_dir) {
 }
 
 void WriteViewerScripts(const std::string& out_dir) {
+  WriteFileAtomic(SafeJoin(out_dir, "dom.js", out_dir, "dom.js"), report_js::kDomJs);
   WriteFileAtomic(SafeJoin(out_dir, "flags.js", out_dir, "flags.js"), report_js::kFlagsJs);
   WriteFileAtomic(SafeJoin(out_dir, "viewer.js", out_dir, "viewer.js"), report_js::kViewerJs);
   WriteFileAtomic(SafeJoin(out_dir, "episodes.js", out_dir, "episodes.js"), report_js::kEpisodesJs);

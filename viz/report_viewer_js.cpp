@@ -5,6 +5,31 @@
 
 namespace idm::viz::report_js {
 
+const char* const kDomJs =
+    R"JS(// idm report: DOM helpers shared by every page's script (shipped; no external resources).
+// Data strings go into the DOM through textContent or setAttribute only, never innerHTML.
+(function () {
+  'use strict';
+  var SVGNS = 'http://www.w3.org/2000/svg';
+  function el(tag, cls, text) {
+    var e = document.createElement(tag);
+    if (cls) e.className = cls;
+    if (text !== undefined && text !== null) e.textContent = String(text);
+    return e;
+  }
+  function svg(tag, attrs, text) {
+    var e = document.createElementNS(SVGNS, tag);
+    for (var k in attrs) {
+      if (Object.prototype.hasOwnProperty.call(attrs, k)) e.setAttribute(k, String(attrs[k]));
+    }
+    if (text !== undefined) e.textContent = String(text);
+    return e;
+  }
+  function fmt(v, d) { return (typeof v === 'number' && isFinite(v)) ? v.toFixed(d) : 'n/a'; }
+  window.IdmDom = {el: el, svg: svg, fmt: fmt, SVGNS: SVGNS};
+})();
+)JS";
+
 // Flags: window.IdmFlags over localStorage["idm-report-flags:" + key], a JSON array of
 // {task, episode, frame (integer or null), note, created}. The export link is a Blob download of
 // {"format": "idm-report-flags", "version": 1, "report": title, "flags": [...]}, the file
@@ -65,22 +90,8 @@ const char* const kViewerJs =
     R"JS(// idm report: episode page (shipped script; three.js from the report folder when present).
 (function () {
   'use strict';
-  var SVGNS = 'http://www.w3.org/2000/svg';
-  function el(tag, cls, text) {
-    var e = document.createElement(tag);
-    if (cls) e.className = cls;
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
-  function svg(tag, attrs, text) {
-    var e = document.createElementNS(SVGNS, tag);
-    for (var k in attrs) {
-      if (Object.prototype.hasOwnProperty.call(attrs, k)) e.setAttribute(k, String(attrs[k]));
-    }
-    if (text !== undefined) e.textContent = String(text);
-    return e;
-  }
-  function fmt(v, d) { return (typeof v === 'number' && isFinite(v)) ? v.toFixed(d) : 'n/a'; }
+  var SVGNS = window.IdmDom.SVGNS, el = window.IdmDom.el, svg = window.IdmDom.svg,
+      fmt = window.IdmDom.fmt;
   function f32(b64) {
     if (!b64) return null;
     var bin = atob(b64), n = bin.length, u8 = new Uint8Array(n);
@@ -570,13 +581,7 @@ const char* const kEpisodesJs =
 (function () {
   'use strict';
   var DEFAULTS = {task: '', method: '', occ: 'all', min: '', sort: 'l1', dir: 'desc'};
-  function el(tag, cls, text) {
-    var e = document.createElement(tag);
-    if (cls) e.className = cls;
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
-  function fmt(v, d) { return (typeof v === 'number' && isFinite(v)) ? v.toFixed(d) : 'n/a'; }
+  var el = window.IdmDom.el, fmt = window.IdmDom.fmt;
   var data = JSON.parse(document.getElementById('episodes-data').textContent);
   var rows = data.rows, methods = data.methods, state = {};
   function parseHash() {

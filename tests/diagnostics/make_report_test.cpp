@@ -87,7 +87,7 @@ TEST(MakeReport, WritesThePagesAndTheWorstCasesWithOverlays) {
 
   const std::vector<std::string> files = FilesUnder(out.path());
   const std::set<std::string> have(files.begin(), files.end());
-  for (const char* f : {"index.html", "cases.html", "report.css", "report.js"}) {
+  for (const char* f : {"index.html", "cases.html", "report.css", "dom.js", "report.js"}) {
     EXPECT_TRUE(have.count(f)) << f;
   }
   int images = 0;

@@ -209,8 +209,8 @@ std::vector<double> ReportEndToEnd::heavy_l1_[2], ReportEndToEnd::light_l1_[2];
 
 TEST_F(ReportEndToEnd, WritesPagesImagesAndFigures) {
   ASSERT_EQ(run_.code, 0) << run_.out;
-  for (const char* f : {"index.html", "cases.html", "report.css", "report.js", "figures/teaser.png",
-                        "figures/teaser.gp"}) {
+  for (const char* f : {"index.html", "cases.html", "report.css", "dom.js", "report.js",
+                        "figures/teaser.png", "figures/teaser.gp"}) {
     EXPECT_TRUE(fs::is_regular_file(report_ + "/" + f)) << f;
   }
   // 2 methods x (4 heavy + 2 light) cases, each with an image and a mask.
@@ -255,10 +255,11 @@ TEST_F(ReportEndToEnd, WritesPagesImagesAndFigures) {
   std::set<std::string> tasks;
   for (const auto& c : blob["cases"]) tasks.insert(c["task"].get<std::string>());
   EXPECT_TRUE(tasks.count(kHostileTask));
-  EXPECT_EQ(Count(cases, "<script"), 2);  // the blob and report.js, nothing injected
+  EXPECT_EQ(Count(cases, "<script"), 3);  // dom.js, the blob and report.js, nothing injected
   EXPECT_NE(cases.find("rendered with viz/overlay.h"), std::string::npos) << run_.out;
   // No network: nothing refers to another host.
-  for (const std::string& page : {index, cases, idm::testing::FileBytes(report_ + "/report.js")}) {
+  for (const std::string& page : {index, cases, idm::testing::FileBytes(report_ + "/report.js"),
+                                  idm::testing::FileBytes(report_ + "/dom.js")}) {
     EXPECT_EQ(page.find("http://"), page.find("http://www.w3.org/2000/svg"));
     EXPECT_EQ(page.find("https://"), std::string::npos);
   }
@@ -325,11 +326,17 @@ TEST_F(ReportEndToEnd, ChromiumShowsEscapedRowsFiltersAndScreenshot) {
   EXPECT_EQ(dom.find("<img src=x"), std::string::npos);
   EXPECT_EQ(dom.find("onerror=\""), std::string::npos);
   EXPECT_NE(dom.find("&lt;/script&gt;&lt;script&gt;alert(2)&lt;/script&gt;"), std::string::npos);
-  EXPECT_EQ(Count(dom, "<script"), 2);
+  EXPECT_EQ(Count(dom, "<script"), 3);  // dom.js, the data blob, report.js
   EXPECT_NE(dom.find("7&lt;!--x"), std::string::npos);
   // DFA bars and trajectory snippets are there.
   EXPECT_GE(Count(dom, "<svg"), 12 * 2);
   EXPECT_GE(Count(dom, "<polyline"), 12 * 2);
+
+  // The summary page runs report.js too: the metrics table's headers become sortable.
+  const std::string index =
+      DumpDom("file://" + fs::absolute(report_ + "/index.html").string(), profile);
+  EXPECT_NE(index.find("id=\"metrics-table\""), std::string::npos);
+  EXPECT_GE(Count(index, "class=\"sortable\""), 1) << index.substr(0, 3000);
 
   // Filters from the URL hash.
   std::vector<Row> light = Rows(DumpDom(url + "#occ=light", profile));

@@ -255,9 +255,9 @@ TEST(ReportViewerUnit, ReadsFlagsAndNamesTheBadField) {
 TEST_F(ReportViewer, WritesPagesVideosAndData) {
   ASSERT_EQ(run_.code, 0) << run_.out;
   EXPECT_NE(run_.out.find("2 episode pages"), std::string::npos) << run_.out;
-  for (const char* f :
-       {"episodes.html", "episodes/327-648642.html", "episodes/episode-00002.html", "viewer.js",
-        "episodes.js", "flags.js", "videos/327-648642.webm", "videos/episode-00002.webm"}) {
+  for (const char* f : {"episodes.html", "episodes/327-648642.html", "episodes/episode-00002.html",
+                        "viewer.js", "episodes.js", "flags.js", "dom.js", "videos/327-648642.webm",
+                        "videos/episode-00002.webm"}) {
     EXPECT_TRUE(fs::is_regular_file(report_ + "/" + f)) << f;
   }
   // One video frame per dataset frame, at the overlay's size (2 x 64 x 48 -> >= 256 high: 6x).
