@@ -1,8 +1,11 @@
 // idm demo: option parsing; the orchestration (robot view, synth, pretrain, train, eval) is
 // libidm/demo/demo.h RunDemo, with `idm figures` and `idm report` run as its last two stages.
+#include <filesystem>
 #include <iostream>
 #include <map>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -13,6 +16,8 @@
 #include "libidm/demo/demo.h"
 
 namespace idm::cli {
+
+namespace fs = std::filesystem;
 namespace {
 
 // Runs another command of the table (figures, report) with `args`; true when it succeeded.
@@ -70,10 +75,24 @@ int RunDemo(int argc, char** argv) {
                        const std::string& data, const std::string& figures) {
       return RunCommand("figures", {"--eval", eval, constant, "--data", data, "--out", figures});
     };
+    hooks.replay = [](const std::string& data, const std::string& eval, const std::string& out) {
+      // A finished replay folder is kept (idm replay would resume it episode by episode).
+      if (fs::exists(fs::path(out) / "summary.json")) return true;
+      std::vector<std::string> args = {"--data", data, "--out", out};
+      if (eval.empty()) {
+        args.push_back("--ground-truth");
+      } else {
+        args.insert(args.end(), {"--run", eval});
+      }
+      return RunCommand("replay", args);
+    };
     hooks.report = [](const std::string& eval, const std::string& constant, const std::string& data,
-                      const std::string& figures, const std::string& report) {
-      return RunCommand("report", {"--eval", eval, "--eval", constant, "--data", data, "--figures",
-                                   figures, "--out", report});
+                      const std::string& figures, const std::vector<std::string>& replays,
+                      const std::string& report) {
+      std::vector<std::string> args = {"--eval", eval,        "--eval", constant, "--data",
+                                       data,     "--figures", figures,  "--out",  report};
+      for (const std::string& r : replays) args.insert(args.end(), {"--replay", r});
+      return RunCommand("report", args);
     };
     // One bar per long part (stderr), made at its first report and ended at its last.
     std::map<std::string, std::unique_ptr<LazyProgress>> bars;

@@ -108,7 +108,7 @@ void RunDemo(const DemoOptions& options, const DemoHooks& hooks, std::ostream& l
       if (hooks.progress) hooks.progress(label, unit, done, total);
     };
   };
-  const int n = o.render_only ? 1 : 7;
+  const int n = o.render_only ? 1 : 8;
   const auto stage = [&](int i, const std::string& what) {
     log << "\n[" << i << "/" << n << "] " << what << std::endl;
   };
@@ -211,8 +211,23 @@ void RunDemo(const DemoOptions& options, const DemoHooks& hooks, std::ostream& l
   if (hooks.figures && !hooks.figures(eval, constant, data, figures)) {
     ThrowInputError("idm demo", "figures", "idm figures to succeed", "a failure (see above)");
   }
-  stage(7, "HTML failure-case report");
-  if (hooks.report && !hooks.report(eval, constant, data, figures, report)) {
+  stage(7, "open-loop replay in MuJoCo: task success of the ground truth (the control), " +
+               o.model + " and the constant predictor");
+  std::vector<std::string> replays;
+  if (hooks.replay) {
+    const fs::path dir = fs::path(o.out) / "replay";
+    for (const auto& [name, source] : std::vector<std::pair<std::string, std::string>>{
+             {"ground_truth", ""}, {"model", eval}, {"constant", constant}}) {
+      replays.push_back((dir / name).string());
+      if (!hooks.replay(data, source, replays.back())) {
+        ThrowInputError("idm demo", "replay", "idm replay to succeed", "a failure (see above)");
+      }
+    }
+  } else {
+    log << "skipped (no replay hook)\n";
+  }
+  stage(8, "HTML failure-case report");
+  if (hooks.report && !hooks.report(eval, constant, data, figures, replays, report)) {
     ThrowInputError("idm demo", "report", "idm report to succeed", "a failure (see above)");
   }
 

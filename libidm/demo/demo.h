@@ -7,8 +7,12 @@
 //   3 idm pretrain of the encoder on arm-part segmentation of its train split -> OUT/encoder
 //   4 idm train of `model` from the cached features of the frozen encoder -> OUT/run
 //   5 idm eval on the eval split (OUT/eval) beside the constant predictor (OUT/eval_constant)
-//   6 figures (OUT/figures) and 7 the HTML failure-case report (OUT/report): the caller's hooks
-//     (the CLI runs `idm figures` and `idm report`)
+//   6 figures (OUT/figures)
+//   7 open-loop replay in MuJoCo of the ground truth (the control), the trained model's and the
+//     constant predictor's eval predictions: task success per template (OUT/replay/{ground_truth,
+//     model,constant})
+//   8 the HTML failure-case report (OUT/report) with the task-success table
+// Stages 6-8 are the caller's hooks (the CLI runs `idm figures`, `idm replay` and `idm report`).
 // Every stage resumes: a rerun after a kill continues where it stopped.
 #pragma once
 
@@ -16,6 +20,7 @@
 #include <functional>
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 #include "geometry/truncation.h"
 
@@ -43,9 +48,16 @@ struct DemoHooks {
   std::function<bool(const std::string& eval, const std::string& constant, const std::string& data,
                      const std::string& figures)>
       figures;
-  /// Stage 7: the HTML report of the two evaluations with the figures into `report`.
+  /// Stage 7: replays into `out` the trajectory of the predictions in the eval folder `eval`, or
+  /// the ground truth when `eval` is empty; false = failed (the demo throws). Empty: no stage 7
+  /// (and no task-success table).
+  std::function<bool(const std::string& data, const std::string& eval, const std::string& out)>
+      replay;
+  /// Stage 8: the HTML report of the two evaluations with the figures and the replay folders
+  /// into `report`.
   std::function<bool(const std::string& eval, const std::string& constant, const std::string& data,
-                     const std::string& figures, const std::string& report)>
+                     const std::string& figures, const std::vector<std::string>& replays,
+                     const std::string& report)>
       report;
   /// Progress of a long part ("synth" episodes, "pretrain" / "train" steps, "eval" episodes).
   std::function<void(const std::string& label, const std::string& unit, int64_t done,

@@ -134,7 +134,8 @@ TEST(Cli, DemoQuickRunsThePipeline) {
   idm::testing::TempDir dir("demo_quick");
   const CmdResult r = Idm("demo --quick --threads 1 --out " + dir.path());
   ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_TRUE(Contains(r.out, "[7/7] HTML failure-case report")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "[7/8] open-loop replay in MuJoCo")) << r.out;
+  EXPECT_TRUE(Contains(r.out, "[8/8] HTML failure-case report")) << r.out;
   EXPECT_TRUE(Contains(r.out, "constant predictor (the floor)")) << r.out;
   EXPECT_TRUE(Contains(r.out, "distance of stableidm / constant: light ")) << r.out;
   EXPECT_TRUE(Contains(r.out, "heavy (occ <= 15%)")) << r.out;
@@ -142,9 +143,15 @@ TEST(Cli, DemoQuickRunsThePipeline) {
   for (const char* f :
        {"robot/summary.json", "data/episodes.csv", "encoder/encoder.pt", "encoder/encoder.pt.json",
         "run/COMPLETE", "eval/metrics.json", "eval/predictions.h5", "eval_constant/metrics.json",
-        "figures/index.json", "report/index.html"}) {
+        "figures/index.json", "report/index.html", "replay/ground_truth/summary.json",
+        "replay/model/summary.json", "replay/constant/summary.json"}) {
     EXPECT_TRUE(fs::exists(fs::path(dir.path()) / f)) << f;
   }
+  // The report carries the task-success table, the ground-truth control first.
+  const std::string index = idm::testing::FileBytes(dir.path() + "/report/index.html");
+  const size_t table = index.find("id=\"replay-table\"");
+  ASSERT_NE(table, std::string::npos);
+  EXPECT_NE(index.find("ground truth (control)</td>", table), std::string::npos);
   // A rerun resumes every stage (the run is complete: no retraining).
   const CmdResult again = Idm("demo --quick --threads 1 --out " + dir.path());
   ASSERT_EQ(again.code, 0) << again.out;
