@@ -334,7 +334,8 @@ int main(int argc, char** argv) {
 
     // Wall time per step from timings.tsv.
     std::map<std::string, double> train_s;
-    double total_train = 0, total_eval = 0, total_other = 0;
+    double total_train = 0, total_eval = 0, total_robust_eval = 0, total_perturb = 0,
+           total_replay = 0, total_other = 0;
     {
       std::ifstream t(fs::path(root) / "timings.tsv");
       std::string step, label;
@@ -344,7 +345,11 @@ int main(int argc, char** argv) {
           train_s[label] += s;
           total_train += s;
         } else if (step == "eval") {
-          total_eval += s;
+          (label.rfind("robustness/", 0) == 0 ? total_robust_eval : total_eval) += s;
+        } else if (step == "perturb") {
+          total_perturb += s;
+        } else if (step == "replay") {
+          total_replay += s;
         } else {
           total_other += s;
         }
@@ -365,11 +370,14 @@ int main(int argc, char** argv) {
     md << "- Machine: " << MachineLine() << ".\n";
     // The steps' own times (timings.tsv) add up across restarts; the wall time of the last start
     // alone would understate a run that was resumed.
-    const double total_s = total_train + total_eval + total_other;
+    const double total_s =
+        total_train + total_eval + total_robust_eval + total_perturb + total_replay + total_other;
     md << "- Time: " << Num(total_s / 60.0, 1) << " min, the sum of the step times in timings.tsv "
        << "(training " << Num(total_train / 60.0, 1) << " min, evaluation "
-       << Num(total_eval / 60.0, 1) << " min, data, 3D errors, smoothness and figures "
-       << Num(total_other / 60.0, 1) << " min)";
+       << Num(total_eval / 60.0, 1) << " min, robustness: perturbing "
+       << Num(total_perturb / 60.0, 1) << " min and evaluating " << Num(total_robust_eval / 60.0, 1)
+       << " min, replay " << Num(total_replay / 60.0, 1)
+       << " min, data, 3D errors, smoothness and figures " << Num(total_other / 60.0, 1) << " min)";
     if (std::isfinite(wall_s) && wall_s + 60 < total_s) {
       md << "; the run was resumed, its last start took " << Num(wall_s / 60.0, 1) << " min";
     }
@@ -830,7 +838,15 @@ int main(int argc, char** argv) {
         try {
           viz::PlotOptions po;
           po.formats = {"png"};
-          viz::WriteFigure(fig.spec, fig_dir.string(), po);
+          // Drawn with its data and gnuplot script into the run's figures folder; only the PNG
+          // goes to --figures (as bench/reproduce_tables.sh copies the other figures).
+          const fs::path run_figs = fs::path(root) / "figures";
+          viz::WriteFigure(fig.spec, run_figs.string(), po);
+          if (fig_dir != run_figs) {
+            fs::create_directories(fig_dir);
+            fs::copy_file(run_figs / "robustness.png", fig_dir / "robustness.png",
+                          fs::copy_options::overwrite_existing);
+          }
           const fs::path rel =
               fs::relative(fig_dir / "robustness.png", fs::path(out).parent_path());
           md << "**Robustness curves.** " << fig.caption << "\n\n![robustness]("
@@ -933,7 +949,8 @@ int main(int argc, char** argv) {
               "unchanged). The points are the kinds whose largest severity raises the distance "
               "most over s = 0 (mean over the methods; `reproduce_results --print-worst-kinds`). "
               "Cells: success rate over the eval episodes / median grasp EE error of the failed "
-              "episodes [mm].\n\n| method | clean |";
+              "episodes [mm]; clean: the seed-0 replay of the unperturbed eval split (the table "
+              "above), not of the re-encoded s = 0 split.\n\n| method | clean |";
         for (const std::string& pt : ppoints) {
           md << " " << pt
              << (harm.count(pt) ? " (distance ×" + Num(harm[pt], 2) + ")" : std::string()) << " |";

@@ -169,7 +169,9 @@ Figure RobustnessFigure(const std::vector<RobustnessPoint>& points,
   f.width_in = std::max(3.5, 1.55 * static_cast<double>(K));
   f.height_in = 3.8;
   std::ostringstream s;
-  s << "set multiplot layout 2," << K << " margins 0.06,0.99,0.15,0.82 spacing 0.012,0.08\n"
+  const bool two_lines = methods.size() + (constant ? 1 : 0) > 5;
+  s << "set multiplot layout 2," << K << " margins 0.06,0.99,0.15," << (two_lines ? 0.8 : 0.82)
+    << " spacing 0.012,0.08\n"
     << "set xrange [-0.05:1.05]\nset xtics 0.5\nset grid ytics lc rgb '#dddddd'\n"
     << "set key off\n";
   const double acc_top = std::max(5.0, std::ceil(max_acc * 1.15 / 5.0) * 5.0);
@@ -186,20 +188,23 @@ Figure RobustnessFigure(const std::vector<RobustnessPoint>& points,
       }
       s << "set xlabel " << GnuplotQuote(row == 1 ? "severity" : "") << "\n";
       s << (row == 0 ? "set format x ''\n" : "set format x '%g'\n");
-      // The key: one line of labels with line samples across the top, drawn with the first
-      // panel (gnuplot sizes a key by its panel, which would stack the entries).
+      // The key: labels with line samples across the top (two lines beyond 5 entries), drawn
+      // with the first panel (gnuplot sizes a key by its panel, which would stack the entries).
       if (row == 0 && k == 0) {
         const size_t n = methods.size() + (constant ? 1 : 0);
+        const size_t per_line = n > 5 ? (n + 1) / 2 : n;
         for (size_t m = 0; m < n; ++m) {
-          const double x = 0.08 + 0.9 * static_cast<double>(m) / static_cast<double>(n);
+          const double x =
+              0.07 + 0.92 * static_cast<double>(m % per_line) / static_cast<double>(per_line);
+          const double y = 0.975 - 0.05 * static_cast<double>(m / per_line);
           const bool is_constant = m == methods.size();
-          s << "set arrow " << m + 1 << " from screen " << x << ", screen 0.965 to screen "
-            << x + 0.025 << ", screen 0.965 nohead lw 1.5 "
+          s << "set arrow " << m + 1 << " from screen " << x << ", screen " << y << " to screen "
+            << x + 0.02 << ", screen " << y << " nohead lw 1.5 "
             << (is_constant ? "dt 2 lc rgb '#777777'" : "lc rgb " + Colour(m)) << "\n"
             << "set label " << m + 1 << " "
             << GnuplotQuote(is_constant ? "constant (mean training pose)"
                                         : LabelOf(methods[m], labels))
-            << " at screen " << x + 0.03 << ", screen 0.965 left font smallfont\n";
+            << " at screen " << x + 0.025 << ", screen " << y << " left font smallfont\n";
         }
       }
       s << "plot ";

@@ -283,9 +283,12 @@ std::vector<std::string> ParseFormats(const std::string& list) {
 }
 
 std::string PaletteColour(size_t i) {
-  static const char* const kPalette[] = {"#4477aa", "#ee6677", "#228833", "#ccbb44",
-                                         "#66ccee", "#aa3377", "#bbbbbb"};
-  return std::string("'") + kPalette[i % 7] + "'";
+  // Paul Tol's bright scheme (7), then teal, orange and black so that the eight methods of
+  // Table 1 (plus references) get distinct colours.
+  static const char* const kPalette[] = {"#4477aa", "#ee6677", "#228833", "#ccbb44", "#66ccee",
+                                         "#aa3377", "#bbbbbb", "#009988", "#ee7733", "#000000"};
+  constexpr size_t kN = sizeof(kPalette) / sizeof(kPalette[0]);
+  return std::string("'") + kPalette[i % kN] + "'";
 }
 
 }  // namespace idm::viz

@@ -90,8 +90,8 @@ std::string GnuplotExecutable(const PlotOptions& options = {});
 /// item other than png, pdf or svg, or an empty list.
 std::vector<std::string> ParseFormats(const std::string& list);
 
-/// Colour i (cycling) of a colour-blind safe palette (Paul Tol's "bright", 7 colours) as a
-/// quoted gnuplot string, e.g. '#4477aa'.
+/// Colour i (cycling after 10) of a colour-blind safe palette (Paul Tol's "bright", 7 colours,
+/// then teal, orange and black) as a quoted gnuplot string, e.g. '#4477aa'.
 std::string PaletteColour(size_t i);
 
 }  // namespace idm::viz
