@@ -832,7 +832,7 @@ int main(int argc, char** argv) {
             "over all eval frames. The constant reference does not look at the frames, so its "
             "row is its eval on the unperturbed split in every column.\n\n"
          << diagnostics::RobustnessTables(points, constant, labels, order);
-      const diagnostics::Figure fig = diagnostics::RobustnessFigure(points, constant, plain);
+      const diagnostics::Figure fig = diagnostics::RobustnessFigure(points, constant, plain, order);
       const fs::path fig_dir = figures.empty() ? fs::path(root) / "figures" : fs::path(figures);
       if (fig.made()) {
         try {

@@ -130,10 +130,11 @@ std::vector<RobustnessPoint> LoadRobustness(const std::string& root) {
 
 Figure RobustnessFigure(const std::vector<RobustnessPoint>& points,
                         const std::optional<EvalMetrics>& constant,
-                        const std::vector<std::pair<std::string, std::string>>& labels) {
+                        const std::vector<std::pair<std::string, std::string>>& labels,
+                        const std::vector<std::string>& order) {
   Figure fig;
   const std::vector<std::string> kinds = Kinds(points);
-  const std::vector<std::string> methods = Methods(points, {});
+  const std::vector<std::string> methods = Methods(points, order);
   if (kinds.empty() || methods.empty()) {
     fig.notes.push_back("robustness: no perturbed evals");
     return fig;

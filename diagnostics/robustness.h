@@ -39,10 +39,12 @@ std::vector<RobustnessPoint> LoadRobustness(const std::string& root);
 /// training pose, which ignores the frames and so scores the same at every severity) as a dashed
 /// line when given. Blocks: one per (method m, kind k), index m * kinds + k, kinds in name order
 /// (severity, acc_pct, acc_per_dim_pct, l1, frames). `labels`: display names per method folder
-/// (missing ones: the folder name). Not made (a note) without points.
+/// (missing ones: the folder name). `methods` gives the method order, hence the colours (others
+/// follow in name order; empty = name order). Not made (a note) without points.
 Figure RobustnessFigure(const std::vector<RobustnessPoint>& points,
                         const std::optional<EvalMetrics>& constant,
-                        const std::vector<std::pair<std::string, std::string>>& labels = {});
+                        const std::vector<std::pair<std::string, std::string>>& labels = {},
+                        const std::vector<std::string>& methods = {});
 
 /// Markdown: one table per kind, a row per method (the constant reference first, when given) and
 /// a column per severity (the shared severity-0 point first), each cell "acc % / distance" over

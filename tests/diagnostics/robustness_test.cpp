@@ -60,6 +60,12 @@ TEST(Robustness, LoadsTheLayoutAndBuildsCurvesAndTables) {
   EXPECT_EQ(fig.spec.blocks[0].rows.size(), 1u) << "resnet on flicker: only the s0 point";
   EXPECT_NE(fig.spec.body.find("StableIDM"), std::string::npos);
   EXPECT_NE(fig.spec.body.find("constant"), std::string::npos);
+  // A given method order puts stableidm's blocks first.
+  const Figure ordered =
+      RobustnessFigure(points, constant, {{"stableidm", "StableIDM"}}, {"stableidm"});
+  ASSERT_EQ(ordered.spec.blocks.size(), 4u);
+  EXPECT_EQ(ordered.spec.blocks[1].rows.size(), 3u) << "stableidm on warp: s0, 0.5, 1";
+  EXPECT_EQ(ordered.spec.blocks[2].rows.size(), 1u) << "resnet on flicker: only s0";
 
   const std::string md = RobustnessTables(points, constant, {{"stableidm", "StableIDM"}},
                                           {"stableidm", "resnet", "stableidm"});
