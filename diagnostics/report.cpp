@@ -375,6 +375,8 @@ viz::ReportReplay ReadReplaySummary(const std::string& replay_dir) {
     ThrowInputError(path, "trajectory", "\"ground truth\" or \"predictions\"", "missing");
   r.control = j["trajectory"] == "ground truth";
   r.name = r.control ? "ground truth (control)" : j.value("model", std::string());
+  r.data = j.value("data", std::string());
+  r.predictions = j.value("predictions", std::string());
   if (r.name.empty()) r.name = fs::path(replay_dir).filename().string();
   const nlohmann::json& all = object(j, "all", "all");
   r.all = count(all, "all");
@@ -412,18 +414,15 @@ ReportResult MakeReport(const ReportOptions& o) {
   }
   for (const std::string& dir : o.replays) {
     viz::ReportReplay r = ReadReplaySummary(dir);
-    const nlohmann::json j = ReadJsonFile((fs::path(dir) / "summary.json").string());
     std::error_code ec;
     auto same = [&](const std::string& a, const std::string& b) {
       return !a.empty() && !b.empty() && fs::equivalent(a, b, ec);
     };
-    const std::string pred = j.value("predictions", std::string());
     for (const Method& m : methods) {
-      if (!r.control && same(pred, m.pred_path)) r.name = m.name;
+      if (!r.control && same(r.predictions, m.pred_path)) r.name = m.name;
     }
-    const std::string data = j.value("data", std::string());
-    if (!same(data, o.data)) {
-      input.notes.push_back("replay " + dir + " was replayed on " + data +
+    if (!same(r.data, o.data)) {
+      input.notes.push_back("replay " + dir + " was replayed on " + r.data +
                             ", not on this report's dataset");
     }
     input.replays.push_back(std::move(r));

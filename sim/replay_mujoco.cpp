@@ -445,15 +445,16 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
   // object away. Such an object ignores the robot (its geoms' conaffinity loses the robot's bit)
   // until the robot no longer penetrates it, checked at every frame.
   std::vector<uint8_t> ghost(plan.objects.size(), 0);
+  // A contact between object o and a robot geom.
+  auto robot_contact = [&](const mjContact& con, size_t o) {
+    const int b1 = m->geom_bodyid[con.geom1], b2 = m->geom_bodyid[con.geom2];
+    return (b1 == object_body[o] && (m->geom_contype[con.geom2] & kAllRobot)) ||
+           (b2 == object_body[o] && (m->geom_contype[con.geom1] & kAllRobot));
+  };
   auto robot_penetration = [&](size_t o) {  // deepest robot-object penetration [m], >= 0
     double deepest = 0;
     for (int c = 0; c < d->ncon; ++c) {
-      const mjContact& con = d->contact[c];
-      const int b1 = m->geom_bodyid[con.geom1], b2 = m->geom_bodyid[con.geom2];
-      const bool robot1 = (m->geom_contype[con.geom1] & kAllRobot) != 0,
-                 robot2 = (m->geom_contype[con.geom2] & kAllRobot) != 0;
-      if ((b1 == object_body[o] && robot2) || (b2 == object_body[o] && robot1))
-        deepest = std::max(deepest, -con.dist);
+      if (robot_contact(d->contact[c], o)) deepest = std::max(deepest, -d->contact[c].dist);
     }
     return deepest;
   };
@@ -565,12 +566,8 @@ EpisodeReplay ReplayEpisode(const RobotScene& robot, const ScenePlan& plan,
     }
     std::set<size_t> touched;
     for (int k = 0; k < d->ncon; ++k) {
-      const mjContact& con = d->contact[k];
       for (size_t o = 0; o < plan.objects.size(); ++o) {
-        const int b1 = m->geom_bodyid[con.geom1], b2 = m->geom_bodyid[con.geom2];
-        if ((b1 == object_body[o] && (m->geom_contype[con.geom2] & kAllRobot)) ||
-            (b2 == object_body[o] && (m->geom_contype[con.geom1] & kAllRobot)))
-          touched.insert(o);
+        if (robot_contact(d->contact[k], o)) touched.insert(o);
       }
     }
     row_state.push_back({{"welds", welds},

@@ -95,11 +95,12 @@ struct ReportReplayCount {
 /// One `idm replay` folder (sim/replay.h, docs/REPLAY.md): the task success of a trajectory
 /// replayed open-loop in MuJoCo, a row of index.html's "Task success" table.
 struct ReportReplay {
-  std::string name;              ///< shown in the table
-  std::string source;            ///< the replay folder
-  bool control = false;          ///< the ground-truth replay (the first row; templates whose
-                                 ///< control success is below 90 % are marked)
-  ReportReplayCount all, heavy;  ///< heavy: the replay's heavy-truncation episodes
+  std::string name;               ///< shown in the table
+  std::string source;             ///< the replay folder
+  std::string data, predictions;  ///< as the summary records them ("" = not recorded)
+  bool control = false;           ///< the ground-truth replay (the first row; templates whose
+                                  ///< control success is below 90 % are marked)
+  ReportReplayCount all, heavy;   ///< heavy: the replay's heavy-truncation episodes
   std::vector<std::pair<std::string, ReportReplayCount>> templates;  ///< by template name
   /// Medians of the predicted vs ground-truth gripper-centre distance at the grasp frames, over
   /// the episodes that succeeded / failed [mm]; NaN when there were none.
