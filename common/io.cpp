@@ -85,12 +85,27 @@ std::string SafeJoin(const std::string& root, const std::string& relative,
   if (relative.empty() || rel.is_absolute()) {
     ThrowInputError(source, field, "a non-empty relative path", "'" + relative + "'");
   }
-  for (const auto& part : rel.lexically_normal()) {
+  const fs::path normal = rel.lexically_normal();
+  for (const auto& part : normal) {
     if (part == "..") {
       ThrowInputError(source, field, "a path that stays inside " + root, "'" + relative + "'");
     }
   }
-  return (fs::path(root) / rel.lexically_normal()).string();
+  if (normal.empty() || normal == ".") {
+    ThrowInputError(source, field, "a path below " + root + " (not the folder itself)",
+                    "'" + relative + "'");
+  }
+  return (fs::path(root) / normal).string();
+}
+
+const std::string& SafeName(const std::string& name, const std::string& source,
+                            const std::string& field) {
+  if (name.empty() || name == "." || name == ".." ||
+      name.find_first_of(std::string("/\\\0", 3)) != std::string::npos) {
+    ThrowInputError(source, field, "one file or folder name (not '.' or '..', no '/' or '\\')",
+                    "'" + name + "'");
+  }
+  return name;
 }
 
 std::string LowerExtension(const std::string& path) {

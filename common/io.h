@@ -27,9 +27,15 @@ nlohmann::json ReadJsonFile(const std::string& path);
 void WriteJsonFile(const std::string& path, const nlohmann::json& j);
 
 /// Joins `root` and a relative path from data (an episode id, a file name), refusing absolute
-/// paths and paths that escape `root` through "..". Throws InputError(source, field, ...).
+/// paths, paths that escape `root` through ".." and paths that name `root` itself ("a/..").
+/// Throws InputError(source, field, ...).
 std::string SafeJoin(const std::string& root, const std::string& relative,
                      const std::string& source, const std::string& field);
+
+/// `name` from data (a feature key that names a folder) as one path component: refuses "", ".",
+/// "..", and names holding '/', '\\' or a NUL. Throws InputError(source, field, ...).
+const std::string& SafeName(const std::string& name, const std::string& source,
+                            const std::string& field);
 
 /// Lower-case extension with the dot (".png"), "" when none.
 std::string LowerExtension(const std::string& path);

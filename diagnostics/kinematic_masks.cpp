@@ -126,6 +126,16 @@ nlohmann::json RobotSettings(const RobotModel& model) {
 
 std::string EpisodeName(const EpisodeRef& ref) { return ref.task + "/" + ref.episode; }
 
+// The mask folder the source names for `ref`, refused (SafeJoin) unless it lies inside the
+// dataset: names from data files (a LeRobot video key, a plugin's) never lead the writer out.
+std::string MaskDirInside(const EpisodeSource& source, const EpisodeRef& ref) {
+  const std::string dir = source.Where(ref, EpisodePart::kMasks);
+  const fs::path root = fs::absolute(source.Root()).lexically_normal();
+  const fs::path rel = fs::absolute(dir).lexically_normal().lexically_relative(root);
+  SafeJoin(source.Root(), rel.string(), dir, "masks folder of episode " + EpisodeName(ref));
+  return dir;
+}
+
 std::string Fixed(double v, int digits = 6) {
   std::ostringstream os;
   os << std::fixed << std::setprecision(digits) << v;
@@ -342,7 +352,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
   KinematicMaskResult result;
   int64_t frames_to_render = 0;
   for (const EpisodeRef& ref : refs) {
-    Todo item{ref, source->Where(ref, EpisodePart::kMasks), false, {}};
+    Todo item{ref, MaskDirInside(*source, ref), false, {}};
     const std::string marker = (fs::path(item.mask_dir) / kKinematicMaskMarker).string();
     std::error_code ec;
     // What the masks are rendered from: the labels file and the calibration file.

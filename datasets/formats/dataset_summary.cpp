@@ -128,6 +128,7 @@ DatasetCheck CheckDataset(const EpisodeSource& source, std::vector<DatasetProble
                           const std::function<void(int64_t, int64_t)>& progress) {
   DatasetCheck c;
   c.dataset = std::move(dataset_problems);
+  for (DatasetProblem& p : source.CheckListing()) c.dataset.push_back(std::move(p));
   const std::vector<EpisodeRef>& refs = source.Episodes();
   for (const EpisodeRef& ref : refs) {
     std::vector<DatasetProblem> found = source.Check(ref);

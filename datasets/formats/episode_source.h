@@ -83,6 +83,9 @@ class EpisodeSource {
   /// Every problem found (empty = fine). Default: Read, ReadFrames and ReadMasks, the first
   /// InputError as the one problem.
   virtual std::vector<DatasetProblem> Check(const EpisodeRef& ref) const;
+  /// Problems of the dataset as a whole that no listed episode shows (empty = fine): e.g.
+  /// episodes its tables name whose files are missing. Default: none.
+  virtual std::vector<DatasetProblem> CheckListing() const { return {}; }
   /// The calibration, nullopt when the episode has none; InputError when it cannot be read.
   /// Default: Read(ref).camera when Has(ref, kCamera).
   virtual std::optional<CameraCalibration> ReadCamera(const EpisodeRef& ref) const;

@@ -274,6 +274,36 @@ bool IsLeRobotRoot(const std::string& root) {
   }
 }
 
+namespace {
+
+// A template's shape as a path: its {fields} become one plain name each (the values filled in
+// are integers and checked video keys, one path component at most), and the result must be a
+// relative path that stays below the root.
+void CheckTemplatePath(const std::string& tmpl, const Info& info, const std::string& field) {
+  std::string shape;
+  for (size_t i = 0; i < tmpl.size(); ++i) {
+    const size_t close = tmpl[i] == '{' ? tmpl.find('}', i) : std::string::npos;
+    if (close == std::string::npos) {
+      shape += tmpl[i];
+      continue;
+    }
+    shape += "x";
+    i = close;
+  }
+  SafeJoin("the dataset root", shape, info.path, field);
+}
+
+// Every name from info.json that becomes part of a path: the templates and the video keys.
+void CheckPathFields(const Info& info) {
+  CheckTemplatePath(info.data_path, info, "data_path");
+  if (!info.video_path.empty()) CheckTemplatePath(info.video_path, info, "video_path");
+  for (const Feature& f : info.features) {
+    if (f.IsVideo()) SafeName(f.key, info.path, "features." + f.key + " (a video key, a folder)");
+  }
+}
+
+}  // namespace
+
 Info ReadInfo(const std::string& root) {
   Info info;
   info.path = (fs::path(root) / "meta" / "info.json").string();
@@ -343,7 +373,11 @@ Info ReadInfo(const std::string& root) {
     if (!feature.IsVideo() && feature.shape.size() <= 1) ReadNames(f, &feature);
     info.features.push_back(std::move(feature));
   }
-  if (j.contains("splits") && j["splits"].is_object()) {
+  if (j.contains("splits") && !j["splits"].is_null()) {
+    if (!j["splits"].is_object()) {
+      ThrowInputError(info.path, "splits", "an object {\"train\": \"0:40\", ...}",
+                      TypeName(j["splits"]));
+    }
     for (const auto& [name, range] : j["splits"].items()) {
       long long a = 0, b = 0;
       char extra = 0;
@@ -353,9 +387,18 @@ Info ReadInfo(const std::string& root) {
         ThrowInputError(info.path, "splits." + name, "\"FROM:TO\" episode indices (e.g. \"0:40\")",
                         range.dump());
       }
+      for (const auto& [other, r] : info.splits) {
+        if (a < r.second && r.first < b) {
+          ThrowInputError(info.path, "splits." + name,
+                          "episode ranges apart from the other splits' (an episode in one split)",
+                          range.dump() + ", overlapping splits." + other + " \"" +
+                              std::to_string(r.first) + ":" + std::to_string(r.second) + "\"");
+        }
+      }
       info.splits.push_back({name, {a, b}});
     }
   }
+  CheckPathFields(info);
   return info;
 }
 
@@ -530,6 +573,14 @@ std::vector<EpisodeEntry> ReadEpisodeTable(const std::string& root, const Info& 
     }
     return -1;
   };
+  // Indices that become file names are non-negative; the paths they fill stay in the root.
+  auto index_of = [](int64_t v, const std::string& table, const std::string& field) {
+    if (v < 0) ThrowInputError(table, field, "a non-negative index", std::to_string(v));
+    return v;
+  };
+  auto in_root = [&](const std::string& relative, const std::string& field) {
+    return SafeJoin(root, relative, info.path, field);
+  };
   std::error_code ec;
   if (info.major == 2) {
     const std::string path = (fs::path(root) / "meta" / "episodes.jsonl").string();
@@ -543,7 +594,7 @@ std::vector<EpisodeEntry> ReadEpisodeTable(const std::string& root, const Info& 
       const std::string field = "line " + std::to_string(i + 1);
       EpisodeEntry e;
       e.meta_file = path;
-      e.index = GetInt(j, "episode_index", path, field);
+      e.index = index_of(GetInt(j, "episode_index", path, field), path, field + " episode_index");
       e.length = GetInt(j, "length", path, field);
       if (j.contains("tasks") && j["tasks"].is_array()) {
         for (const json& t : j["tasks"]) {
@@ -552,17 +603,15 @@ std::vector<EpisodeEntry> ReadEpisodeTable(const std::string& root, const Info& 
       }
       if (!e.tasks.empty()) e.task_index = task_index_of(e.tasks[0]);
       const int64_t chunk = e.index / info.chunks_size;
-      e.data_file =
-          (fs::path(root) / FormatTemplate(info.data_path,
-                                           {{"episode_chunk", chunk}, {"episode_index", e.index}},
-                                           {}, info.path + ": data_path"))
-              .string();
+      e.data_file = in_root(
+          FormatTemplate(info.data_path, {{"episode_chunk", chunk}, {"episode_index", e.index}}, {},
+                         info.path + ": data_path"),
+          "data_path");
       if (!camera_key.empty() && !info.video_path.empty()) {
-        e.video_file =
-            (fs::path(root) /
-             FormatTemplate(info.video_path, {{"episode_chunk", chunk}, {"episode_index", e.index}},
-                            {{"video_key", camera_key}}, info.path + ": video_path"))
-                .string();
+        e.video_file = in_root(
+            FormatTemplate(info.video_path, {{"episode_chunk", chunk}, {"episode_index", e.index}},
+                           {{"video_key", camera_key}}, info.path + ": video_path"),
+            "video_path");
       }
       out.push_back(std::move(e));
     }
@@ -594,7 +643,8 @@ std::vector<EpisodeEntry> ReadEpisodeTable(const std::string& root, const Info& 
       for (size_t r = 0; r < rows; ++r) {
         EpisodeEntry e;
         e.meta_file = path;
-        e.index = index[r];
+        const std::string row = "row " + std::to_string(r) + " ";
+        e.index = index_of(index[r], path, row + "episode_index");
         e.length = length[r];
         if (task_lists.num_rows() > static_cast<int64_t>(r)) {
           for (int64_t k = task_lists.offsets[r]; k < task_lists.offsets[r + 1]; ++k) {
@@ -602,17 +652,20 @@ std::vector<EpisodeEntry> ReadEpisodeTable(const std::string& root, const Info& 
           }
         }
         if (!e.tasks.empty()) e.task_index = task_index_of(e.tasks[0]);
-        e.data_file = (fs::path(root) / FormatTemplate(info.data_path,
-                                                       {{"chunk_index", data_chunk[r]},
-                                                        {"file_index", data_file[r]}},
-                                                       {}, info.path + ": data_path"))
-                          .string();
+        const int64_t chunk = index_of(data_chunk[r], path, row + "data/chunk_index");
+        const int64_t file = index_of(data_file[r], path, row + "data/file_index");
+        e.data_file =
+            in_root(FormatTemplate(info.data_path, {{"chunk_index", chunk}, {"file_index", file}},
+                                   {}, info.path + ": data_path"),
+                    "data_path");
         if (video) {
-          e.video_file = (fs::path(root) /
-                          FormatTemplate(info.video_path,
-                                         {{"chunk_index", v_chunk[r]}, {"file_index", v_file[r]}},
-                                         {{"video_key", camera_key}}, info.path + ": video_path"))
-                             .string();
+          const std::string v = "videos/" + camera_key + "/";
+          const int64_t vc = index_of(v_chunk[r], path, row + v + "chunk_index");
+          const int64_t vf = index_of(v_file[r], path, row + v + "file_index");
+          e.video_file =
+              in_root(FormatTemplate(info.video_path, {{"chunk_index", vc}, {"file_index", vf}},
+                                     {{"video_key", camera_key}}, info.path + ": video_path"),
+                      "video_path");
           e.video_from_s = v_from[r];
           e.video_to_s = v_to[r];
         }

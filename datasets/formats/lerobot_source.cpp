@@ -10,6 +10,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "common/error.h"
+#include "common/io.h"
 #include "datasets/formats/episode.h"
 #include "datasets/formats/episode_source.h"
 #include "datasets/formats/lerobot.h"
@@ -96,6 +97,7 @@ class LeRobotSource final : public EpisodeSource {
     std::string camera_key;
     std::vector<EpisodeRef> refs;
     std::map<std::string, EpisodeEntry> entries;  // by EpisodeRef::episode
+    std::vector<DatasetProblem> missing;          // listed episodes without a data file
   };
 
   LeRobotSource(const std::string& root, const DatasetOptions& options, Listing listing)
@@ -103,7 +105,8 @@ class LeRobotSource final : public EpisodeSource {
         info_(std::move(listing.info)),
         mapping_(std::move(listing.mapping)),
         camera_key_(std::move(listing.camera_key)),
-        entries_(std::move(listing.entries)) {}
+        entries_(std::move(listing.entries)),
+        missing_(std::move(listing.missing)) {}
 
   static Listing List(const std::string& root, const DatasetOptions& options) {
     Listing l;
@@ -114,9 +117,17 @@ class LeRobotSource final : public EpisodeSource {
     const std::map<int64_t, std::string> tasks = lerobot::ReadTasks(root, l.info);
     size_t skipped = 0;
     std::error_code ec;
+    // <root>/<masks>/<camera key>/episode_N: one folder name each (ReadInfo checks video keys).
+    const fs::path masks_root = fs::path(root) /
+                                SafeName(options.masks, "dataset options", "masks folder") /
+                                (l.camera_key.empty() ? std::string("frames") : l.camera_key);
     for (const EpisodeEntry& e : table) {
       if (!fs::is_regular_file(e.data_file, ec)) {
         ++skipped;
+        l.missing.push_back({e.data_file, "", -1,
+                             "the data file of episode " + std::to_string(e.index) +
+                                 " (listed in " + e.meta_file + ", info.json data_path)",
+                             "no such file"});
         continue;
       }
       if (e.task_index < 0 && !tasks.empty() && !e.tasks.empty()) {
@@ -131,9 +142,7 @@ class LeRobotSource final : public EpisodeSource {
       ref.video_path = e.video_file;
       char name[32];
       std::snprintf(name, sizeof(name), "episode_%06lld", static_cast<long long>(e.index));
-      ref.mask_dir = (fs::path(root) / options.masks /
-                      (l.camera_key.empty() ? std::string("frames") : l.camera_key) / name)
-                         .string();
+      ref.mask_dir = (masks_root / name).string();
       l.refs.push_back(ref);
       l.entries[ref.episode] = e;
     }
@@ -321,6 +330,10 @@ class LeRobotSource final : public EpisodeSource {
     return problems;
   }
 
+  // Episodes the tables list without a data file (a partial download, or a dangling
+  // data/file_index): read around with a warning, problems to `idm dataset check`.
+  std::vector<DatasetProblem> CheckListing() const override { return missing_; }
+
   std::optional<CameraCalibration> ReadCamera(const EpisodeRef&) const override {
     return std::nullopt;
   }
@@ -414,6 +427,7 @@ class LeRobotSource final : public EpisodeSource {
   LabelMapping mapping_;
   std::string camera_key_;
   std::map<std::string, EpisodeEntry> entries_;
+  std::vector<DatasetProblem> missing_;
 };
 
 }  // namespace

@@ -139,6 +139,7 @@ void DatasetSpec::Check() const {
     if (!keys.insert(video.key).second) {
       ThrowInputError(kSource, "video feature", "a key of its own", "'" + video.key + "'");
     }
+    SafeName(video.key, kSource, "video feature (its key names a folder of videos/)");
     if (video.width < 1 || video.height < 1) {
       ThrowInputError(kSource, "video feature '" + video.key + "'", "a frame size",
                       std::to_string(video.width) + "x" + std::to_string(video.height));
@@ -147,16 +148,52 @@ void DatasetSpec::Check() const {
 }
 
 std::string VideoPathFor(const std::string& key, int64_t chunk, int64_t file) {
+  SafeName(key, kSource, "video feature (its key names a folder of videos/)");
+  if (chunk < 0 || file < 0) {
+    ThrowInputError(kSource, "video of '" + key + "'", "chunk and file indices >= 0",
+                    std::to_string(chunk) + "/" + std::to_string(file));
+  }
   return FormatTemplate(kVideoPathTemplate, {{"chunk_index", chunk}, {"file_index", file}},
                         {{"video_key", key}}, kSource);
 }
 
-WriteSummary WriteLeRobotV3(const std::string& root, const DatasetSpec& spec,
-                            const std::vector<EpisodeData>& episodes) {
+namespace {
+
+// info.json's splits: each split's episodes as one from:to range, in order of first appearance.
+json SplitRanges(const std::vector<EpisodeData>& episodes) {
+  json splits = json::object();
+  std::vector<std::pair<std::string, std::pair<int64_t, int64_t>>> ranges;
+  for (size_t i = 0; i < episodes.size(); ++i) {
+    const std::string name = episodes[i].split.empty() ? "train" : episodes[i].split;
+    const int64_t at = static_cast<int64_t>(i);
+    if (!ranges.empty() && ranges.back().first == name) {
+      ranges.back().second.second = at + 1;
+      continue;
+    }
+    for (const auto& r : ranges) {
+      if (r.first == name) {
+        ThrowInputError(kSource, "episode " + std::to_string(i) + " split",
+                        "the episodes of split '" + name +
+                            "' one after another (info.json "
+                            "splits are from:to ranges)",
+                        "'" + name + "' again after episodes " + std::to_string(r.second.first) +
+                            ".." + std::to_string(r.second.second - 1));
+      }
+    }
+    ranges.push_back({name, {at, at + 1}});
+  }
+  for (const auto& r : ranges) {
+    splits[r.first] = std::to_string(r.second.first) + ":" + std::to_string(r.second.second);
+  }
+  return splits;
+}
+
+}  // namespace
+
+void CheckLeRobotV3(const DatasetSpec& spec, const std::vector<EpisodeData>& episodes) {
   spec.Check();
   if (episodes.empty()) ThrowInputError(kSource, "episodes", "at least one", "none");
   const bool has_video = !spec.video.key.empty();
-  // Checks first: nothing is written for bad input.
   for (size_t i = 0; i < episodes.size(); ++i) {
     const EpisodeData& e = episodes[i];
     const std::string where = "episode " + std::to_string(i);
@@ -188,34 +225,15 @@ WriteSummary WriteLeRobotV3(const std::string& root, const DatasetSpec& spec,
                       std::to_string(e.video_chunk) + "/" + std::to_string(e.video_file));
     }
   }
+  SplitRanges(episodes);
+}
 
-  // Splits as consecutive ranges.
-  json splits = json::object();
-  {
-    std::vector<std::pair<std::string, std::pair<int64_t, int64_t>>> ranges;
-    for (size_t i = 0; i < episodes.size(); ++i) {
-      const std::string name = episodes[i].split.empty() ? "train" : episodes[i].split;
-      const int64_t at = static_cast<int64_t>(i);
-      if (!ranges.empty() && ranges.back().first == name) {
-        ranges.back().second.second = at + 1;
-        continue;
-      }
-      for (const auto& r : ranges) {
-        if (r.first == name) {
-          ThrowInputError(kSource, "episode " + std::to_string(i) + " split",
-                          "the episodes of split '" + name +
-                              "' one after another (info.json "
-                              "splits are from:to ranges)",
-                          "'" + name + "' again after episodes " + std::to_string(r.second.first) +
-                              ".." + std::to_string(r.second.second - 1));
-        }
-      }
-      ranges.push_back({name, {at, at + 1}});
-    }
-    for (const auto& r : ranges) {
-      splits[r.first] = std::to_string(r.second.first) + ":" + std::to_string(r.second.second);
-    }
-  }
+WriteSummary WriteLeRobotV3(const std::string& root, const DatasetSpec& spec,
+                            const std::vector<EpisodeData>& episodes) {
+  // Checks first: nothing is written for bad input.
+  CheckLeRobotV3(spec, episodes);
+  const bool has_video = !spec.video.key.empty();
+  const json splits = SplitRanges(episodes);
 
   // Tasks in order of first appearance.
   std::vector<std::string> task_texts;

@@ -87,11 +87,13 @@ struct DatasetSpec {
   std::vector<VectorFeatureSpec> vectors;
   VideoFeatureSpec video;
   /// Throws InputError("lerobot writer", field, ...) for fps <= 0, sizes < 1, vectors without
-  /// names or with duplicate keys, a video feature without a size.
+  /// names or with duplicate keys, a video feature without a size or whose key is not one folder
+  /// name (SafeName: no '/', '.', '..').
   void Check() const;
 };
 
-/// kVideoPathTemplate filled.
+/// kVideoPathTemplate filled (relative). Throws InputError for a key that is not one folder name
+/// (SafeName) or a negative index: the path stays under the dataset's videos/.
 std::string VideoPathFor(const std::string& key, int64_t chunk, int64_t file);
 
 /// What WriteLeRobotV3 wrote (paths relative to the root).
@@ -101,10 +103,14 @@ struct WriteSummary {
   int64_t tasks = 0;
 };
 
+/// The checks of WriteLeRobotV3, writing nothing (callers that replace an older dataset run them
+/// before removing it). Throws InputError("lerobot writer", ...) for no episodes, an episode of
+/// length 0, vectors whose sizes are not length x width (naming the episode and the feature),
+/// non-finite values, a split whose episodes are not consecutive, and DatasetSpec::Check's.
+void CheckLeRobotV3(const DatasetSpec& spec, const std::vector<EpisodeData>& episodes);
+
 /// Writes the dataset's data, episode table, tasks, stats and info.json (last) under `root`;
-/// episode_index i is episodes[i]. Throws InputError("lerobot writer", ...) for no episodes, an
-/// episode of length 0, vectors whose sizes are not length x width (naming the episode and the
-/// feature), non-finite values, a split whose episodes are not consecutive.
+/// episode_index i is episodes[i]. CheckLeRobotV3 first: nothing is written for bad input.
 WriteSummary WriteLeRobotV3(const std::string& root, const DatasetSpec& spec,
                             const std::vector<EpisodeData>& episodes);
 

@@ -14,6 +14,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/output_lock.h"
 #include "datasets/formats/lerobot.h"
 #include "datasets/formats/lerobot_writer.h"
 #include "geometry/action_layout.h"
@@ -32,8 +33,12 @@ std::string Number(const char* fmt, int64_t v) {
   return buf;
 }
 
+// Input episode k's video under `out` (videos/<key>/chunk-*/file-*.mp4: SafeJoin keeps it there).
+std::string VideoFor(const std::string& out, int64_t chunk, int64_t file, const std::string& key) {
+  return SafeJoin(out, lerobot::VideoPathFor(key, chunk, file), out, "video of " + key);
+}
 std::string VideoFor(const std::string& out, int64_t k, const std::string& key) {
-  return (fs::path(out) / lerobot::VideoPathFor(key, k / kChunksSize, k % kChunksSize)).string();
+  return VideoFor(out, k / kChunksSize, k % kChunksSize, key);
 }
 
 void CopyFileAtomic(const fs::path& from, const fs::path& to) {
@@ -80,6 +85,41 @@ lerobot::ImageStats StatsFromJson(const json& j) {
   return s;
 }
 
+// A staged episode.json, read whole before the old dataset is touched.
+struct Staged {
+  std::string meta;  // its episode.json
+  std::string task;
+  int64_t length = 0;
+  double fps = 0;
+  int video_width = 0, video_height = 0;
+  std::string video_codec;
+  int64_t video_chunk = 0, video_file = 0;
+  lerobot::ImageStats image;
+  GripperRawMapping raw;
+};
+
+Staged ReadStaged(const std::string& meta) {
+  const json j = ReadJsonFile(meta);
+  Staged s;
+  s.meta = meta;
+  try {
+    s.task = j.at("task").get<std::string>();
+    s.length = j.at("length").get<int64_t>();
+    s.fps = j.at("fps").get<double>();
+    const json& v = j.at("video");
+    s.video_width = v.at("width").get<int>();
+    s.video_height = v.at("height").get<int>();
+    s.video_codec = v.at("codec").get<std::string>();
+    s.video_chunk = v.at("chunk_index").get<int64_t>();
+    s.video_file = v.at("file_index").get<int64_t>();
+    s.image = StatsFromJson(j.at("image_stats"));
+    s.raw = {j.at("gripper_raw_open").get<double>(), j.at("gripper_raw_closed").get<double>()};
+  } catch (const json::exception& e) {
+    ThrowInputError(meta, "", "a staged episode.json as idm annotate writes it", e.what());
+  }
+  return s;
+}
+
 // (task, episode) of every episode a shard report lists as failed.
 std::set<std::pair<std::string, std::string>> FailedInReports(const std::string& out) {
   std::set<std::pair<std::string, std::string>> failed;
@@ -89,8 +129,13 @@ std::set<std::pair<std::string, std::string>> FailedInReports(const std::string&
     const std::string name = e.path().filename().string();
     if (name.rfind("shard-", 0) != 0 || e.path().extension() != ".json") continue;
     const json j = ReadJsonFile(e.path().string());
-    for (const json& f : j.value("failed", json::array())) {
-      failed.insert({f.value("task", ""), f.value("episode", "")});
+    try {
+      for (const json& f : j.value("failed", json::array())) {
+        failed.insert({f.value("task", ""), f.value("episode", "")});
+      }
+    } catch (const json::exception& x) {
+      ThrowInputError(e.path().string(), "failed", "a shard report as idm annotate writes it",
+                      x.what());
     }
   }
   return failed;
@@ -149,8 +194,9 @@ std::string LeRobotCameraKey(const EpisodeSource& source, const AnnotateOptions&
         lerobot::CameraKeyFor(lerobot::ReadInfo(source.Root()), source.Options());
     if (!key.empty()) return key;
   }
-  return o.camera_name == "head" ? "observation.images.top_head"
-                                 : "observation.images." + o.camera_name;
+  const std::string key = o.camera_name == "head" ? "observation.images.top_head"
+                                                  : "observation.images." + o.camera_name;
+  return SafeName(key, "annotate options", "camera (named in the LeRobot video key)");
 }
 
 std::string StagingDir(const std::string& out, int64_t k) {
@@ -193,9 +239,9 @@ void StageEpisode(const EpisodeSource& source, const EpisodeRef& ref, int64_t k,
       if (e.is_regular_file()) CopyFileAtomic(e.path(), masks / e.path().filename());
     }
   } else {
-    fs::create_directories(masks);
     WriteMasksH5(l.masks, (masks / "robot_mask.h5").string());
   }
+  fs::create_directories(masks);  // also for an input mask folder without files
   WritePredictions((dir / "predictions.h5").string(), l.p);
   const std::map<std::string, std::string> texts = LeRobotTaskTexts(source);
   const auto text = texts.find(ref.task);
@@ -276,61 +322,94 @@ FinalizeResult FinalizeLeRobot(const AnnotateOptions& o, const EpisodeSource& so
   spec.chunks_size = kChunksSize;
   spec.vectors = {{"action", ActionLayout::Labels()},
                   {"observation.state", ActionLayout::Labels()}};
+  const fs::path root(o.out);
+  // Temporaries of a killed finalize (the caller holds the finalize lock): meta/ and the merged
+  // predictions are written by finalize alone.
+  RemoveTemporaries((root / "meta").string());
+  {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(root / "annotate", ec)) {
+      if (e.path().filename().string().rfind(".predictions.h5.tmp.", 0) == 0) fs::remove(e, ec);
+    }
+  }
+  // Every staged input is read and checked before the old dataset is touched.
   std::vector<lerobot::EpisodeData> episodes;
   Predictions everything;
   std::vector<fs::path> mask_dirs;
   for (size_t i = 0; i < staged.size(); ++i) {
     const int64_t k = staged[i];
     const fs::path dir = StagingDir(o.out, k);
-    const std::string meta = (dir / "episode.json").string();
-    const json j = ReadJsonFile(meta);
+    const Staged st = ReadStaged((dir / "episode.json").string());
     const Predictions p = ReadStagedPredictions(o.out, k);
     Append(&everything, p);
-    const double fps = j.at("fps").get<double>();
     if (i == 0) {
-      spec.fps = fps;
+      spec.fps = st.fps;
       spec.video.key = key;
-      spec.video.width = j.at("video").at("width").get<int>();
-      spec.video.height = j.at("video").at("height").get<int>();
-      spec.video.codec = j.at("video").at("codec").get<std::string>();
-    } else if (std::abs(fps - spec.fps) > 1e-6) {
-      ThrowInputError(meta, "fps",
+      spec.video.width = st.video_width;
+      spec.video.height = st.video_height;
+      spec.video.codec = st.video_codec;
+    } else if (std::abs(st.fps - spec.fps) > 1e-6) {
+      ThrowInputError(st.meta, "fps",
                       ToString(spec.fps) + " (the first episode's; LeRobot has one fps a dataset)",
-                      ToString(fps));
+                      ToString(st.fps));
     }
     lerobot::EpisodeData e;
-    e.task = j.at("task").get<std::string>();
+    e.task = st.task;
     e.split = all[static_cast<size_t>(k)].split;
-    e.length = j.at("length").get<int64_t>();
+    e.length = st.length;
     if (p.NumFrames() != e.length || p.action_dim != kActionDim) {
       ThrowInputError(
           (dir / "predictions.h5").string(), "frames",
           std::to_string(e.length) + " rows of " + std::to_string(kActionDim) + " (episode.json)",
           std::to_string(p.NumFrames()) + " of " + std::to_string(p.action_dim));
     }
-    const GripperRawMapping raw{j.at("gripper_raw_open").get<double>(),
-                                j.at("gripper_raw_closed").get<double>()};
+    // The staged video (the dataset's file, written by the shard) and the masks folder.
+    const std::string video = VideoFor(o.out, st.video_chunk, st.video_file, key);
+    std::error_code ec;
+    if (!fs::is_regular_file(video, ec)) {
+      ThrowInputError(video, "",
+                      "the staged video of input episode " + std::to_string(k) + " (" + st.meta +
+                          "; annotate the episode again: remove its staging folder)",
+                      "no such file");
+    }
+    const lerobot::VideoFeatureSpec probe = lerobot::ProbeVideo(video, key);
+    if (probe.width != spec.video.width || probe.height != spec.video.height) {
+      ThrowInputError(video, "size",
+                      std::to_string(spec.video.width) + "x" + std::to_string(spec.video.height) +
+                          " (the dataset's video size, from " + st.meta + ")",
+                      std::to_string(probe.width) + "x" + std::to_string(probe.height));
+    }
+    const fs::path masks = dir / "masks";
+    if (!fs::is_directory(masks, ec)) {
+      ThrowInputError(masks.string(), "",
+                      "the staged masks folder of input episode " + std::to_string(k) +
+                          " (annotate the episode again: remove its staging "
+                          "folder)",
+                      "no such folder");
+    }
     std::vector<float> state = p.pred;
     for (int64_t t = 0; t < e.length; ++t) {
       for (int g : {7, 15}) {
         float& v = state[static_cast<size_t>(t * kActionDim + g)];
-        v = static_cast<float>(raw.Raw(v));
+        v = static_cast<float>(st.raw.Raw(v));
       }
     }
     e.vectors = {p.pred, std::move(state)};
-    e.video_chunk = j.at("video").at("chunk_index").get<int64_t>();
-    e.video_file = j.at("video").at("file_index").get<int64_t>();
-    e.image = StatsFromJson(j.at("image_stats"));
+    e.video_chunk = st.video_chunk;
+    e.video_file = st.video_file;
+    e.image = st.image;
     episodes.push_back(std::move(e));
-    mask_dirs.push_back(dir / "masks");
+    mask_dirs.push_back(masks);
   }
+  lerobot::CheckLeRobotV3(spec, episodes);
+  const fs::path masks_root =
+      SafeJoin(o.out, (fs::path(SafeName(o.masks, "annotate options", "masks")) / key).string(),
+               o.out, "masks of " + key);
 
   // Not a dataset while it is assembled: info.json goes first and comes back last.
-  const fs::path root(o.out);
   fs::remove(root / "meta" / "info.json");
   fs::remove_all(root / "data");
   fs::remove_all(root / "meta" / "episodes");
-  const fs::path masks_root = root / o.masks / key;
   fs::remove_all(masks_root);
   for (size_t i = 0; i < mask_dirs.size(); ++i) {
     const fs::path to = masks_root / Number("episode_%06lld", static_cast<int64_t>(i));

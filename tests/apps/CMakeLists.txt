@@ -33,3 +33,10 @@ add_dependencies(test_cli_real_frame idm)
 idm_add_test(NAME cli_perturb SRCS cli_perturb_test.cpp DEPS idm::formats ${OpenCV_LIBS})
 target_compile_definitions(test_cli_perturb PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli_perturb idm)
+
+# Hostile paths from LeRobot data files and --finalize's staged inputs through the executable
+# (issue 32): nothing written outside --out, the old dataset unchanged by a refused finalize.
+idm_add_test(NAME cli_reliability_paths SRCS cli_hostile_paths_test.cpp
+  DEPS idm::formats idm::parquet ${OpenCV_LIBS} LABELS reliability TIMEOUT 600)
+target_compile_definitions(test_cli_reliability_paths PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_reliability_paths idm)

@@ -21,3 +21,7 @@ idm_add_test(NAME lerobot SRCS lerobot_test.cpp DEPS idm::formats idm::parquet $
 idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::formats ${OpenCV_LIBS} TORCH_FREE)
+# Paths and indices from LeRobot data files kept inside the dataset, splits and dangling file
+# indices (issue 32; tests/datasets/hostile_lerobot.h makes the datasets).
+idm_add_test(NAME lerobot_paths SRCS lerobot_paths_test.cpp
+  DEPS idm::formats idm::parquet ${OpenCV_LIBS} TORCH_FREE)
