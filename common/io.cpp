@@ -98,16 +98,6 @@ std::string SafeJoin(const std::string& root, const std::string& relative,
   return (fs::path(root) / normal).string();
 }
 
-const std::string& SafeName(const std::string& name, const std::string& source,
-                            const std::string& field) {
-  if (name.empty() || name == "." || name == ".." ||
-      name.find_first_of(std::string("/\\\0", 3)) != std::string::npos) {
-    ThrowInputError(source, field, "one file or folder name (not '.' or '..', no '/' or '\\')",
-                    "'" + name + "'");
-  }
-  return name;
-}
-
 std::string LowerExtension(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
   for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));

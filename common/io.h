@@ -26,16 +26,10 @@ nlohmann::json ReadJsonFile(const std::string& path);
 /// Writes pretty-printed JSON atomically.
 void WriteJsonFile(const std::string& path, const nlohmann::json& j);
 
-/// Joins `root` and a relative path from data (an episode id, a file name), refusing absolute
-/// paths, paths that escape `root` through ".." and paths that name `root` itself ("a/..").
-/// Throws InputError(source, field, ...).
+/// Joins `root` and a relative path from data (an episode id, a file name, a key), refusing
+/// absolute paths, escapes through "..", and `root` itself ("a/.."). Throws InputError.
 std::string SafeJoin(const std::string& root, const std::string& relative,
                      const std::string& source, const std::string& field);
-
-/// `name` from data (a feature key that names a folder) as one path component: refuses "", ".",
-/// "..", and names holding '/', '\\' or a NUL. Throws InputError(source, field, ...).
-const std::string& SafeName(const std::string& name, const std::string& source,
-                            const std::string& field);
 
 /// Lower-case extension with the dot (".png"), "" when none.
 std::string LowerExtension(const std::string& path);

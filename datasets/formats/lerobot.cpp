@@ -293,12 +293,16 @@ void CheckTemplatePath(const std::string& tmpl, const Info& info, const std::str
   SafeJoin("the dataset root", shape, info.path, field);
 }
 
-// Every name from info.json that becomes part of a path: the templates and the video keys.
+// Every name from info.json that becomes part of a path: the templates and the video keys (each
+// a path below the folder it names, so that videos/<key>/ and <masks>/<key>/ stay below theirs).
 void CheckPathFields(const Info& info) {
   CheckTemplatePath(info.data_path, info, "data_path");
   if (!info.video_path.empty()) CheckTemplatePath(info.video_path, info, "video_path");
   for (const Feature& f : info.features) {
-    if (f.IsVideo()) SafeName(f.key, info.path, "features." + f.key + " (a video key, a folder)");
+    if (f.IsVideo()) {
+      SafeJoin("videos/", f.key, info.path,
+               "features." + f.key + " (a video key: a folder of videos/ and of the masks)");
+    }
   }
 }
 

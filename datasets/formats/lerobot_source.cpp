@@ -117,10 +117,12 @@ class LeRobotSource final : public EpisodeSource {
     const std::map<int64_t, std::string> tasks = lerobot::ReadTasks(root, l.info);
     size_t skipped = 0;
     std::error_code ec;
-    // <root>/<masks>/<camera key>/episode_N: one folder name each (ReadInfo checks video keys).
-    const fs::path masks_root = fs::path(root) /
-                                SafeName(options.masks, "dataset options", "masks folder") /
-                                (l.camera_key.empty() ? std::string("frames") : l.camera_key);
+    // <root>/<masks>/<camera key>/episode_N, below the root (ReadInfo checks the video keys).
+    const fs::path masks_root = SafeJoin(
+        root,
+        (fs::path(options.masks) / (l.camera_key.empty() ? std::string("frames") : l.camera_key))
+            .string(),
+        l.info.path, "the masks folder (--masks and the video key)");
     for (const EpisodeEntry& e : table) {
       if (!fs::is_regular_file(e.data_file, ec)) {
         ++skipped;

@@ -139,7 +139,7 @@ void DatasetSpec::Check() const {
     if (!keys.insert(video.key).second) {
       ThrowInputError(kSource, "video feature", "a key of its own", "'" + video.key + "'");
     }
-    SafeName(video.key, kSource, "video feature (its key names a folder of videos/)");
+    SafeJoin("videos/", video.key, kSource, "video feature (its key names a folder of videos/)");
     if (video.width < 1 || video.height < 1) {
       ThrowInputError(kSource, "video feature '" + video.key + "'", "a frame size",
                       std::to_string(video.width) + "x" + std::to_string(video.height));
@@ -148,7 +148,7 @@ void DatasetSpec::Check() const {
 }
 
 std::string VideoPathFor(const std::string& key, int64_t chunk, int64_t file) {
-  SafeName(key, kSource, "video feature (its key names a folder of videos/)");
+  SafeJoin("videos/", key, kSource, "video feature (its key names a folder of videos/)");
   if (chunk < 0 || file < 0) {
     ThrowInputError(kSource, "video of '" + key + "'", "chunk and file indices >= 0",
                     std::to_string(chunk) + "/" + std::to_string(file));

@@ -87,13 +87,13 @@ struct DatasetSpec {
   std::vector<VectorFeatureSpec> vectors;
   VideoFeatureSpec video;
   /// Throws InputError("lerobot writer", field, ...) for fps <= 0, sizes < 1, vectors without
-  /// names or with duplicate keys, a video feature without a size or whose key is not one folder
-  /// name (SafeName: no '/', '.', '..').
+  /// names or with duplicate keys, a video feature without a size or whose key is not a path
+  /// below videos/ (SafeJoin: not '.', '..', absolute or leading out through '..').
   void Check() const;
 };
 
 /// kVideoPathTemplate filled (relative). Throws InputError for a key that is not one folder name
-/// (SafeName) or a negative index: the path stays under the dataset's videos/.
+/// (SafeJoin) or a negative index: the path stays under the dataset's videos/.
 std::string VideoPathFor(const std::string& key, int64_t chunk, int64_t file);
 
 /// What WriteLeRobotV3 wrote (paths relative to the root).

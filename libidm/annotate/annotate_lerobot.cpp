@@ -196,7 +196,8 @@ std::string LeRobotCameraKey(const EpisodeSource& source, const AnnotateOptions&
   }
   const std::string key = o.camera_name == "head" ? "observation.images.top_head"
                                                   : "observation.images." + o.camera_name;
-  return SafeName(key, "annotate options", "camera (named in the LeRobot video key)");
+  SafeJoin("videos/", key, "annotate options", "camera (named in the LeRobot video key)");
+  return key;
 }
 
 std::string StagingDir(const std::string& out, int64_t k) {
@@ -403,8 +404,7 @@ FinalizeResult FinalizeLeRobot(const AnnotateOptions& o, const EpisodeSource& so
   }
   lerobot::CheckLeRobotV3(spec, episodes);
   const fs::path masks_root =
-      SafeJoin(o.out, (fs::path(SafeName(o.masks, "annotate options", "masks")) / key).string(),
-               o.out, "masks of " + key);
+      SafeJoin(o.out, (fs::path(o.masks) / key).string(), o.out, "masks of " + key);
 
   // Not a dataset while it is assembled: info.json goes first and comes back last.
   fs::remove(root / "meta" / "info.json");

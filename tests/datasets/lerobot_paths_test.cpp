@@ -43,14 +43,12 @@ std::string OpenError(const fs::path& root) {
   return ErrorOf([&] { OpenDataset(root.string(), {}, "lerobot"); });
 }
 
-TEST(SafePaths, JoinAndNameRefuseEscapesAndTheRootItself) {
+TEST(SafePaths, JoinRefusesEscapesAndTheRootItself) {
   EXPECT_EQ(SafeJoin("/out", "a/b.mp4", "s", "f"), "/out/a/b.mp4");
-  for (const char* bad : {"a/..", ".", "./", "../x", "/etc/passwd", ""}) {
-    EXPECT_THROW(SafeJoin("/out", bad, "s", "f"), InputError) << bad;
-  }
-  EXPECT_EQ(SafeName("observation.images.top_head", "s", "f"), "observation.images.top_head");
-  for (const char* bad : {"", ".", "..", "../..", "a/b", "a\\b"}) {
-    EXPECT_THROW(SafeName(bad, "s", "f"), InputError) << bad;
+  EXPECT_EQ(SafeJoin("/out", "a/../b", "s", "f"), "/out/b");
+  for (const char* bad : {"a/..", ".", "./", "..", "../x", "a/../..", "/etc/passwd", ""}) {
+    const std::string e = ErrorOf([&] { SafeJoin("/out", bad, "src", "field"); });
+    EXPECT_TRUE(Has(e, "src") && Has(e, "field")) << bad << ": " << e;
   }
 }
 
@@ -66,14 +64,14 @@ TEST(LeRobotPaths, TheValidDatasetOpensAndChecks) {
 }
 
 TEST(LeRobotPaths, VideoKeysThatAreNotOneFolderNameAreRefused) {
-  for (const std::string key : {"../..", "../../../outside/esc", ".", "a/b"}) {
+  for (const std::string key : {"../..", "../../../outside/esc", ".", "a/../.."}) {
     testing::TempDir dir("lerobot_paths_key");
     const fs::path root = fs::path(dir.path()) / "in" / "x" / "ds";
     testing::WriteSmallLeRobot(root);
     testing::RenameVideoKey(root, key);
     const std::string e = OpenError(root);
     EXPECT_TRUE(Has(e, "meta/info.json") && Has(e, "features." + key)) << key << ": " << e;
-    EXPECT_TRUE(Has(e, "one file or folder name")) << e;
+    EXPECT_TRUE(Has(e, "(a video key: a folder of videos/ and of the masks)")) << e;
     EXPECT_TRUE(Has(ErrorOf([&] { lerobot::ReadInfo(root.string()); }), "features." + key));
   }
 }
