@@ -290,7 +290,11 @@ void CheckTemplatePath(const std::string& tmpl, const Info& info, const std::str
     shape += "x";
     i = close;
   }
-  SafeJoin("the dataset root", shape, info.path, field);
+  try {
+    SafeJoin("the dataset root", shape, info.path, field);
+  } catch (const InputError& e) {
+    ThrowInputError(info.path, field, e.expected(), "'" + tmpl + "'");
+  }
 }
 
 // Every name from info.json that becomes part of a path: the templates and the video keys (each

@@ -90,7 +90,8 @@ TEST(LeRobotPaths, TemplatesOutsideTheRootAreRefusedWithoutReadingThem) {
     testing::WriteSmallLeRobot(root);
     testing::EditInfo(root, field, value);
     const std::string e = OpenError(root);
-    EXPECT_TRUE(Has(e, "meta/info.json") && Has(e, field)) << value << ": " << e;
+    EXPECT_TRUE(Has(e, "meta/info.json") && Has(e, field) && Has(e, "'" + value + "'"))
+        << value << ": " << e;
     EXPECT_FALSE(Has(e, "root:")) << "echoes /etc/passwd's bytes: " << e;
   }
 }
