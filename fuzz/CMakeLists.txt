@@ -97,7 +97,8 @@ if(GTest_FOUND)
     ${T}/datasets/npy_test.cpp ${T}/datasets/fuzz_regression_test.cpp
     ${T}/geometry/urdf_loader_test.cpp ${T}/geometry/camera_test.cpp ${T}/common/error_test.cpp
     ${T}/geometry/mesh_test.cpp ${T}/parquet/parquet_roundtrip_test.cpp
-    ${T}/parquet/parquet_errors_test.cpp ${T}/parquet/parquet_samples_test.cpp)
+    ${T}/parquet/parquet_errors_test.cpp ${T}/parquet/parquet_samples_test.cpp
+    ${T}/parquet/parquet_bounds_test.cpp ${T}/datasets/lerobot_info_bounds_test.cpp)
   target_include_directories(test_readers_sanitized PRIVATE ${PROJECT_SOURCE_DIR}
     ${HDF5_C_INCLUDE_DIRS})
   target_compile_definitions(test_readers_sanitized PRIVATE ${HDF5_C_DEFINITIONS}

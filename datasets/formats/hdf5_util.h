@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "common/bounds.h"
+
 namespace idm::h5 {
 
 enum class Type { kFloat64, kFloat32, kInt64, kUint8 };
@@ -29,8 +31,9 @@ struct DatasetInfo {
 /// kMaxExpansion times its stored bytes (deflate's limit is about 1032x), or kAlwaysAllowedBytes
 /// whatever it stores. A 40 KB file declaring 10^7 rows (chunked, nothing written) would
 /// otherwise make a reader allocate gigabytes.
-inline constexpr int64_t kMaxExpansion = 4096;
-inline constexpr int64_t kAlwaysAllowedBytes = int64_t{64} << 20;
+/// (common/bounds.h: the same rule as the Parquet reader's.)
+using idm::kAlwaysAllowedBytes;
+using idm::kMaxExpansion;
 /// Throws InputError(path, key, "a dataset no larger than its file can hold ...", "declared
 /// SHAPE (N bytes) with S bytes stored") when reading all of `info` as elements of
 /// `element_bytes` would pass that bound.

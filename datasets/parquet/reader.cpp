@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/bounds.h"
 #include "common/error.h"
 #include "datasets/parquet/internal/codec.h"
 #include "datasets/parquet/internal/rle.h"
@@ -71,6 +72,9 @@ struct FileState {
   FileMetadata md;
   std::vector<ColumnInfo> columns;
   int64_t footer_start = 0;  // first byte of the FileMetaData
+  /// What reading one column may allocate (Allowed below): every count the file declares is
+  /// charged against it before anything is allocated for it.
+  int64_t allowed_bytes = 0;
 
   const uint8_t* data() const { return reinterpret_cast<const uint8_t*>(bytes.data()); }
 };
@@ -213,6 +217,49 @@ class SchemaWalker {
   std::vector<ColumnInfo> columns_;
 };
 
+// ---- The one allocation bound ----------------------------------------------------------------
+//
+// What reading one column may allocate: min(ReadOptions::max_decoded_bytes, 4096x the file's
+// size or 64 MiB) (common/bounds.h, the HDF5 readers' rule). Counts the file declares are
+// checked against it before anything is allocated for them: the footer's num_rows (8 bytes a
+// row), a column's num_values (levels) times the bytes one level takes decoded and handed back,
+// each page's uncompressed_page_size (also against what its codec can expand
+// compressed_page_size to), and, as they are decoded, string bytes and dictionary copies.
+
+int64_t Allowed(int64_t file_size, const ReadOptions& options) {
+  return std::min(options.max_decoded_bytes, AllowedDecodedBytes(file_size));
+}
+
+/// Why the bound is what it is, for messages.
+std::string AllowedWhy(const internal::FileState& f) {
+  const int64_t size = static_cast<int64_t>(f.bytes.size());
+  if (f.allowed_bytes < AllowedDecodedBytes(size)) return "ReadOptions::max_decoded_bytes";
+  if (f.allowed_bytes == kAlwaysAllowedBytes) {
+    return "what any file may decode to, " + std::to_string(kAlwaysAllowedBytes >> 20) +
+           " MiB, for this file of " + std::to_string(size) + " bytes";
+  }
+  return "what a file of " + std::to_string(size) +
+         " bytes can hold: " + std::to_string(kMaxExpansion) + "x its size";
+}
+
+/// The most a page compressed with `codec` decompresses to, per compressed byte: snappy's
+/// longest copy (64 bytes in a 3-byte element: 21.3x), deflate's 1032x, zstd's RLE block (128 KiB
+/// in a 3-byte header and 1 byte: 32768x). 0 for a codec not read here.
+int64_t MaxRatio(int32_t codec) {
+  switch (static_cast<Codec>(codec)) {
+    case Codec::kUncompressed:
+      return 1;
+    case Codec::kSnappy:
+      return 22;
+    case Codec::kGzip:
+      return 1032;
+    case Codec::kZstd:
+      return 32768;
+    default:
+      return 0;
+  }
+}
+
 // Where a column chunk's pages are: [start, start + size) inside the data part of the file.
 struct ChunkRange {
   int64_t start = 0;
@@ -245,6 +292,12 @@ void CheckFooter(internal::FileState& f) {
   f.columns = SchemaWalker(f.path, md.schema).Walk();
   if (md.num_rows < 0)
     ThrowInputError(f.path, "footer num_rows", "a count >= 0", std::to_string(md.num_rows));
+  if (md.num_rows > f.allowed_bytes / 8) {
+    ThrowInputError(f.path, "footer num_rows",
+                    "at most " + std::to_string(f.allowed_bytes / 8) + " rows (8 bytes a row in " +
+                        std::to_string(f.allowed_bytes) + " bytes, " + AllowedWhy(f) + ")",
+                    std::to_string(md.num_rows));
+  }
   int64_t rows = 0;
   for (size_t g = 0; g < md.row_groups.size(); ++g) {
     const RowGroupMeta& rg = md.row_groups[g];
@@ -334,9 +387,13 @@ struct Decoded {
 template <typename P>
 class ColumnReader {
  public:
-  ColumnReader(const internal::FileState& f, const ColumnInfo& c) : f_(f), c_(c) {}
+  /// output_per_level: the bytes one level takes in what the caller gets back (its value type,
+  /// validity flags, list offsets), charged with the decoded levels and values.
+  ColumnReader(const internal::FileState& f, const ColumnInfo& c, int64_t output_per_level)
+      : f_(f), c_(c), output_per_level_(output_per_level) {}
 
   Decoded<P> ReadAll() {
+    CheckDeclaredLevels();
     Reserve();
     for (size_t g = 0; g < f_.md.row_groups.size(); ++g) ReadChunk(static_cast<int>(g));
     return std::move(out_);
@@ -349,13 +406,38 @@ class ColumnReader {
     ThrowInputError(f_.path, field, expected, found);
   }
 
+  /// Counts an allocation of `bytes` against the bound, before it is made.
   void Charge(int64_t bytes) {
-    if (bytes < 0 || bytes > f_.options.max_decoded_bytes - decoded_bytes_) {
-      Fail("at most " + std::to_string(f_.options.max_decoded_bytes) +
-               " decoded bytes for the column (ReadOptions::max_decoded_bytes)",
-           "more");
+    if (bytes < 0 || bytes > f_.allowed_bytes - decoded_bytes_) {
+      Fail("at most " + std::to_string(f_.allowed_bytes) + " decoded bytes for the column (" +
+               AllowedWhy(f_) + ")",
+           std::to_string(bytes) + " more bytes after " + std::to_string(decoded_bytes_));
     }
     decoded_bytes_ += bytes;
+  }
+
+  /// The levels the column chunks declare (num_values), each taking its definition and
+  /// repetition levels, its value and the caller's copy, within the bound: checked before any
+  /// page is read, so a few bytes of RLE cannot declare gigabytes.
+  void CheckDeclaredLevels() const {
+    const int64_t per_level = (c_.max_definition_level > 0 ? 2 : 0) +
+                              (c_.max_repetition_level > 0 ? 2 : 0) +
+                              static_cast<int64_t>(sizeof(P)) + output_per_level_;
+    const int64_t possible = f_.allowed_bytes / per_level;
+    int64_t declared = 0;  // saturating: each num_values is >= 0 (CheckFooter)
+    for (const RowGroupMeta& rg : f_.md.row_groups) {
+      const int64_t n = rg.columns[c_.column_index].num_values;
+      declared = n > std::numeric_limits<int64_t>::max() - declared
+                     ? std::numeric_limits<int64_t>::max()
+                     : declared + n;
+    }
+    if (declared > possible) {
+      ThrowInputError(f_.path, "column '" + Printable(c_.path) + "'",
+                      "at most " + std::to_string(possible) + " values (" +
+                          std::to_string(per_level) + " bytes each decoded, in " +
+                          std::to_string(f_.allowed_bytes) + " bytes: " + AllowedWhy(f_) + ")",
+                      std::to_string(declared) + " declared by the column chunks' num_values");
+    }
   }
 
   /// Room for the levels and values the footer declares (growing page by page reallocates and
@@ -368,7 +450,7 @@ class ColumnReader {
       levels += std::max<int64_t>(0, m.num_values);
       bytes += std::max<int64_t>(0, m.total_compressed_size);
     }
-    const int64_t cap = std::min<int64_t>(bytes * 16, f_.options.max_decoded_bytes / 16);
+    const int64_t cap = std::min<int64_t>(bytes * 16, f_.allowed_bytes / 16);
     const size_t n = static_cast<size_t>(std::max<int64_t>(0, std::min(levels, cap)));
     if (c_.max_definition_level > 0) out_.def.reserve(n);
     if (c_.max_repetition_level > 0) out_.rep.reserve(n);
@@ -483,10 +565,18 @@ class ColumnReader {
       }
       return stored;
     }
-    if (static_cast<int64_t>(size) > f_.options.max_decoded_bytes) {
-      Fail("a page of at most " + std::to_string(f_.options.max_decoded_bytes) +
-               " bytes (ReadOptions::max_decoded_bytes)",
+    const int64_t ratio = MaxRatio(codec_);
+    if (static_cast<int64_t>(size) > ratio * static_cast<int64_t>(stored_size)) {
+      Fail("an uncompressed_page_size of at most " +
+               std::to_string(ratio * static_cast<int64_t>(stored_size)) + " (" +
+               std::to_string(stored_size) + " bytes of " + CodecName(codec_) + " expand at most " +
+               std::to_string(ratio) + "x)",
            std::to_string(size));
+    }
+    if (static_cast<int64_t>(size) > f_.allowed_bytes) {
+      Fail("a page of at most " + std::to_string(f_.allowed_bytes) + " bytes (" + AllowedWhy(f_) +
+               ")",
+           std::to_string(size) + " bytes (uncompressed_page_size)");
     }
     storage->reset(new uint8_t[std::max<size_t>(size, 1)]);
     try {
@@ -738,6 +828,7 @@ class ColumnReader {
   int32_t codec_ = 0;
   int group_ = 0;
   int page_ = -1;
+  int64_t output_per_level_ = 0;
   int64_t decoded_bytes_ = 0;
 };
 
@@ -857,29 +948,33 @@ R Dispatch(const internal::FileState& f, const ColumnInfo& c, Fn&& fn) {
         f.path, "column '" + Printable(c.path) + "'", WantedType<T>(),
         TypeName(static_cast<int32_t>(c.type)) + (unsupported ? " (not supported)" : ""));
   }
+  // What one level becomes in the caller's hands: a T and a validity flag (flat), or a T, a
+  // validity flag and at most one row's offset and flag (lists).
+  const int64_t out = static_cast<int64_t>(sizeof(T)) + (c.max_repetition_level > 0 ? 10 : 1);
   switch (c.type) {
     case Type::kBoolean:
-      if constexpr (std::is_same_v<T, bool>) return fn(ColumnReader<uint8_t>(f, c).ReadAll());
+      if constexpr (std::is_same_v<T, bool>) return fn(ColumnReader<uint8_t>(f, c, out).ReadAll());
       break;
     case Type::kInt32:
       if constexpr (std::is_same_v<T, int32_t> || std::is_same_v<T, int64_t>) {
-        return fn(ColumnReader<int32_t>(f, c).ReadAll());
+        return fn(ColumnReader<int32_t>(f, c, out).ReadAll());
       }
       break;
     case Type::kInt64:
-      if constexpr (std::is_same_v<T, int64_t>) return fn(ColumnReader<int64_t>(f, c).ReadAll());
+      if constexpr (std::is_same_v<T, int64_t>)
+        return fn(ColumnReader<int64_t>(f, c, out).ReadAll());
       break;
     case Type::kFloat:
       if constexpr (std::is_same_v<T, float> || std::is_same_v<T, double>) {
-        return fn(ColumnReader<float>(f, c).ReadAll());
+        return fn(ColumnReader<float>(f, c, out).ReadAll());
       }
       break;
     case Type::kDouble:
-      if constexpr (std::is_same_v<T, double>) return fn(ColumnReader<double>(f, c).ReadAll());
+      if constexpr (std::is_same_v<T, double>) return fn(ColumnReader<double>(f, c, out).ReadAll());
       break;
     case Type::kByteArray:
       if constexpr (std::is_same_v<T, std::string>)
-        return fn(ColumnReader<std::string>(f, c).ReadAll());
+        return fn(ColumnReader<std::string>(f, c, out).ReadAll());
       break;
     default:
       break;
@@ -1057,6 +1152,7 @@ File OpenBytes(std::string bytes, const std::string& name, const ReadOptions& op
   impl->options = options;
   const std::string& b = impl->bytes;
   const int64_t size = static_cast<int64_t>(b.size());
+  impl->allowed_bytes = Allowed(size, options);
   if (size < 12) {
     ThrowInputError(name, "",
                     "a Parquet file (PAR1, data, footer, footer length, PAR1: at least 12 bytes)",

@@ -405,10 +405,12 @@ TEST(ParquetErrors, DecodedSizeLimit) {
   f.rows = 1000000;
   f.repetition = Repetition::kOptional;
   ReadOptions o;
-  o.max_decoded_bytes = 1 << 16;
-  EXPECT_HAS(ErrorOf([&] { OpenBytes(f.Build(), kName, o).ReadColumn<int64_t>("x"); }),
-             "page 0: expected at most 65536 decoded bytes for the column "
-             "(ReadOptions::max_decoded_bytes), found more");
+  o.max_decoded_bytes = 1 << 23;  // 19 bytes a level (levels, values, the values handed back)
+  EXPECT_EQ(ErrorOf([&] { OpenBytes(f.Build(), kName, o).ReadColumn<int64_t>("x"); }),
+            std::string(kName) +
+                ": column 'x': expected at most 441505 values (19 bytes each decoded, in 8388608 "
+                "bytes: ReadOptions::max_decoded_bytes), found 1000000 declared by the column "
+                "chunks' num_values");
 }
 
 TEST(ParquetErrors, UnsupportedTypesAndShapes) {
