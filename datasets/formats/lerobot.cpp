@@ -2,9 +2,11 @@
 #include "datasets/formats/lerobot.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -39,30 +41,112 @@ int64_t GetInt(const json& j, const std::string& key, const std::string& source,
   if (!it->is_number_integer() && !it->is_number_unsigned()) {
     ThrowInputError(source, field, "an integer '" + key + "'", TypeName(*it));
   }
+  if (it->is_number_unsigned() &&
+      it->get<uint64_t>() > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) {
+    ThrowInputError(source, field, "an integer '" + key + "' within int64", it->dump());
+  }
   return it->get<int64_t>();
 }
 
-// Element names of a feature: "names" as a list of strings, a dict holding one such list, or
-// AgiBot's field_descriptions groups.
+// v3's videos/<key>/from_timestamp: where the episode starts in its video file. The reader seeks
+// to frame round(from * fps), so from must be finite, >= 0 and a frame number of at most
+// kMaxVideoStartFrame (a year of video at 30 fps; well inside int64).
+constexpr double kMaxVideoStartFrame = 1e9;
+void CheckVideoFrom(const std::string& path, int64_t episode, const std::string& key, double from,
+                    double fps) {
+  if (std::isfinite(from) && from >= 0 && from * fps <= kMaxVideoStartFrame) return;
+  ThrowInputError(path, "episode " + std::to_string(episode) + " videos/" + key + "/from_timestamp",
+                  "a start time in [0, " + ToString(kMaxVideoStartFrame / fps) +
+                      "] s (a frame number of at most " + ToString(kMaxVideoStartFrame) +
+                      " at fps " + ToString(fps) + ")",
+                  ToString(from));
+}
+
+// The product of a shape, false when a dimension is not positive or the product passes
+// kMaxFeatureElements (so that it never overflows).
+bool ShapeElements(const std::vector<int64_t>& shape, int64_t* elements) {
+  int64_t n = 1;
+  for (int64_t d : shape) {
+    if (d <= 0 || d > kMaxFeatureElements / n) return false;
+    n *= d;
+  }
+  *elements = n;
+  return true;
+}
+
+// v.dump(), cut to 60 characters.
+std::string ShortDump(const json& v) {
+  std::string d = v.dump();
+  if (d.size() > 60) d = d.substr(0, 57) + "...";
+  return d;
+}
+
+// What a `names` value is, for messages: "a list of 1 list", "an object of 2 members (a, b)".
+std::string DescribeNames(const json& v) {
+  if (v.is_array()) {
+    std::set<std::string> kinds;  // "list", "string", "integer", ... (TypeName less its article)
+    for (const json& e : v) {
+      const std::string t = TypeName(e);
+      kinds.insert(e.is_array() ? "list" : t.substr(t.find(' ') + 1));
+    }
+    std::string what;
+    for (const std::string& k : kinds) {
+      what += (what.empty() ? "" : " and ") + k + (v.size() > 1 ? "s" : "");
+    }
+    return "a list of " + std::to_string(v.size()) + (kinds.empty() ? "" : " (" + what + ")");
+  }
+  if (v.is_object()) {
+    std::vector<std::string> keys;
+    for (const auto& item : v.items()) keys.push_back(item.key());
+    return "an object of " + std::to_string(v.size()) + " members (" + Shorten(keys, 4) + ")";
+  }
+  return TypeName(v);
+}
+
+// Whether v is a list of `width` strings.
+bool IsNameList(const json& v, int64_t width) {
+  if (!v.is_array() || static_cast<int64_t>(v.size()) != width) return false;
+  return std::all_of(v.begin(), v.end(), [](const json& e) { return e.is_string(); });
+}
+
+// The names of a feature's elements as the feature's width of element names, for messages:
+// "a, b, c", or what info.json holds instead ("no element names (names: a list of 3 ...)").
+std::string NamesText(const Feature& f) {
+  if (std::any_of(f.names.begin(), f.names.end(), [](const std::string& n) { return !n.empty(); }))
+    return Shorten(f.names);
+  return "no element names (info.json names: " + (f.names_note.empty() ? "none" : f.names_note) +
+         ")";
+}
+
+// Element names of a feature: "names" as a list of its width of strings, a list holding one such
+// list (as LeRobot writes [["kLeftShoulderPitch", ...]]), a dict holding one (LeRobot's
+// {"motors": [...]}), or AgiBot's field_descriptions groups. Anything else leaves the names empty
+// and says in names_note what it is. Allocates per element only what the JSON itself holds, or
+// (field_descriptions) up to kMaxNamedElements.
 void ReadNames(const json& f, Feature* out) {
   const int64_t width = out->Width();
-  out->names.assign(static_cast<size_t>(std::max<int64_t>(width, 0)), "");
+  out->names.clear();
   auto names = f.find("names");
   const json* list = nullptr;
-  if (names != f.end()) {
-    if (names->is_array()) {
+  if (names != f.end() && !names->is_null()) {
+    if (IsNameList(*names, width)) {
       list = &*names;
-    } else if (names->is_object() && names->size() == 1 && names->begin()->is_array()) {
+    } else if (names->is_array() && names->size() == 1 && IsNameList((*names)[0], width)) {
+      list = &(*names)[0];
+    } else if (names->is_object() && names->size() == 1 && IsNameList(*names->begin(), width)) {
       list = &*names->begin();
+    } else {
+      out->names_note = DescribeNames(*names) + ", not " + std::to_string(width) + " strings";
     }
   }
-  if (list != nullptr && static_cast<int64_t>(list->size()) == width) {
-    for (size_t i = 0; i < list->size(); ++i) {
-      if ((*list)[i].is_string()) out->names[i] = (*list)[i].get<std::string>();
-    }
+  if (list != nullptr) {
+    for (const json& n : *list) out->names.push_back(n.get<std::string>());
   }
   auto fd = f.find("field_descriptions");
   if (fd == f.end() || !fd->is_object()) return;
+  if (out->names.empty() && width <= kMaxNamedElements) {
+    out->names.assign(static_cast<size_t>(width), "");
+  }
   for (const auto& [name, group] : fd->items()) {
     if (!group.is_object() || !group.contains("indices") || !group["indices"].is_array()) continue;
     std::vector<int> indices;
@@ -73,7 +157,10 @@ void ReadNames(const json& f, Feature* out) {
     out->groups[name] = indices;
     for (size_t k = 0; k < indices.size(); ++k) {
       const int i = indices[k];
-      if (i < 0 || i >= width || !out->names[static_cast<size_t>(i)].empty()) continue;
+      if (i < 0 || i >= static_cast<int64_t>(out->names.size()) ||
+          !out->names[static_cast<size_t>(i)].empty()) {
+        continue;
+      }
       out->names[static_cast<size_t>(i)] =
           indices.size() == 1 ? name : name + "[" + std::to_string(k) + "]";
     }
@@ -116,7 +203,7 @@ Slice SliceFromJson(const json& j, const Info& info, const std::string& source,
       if (it == f.names.end()) {
         ThrowInputError(source, part + ".names",
                         "element names of " + s.feature + " in " + info.path,
-                        "'" + n.get<std::string>() + "' (it has " + Shorten(f.names) + ")");
+                        "'" + n.get<std::string>() + "' (it has " + NamesText(f) + ")");
       }
       s.indices.push_back(static_cast<int>(it - f.names.begin()));
     }
@@ -226,9 +313,10 @@ std::vector<T> ColumnOr(const parquet::File& f, const std::string& name, size_t 
 }  // namespace
 
 int64_t Feature::Width() const {
-  if (shape.empty()) return 1;
   int64_t w = 1;
-  for (int64_t s : shape) w *= s;
+  IDM_ASSERT(ShapeElements(shape, &w), "feature " << key << ": a shape of positive dimensions of "
+                                                  << "at most " << kMaxFeatureElements
+                                                  << " elements (ReadInfo checks it)");
   return w;
 }
 
@@ -331,13 +419,24 @@ Info ReadInfo(const std::string& root) {
     feature.key = key;
     if (f.contains("dtype") && f["dtype"].is_string())
       feature.dtype = f["dtype"].get<std::string>();
-    if (f.contains("shape") && f["shape"].is_array()) {
-      for (const json& s : f["shape"]) {
-        if (!s.is_number_integer() || s.get<int64_t>() < 0) {
-          ThrowInputError(info.path, "features." + key + ".shape", "non-negative integers",
-                          s.dump());
+    if (f.contains("shape")) {
+      const std::string field = "features." + key + ".shape";
+      const std::string expected = "a list of positive integers of at most " +
+                                   std::to_string(kMaxFeatureElements) + " elements together";
+      const json& shape = f["shape"];
+      if (!shape.is_array()) ThrowInputError(info.path, field, expected, shape.dump());
+      for (const json& s : shape) {
+        const bool positive =
+            s.is_number_unsigned() || (s.is_number_integer() && s.get<int64_t>() > 0);
+        if (!positive || s.get<uint64_t>() == 0 ||
+            s.get<uint64_t>() > static_cast<uint64_t>(kMaxFeatureElements)) {
+          ThrowInputError(info.path, field, expected, ShortDump(shape));
         }
         feature.shape.push_back(s.get<int64_t>());
+      }
+      int64_t elements = 0;
+      if (!ShapeElements(feature.shape, &elements)) {
+        ThrowInputError(info.path, field, expected, ShortDump(shape) + " (more elements)");
       }
     }
     if (!feature.IsVideo() && feature.shape.size() <= 1) ReadNames(f, &feature);
@@ -472,8 +571,9 @@ LabelMapping RecognizeMapping(const Info& info) {
   }
   std::string found = "no feature 'observation.state'";
   if (state != nullptr) {
-    found = "observation.state of " + std::to_string(state->Width()) + " elements named " +
-            Shorten(state->names);
+    const std::string names = NamesText(*state);
+    found = "observation.state of " + std::to_string(state->Width()) + " elements" +
+            (names.rfind("no element names", 0) == 0 ? " with " : " named ") + names;
   }
   ThrowInputError(info.path, "observation.state",
                   "names the reader maps (AgiBot's field_descriptions state/joint/position [14] + "
@@ -614,6 +714,7 @@ std::vector<EpisodeEntry> ReadEpisodeTable(const std::string& root, const Info& 
                                          {{"video_key", camera_key}}, info.path + ": video_path"))
                              .string();
           e.video_from_s = v_from[r];
+          CheckVideoFrom(path, e.index, camera_key, e.video_from_s, info.fps);
           e.video_to_s = v_to[r];
         }
         out.push_back(std::move(e));

@@ -39,20 +39,33 @@ namespace idm::lerobot {
 /// timestamps is separated to the next by 1/fps +/- tolerance_s ... Defaults to 1e-4").
 inline constexpr double kToleranceS = 1e-4;
 
+/// The most elements a feature's shape may hold (the product of its dimensions; element indices
+/// are ints): ReadInfo refuses a larger one, naming features.<key>.shape.
+inline constexpr int64_t kMaxFeatureElements = (int64_t{1} << 31) - 1;
+/// A feature named only by field_descriptions gets one (possibly empty) name per element up to
+/// this width; a wider one gets no names (its groups are still read).
+inline constexpr int64_t kMaxNamedElements = int64_t{1} << 16;
+
 /// One feature of info.json.
 struct Feature {
   std::string key;    ///< "observation.state"
   std::string dtype;  ///< "float32", "int64", "video", "image", ...
   std::vector<int64_t> shape;
-  /// One name per element of a 1-D vector feature, "" where info.json names none: from "names"
-  /// (a list, or {"motors": [...]} style dict of one list), or from AgiBot's
-  /// "field_descriptions" {"state/joint/position": {"indices": [54, ...]}}, whose elements read
-  /// "state/joint/position[0]" ... (and the group alone for a group of one).
+  /// One name per element of a 1-D vector feature (empty when info.json names none; "" for an
+  /// element it leaves unnamed): from "names" (a list of strings, a list of one such list as
+  /// [["kLeftShoulderPitch", ...]], or a {"motors": [...]} style dict of one list), or from
+  /// AgiBot's "field_descriptions" {"state/joint/position": {"indices": [54, ...]}}, whose
+  /// elements read "state/joint/position[0]" ... (and the group alone for a group of one).
   std::vector<std::string> names;
+  /// When "names" is there but names no elements: what it holds instead ("a list of 1 (list),
+  /// not 14 strings"), for messages; "" otherwise.
+  std::string names_note;
   /// AgiBot's field_descriptions groups: name -> element indices (empty when absent).
   std::map<std::string, std::vector<int>> groups;
   bool IsVideo() const { return dtype == "video"; }
-  /// Elements of a 1-D feature (shape[0]), 1 for a scalar.
+  /// Elements of the feature: the product of its shape (shape[0] for a 1-D feature), 1 for a
+  /// scalar. The shape must be as ReadInfo checks it (positive dimensions, at most
+  /// kMaxFeatureElements elements); InternalError otherwise.
   int64_t Width() const;
 };
 

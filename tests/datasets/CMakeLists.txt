@@ -21,3 +21,7 @@ idm_add_test(NAME lerobot SRCS lerobot_test.cpp DEPS idm::formats idm::parquet $
 idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::formats ${OpenCV_LIBS} TORCH_FREE)
+# info.json shapes, names and integers, and v3 from_timestamp values that could make the reader
+# allocate per element or compute undefined frames (issue 32).
+idm_add_test(NAME lerobot_info_bounds SRCS lerobot_info_bounds_test.cpp
+  DEPS idm::formats idm::parquet TORCH_FREE LABELS reliability)
