@@ -109,8 +109,8 @@ bool IsNameList(const json& v, int64_t width) {
   return std::all_of(v.begin(), v.end(), [](const json& e) { return e.is_string(); });
 }
 
-// The names of a feature's elements as the feature's width of element names, for messages:
-// "a, b, c", or what info.json holds instead ("no element names (names: a list of 3 ...)").
+// A feature's element names for messages: "a, b, c", or what info.json holds instead ("no
+// element names (info.json names: a list of 2 (lists), not 14 strings)").
 std::string NamesText(const Feature& f) {
   if (std::any_of(f.names.begin(), f.names.end(), [](const std::string& n) { return !n.empty(); }))
     return Shorten(f.names);
@@ -424,7 +424,7 @@ Info ReadInfo(const std::string& root) {
       const std::string expected = "a list of positive integers of at most " +
                                    std::to_string(kMaxFeatureElements) + " elements together";
       const json& shape = f["shape"];
-      if (!shape.is_array()) ThrowInputError(info.path, field, expected, shape.dump());
+      if (!shape.is_array()) ThrowInputError(info.path, field, expected, ShortDump(shape));
       for (const json& s : shape) {
         const bool positive =
             s.is_number_unsigned() || (s.is_number_integer() && s.get<int64_t>() > 0);
