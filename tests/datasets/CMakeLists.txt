@@ -25,3 +25,7 @@ idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::format
 # indices (issue 32; tests/datasets/hostile_lerobot.h makes the datasets).
 idm_add_test(NAME lerobot_paths SRCS lerobot_paths_test.cpp
   DEPS idm::formats idm::parquet ${OpenCV_LIBS} TORCH_FREE)
+# info.json shapes, names and integers, and v3 from_timestamp values that could make the reader
+# allocate per element or compute undefined frames (issue 32).
+idm_add_test(NAME lerobot_info_bounds SRCS lerobot_info_bounds_test.cpp
+  DEPS idm::formats idm::parquet TORCH_FREE LABELS reliability)
