@@ -50,9 +50,16 @@ class DirectionalExtractorImpl : public torch::nn::Module {
 using DirectionalExtractorFactory =
     std::function<std::shared_ptr<DirectionalExtractorImpl>(const DirectionalExtractorOptions&)>;
 
-/// Adds (or replaces) an extractor under `name`; thread-safe. Built in: "line", "rotate_pool".
-void RegisterDirectionalExtractor(const std::string& name, DirectionalExtractorFactory factory);
+/// Adds an extractor under `name`; thread-safe. Built in: "line", "rotate_pool". A name is
+/// registered once: a name already registered (a built-in, a plugin's, the program's) throws
+/// InputError(owner or "extractor registry", "dfa.extractor", ..., "'name', already registered by
+/// <its owner>"), naming both. `owner` is the plugin file that registers it ("" = the program).
+void RegisterDirectionalExtractor(const std::string& name, DirectionalExtractorFactory factory,
+                                  const std::string& owner = "");
 bool IsDirectionalExtractorRegistered(const std::string& name);
+/// Who registered `name`: "built-in", the plugin's file, "the program" (a RegisterDirectional-
+/// Extractor call without owner); "" when it is not registered.
+std::string DirectionalExtractorOwner(const std::string& name);
 std::vector<std::string> DirectionalExtractorNames();
 /// Throws InputError("model config", "dfa.extractor", ...) for an unknown name.
 std::shared_ptr<DirectionalExtractorImpl> MakeDirectionalExtractor(

@@ -129,7 +129,14 @@ struct Tables {
   std::mutex mutex;
   std::vector<ModelInfo> models = BuiltinModels();
   std::vector<EncoderInfo> encoders = BuiltinEncoders();
+  const size_t builtin_models = models.size(), builtin_encoders = encoders.size();
 };
+
+// Who registered entry i of a table whose first `builtins` entries are the built-ins.
+std::string OwnerOf(size_t i, size_t builtins, const std::string& plugin) {
+  if (i < builtins) return "built-in";
+  return plugin.empty() ? "the program" : plugin;
+}
 
 Tables& TheTables() {
   static Tables t;  // constructed on first use (thread-safe), built-ins included
@@ -167,10 +174,20 @@ void RegisterModelInfo(ModelInfo info) {
   Tables& t = TheTables();
   std::lock_guard<std::mutex> lock(t.mutex);
   if (ModelInfo* old = FindIn(t.models, info.name, &ModelInfo::name)) {
-    *old = std::move(info);
-  } else {
-    t.models.push_back(std::move(info));
+    ThrowInputError(
+        info.plugin.empty() ? "model registry" : info.plugin, "model",
+        "a model name not registered yet (a name is registered once)",
+        "'" + info.name + "', already registered by " +
+            OwnerOf(static_cast<size_t>(old - t.models.data()), t.builtin_models, old->plugin));
   }
+  t.models.push_back(std::move(info));
+}
+
+std::string ModelOwner(const std::string& name) {
+  Tables& t = TheTables();
+  std::lock_guard<std::mutex> lock(t.mutex);
+  const ModelInfo* m = FindIn(t.models, name, &ModelInfo::name);
+  return m ? OwnerOf(static_cast<size_t>(m - t.models.data()), t.builtin_models, m->plugin) : "";
 }
 
 std::optional<ModelInfo> FindModelInfo(const std::string& name) {
@@ -220,10 +237,21 @@ void RegisterEncoderInfo(EncoderInfo info) {
   Tables& t = TheTables();
   std::lock_guard<std::mutex> lock(t.mutex);
   if (EncoderInfo* old = FindIn(t.encoders, info.type, &EncoderInfo::type)) {
-    *old = std::move(info);
-  } else {
-    t.encoders.push_back(std::move(info));
+    ThrowInputError(
+        info.plugin.empty() ? "encoder registry" : info.plugin, "encoder.type",
+        "an encoder type not registered yet (a name is registered once)",
+        "'" + info.type + "', already registered by " +
+            OwnerOf(static_cast<size_t>(old - t.encoders.data()), t.builtin_encoders, old->plugin));
   }
+  t.encoders.push_back(std::move(info));
+}
+
+std::string EncoderOwner(const std::string& type) {
+  Tables& t = TheTables();
+  std::lock_guard<std::mutex> lock(t.mutex);
+  const EncoderInfo* e = FindIn(t.encoders, type, &EncoderInfo::type);
+  return e ? OwnerOf(static_cast<size_t>(e - t.encoders.data()), t.builtin_encoders, e->plugin)
+           : "";
 }
 
 std::optional<EncoderInfo> FindEncoderInfo(const std::string& type) {

@@ -58,10 +58,15 @@ struct ModelInfo {
   std::string plugin;     ///< shared library that registered it ("" = built in; set by the loader)
 };
 
-/// Adds a model description, or replaces the one of the same name in place (keeping its position
-/// in ModelInfos()). Throws InputError("model registry", ...) for an empty name or no preset.
-/// Prefer RegisterModel (module_registry.h), which adds the factory with it.
+/// Adds a model description. A name is registered once: a name already registered (a built-in, a
+/// plugin's, the program's) throws InputError(info.plugin or "model registry", "model", ...,
+/// "'name', already registered by <ModelOwner(name)>"), naming both. Throws InputError("model
+/// registry", ...) for an empty name or no preset. Prefer RegisterModel (module_registry.h), which
+/// adds the factory with it.
 void RegisterModelInfo(ModelInfo info);
+/// Who registered model `name`: "built-in", the plugin's file, or "the program" (registered in
+/// C++ without a plugin); "" when it is not registered.
+std::string ModelOwner(const std::string& name);
 /// The description of `name`, if registered.
 std::optional<ModelInfo> FindModelInfo(const std::string& name);
 /// The family of `name`, if registered (a cheap lookup: no copy of the functions).
@@ -98,9 +103,12 @@ struct EncoderInfo {
   std::string plugin;    ///< shared library that registered it ("" = built in)
 };
 
-/// Adds or replaces an encoder description (RegisterEncoder in module_registry.h adds the
-/// factory with it). Throws InputError for an empty type.
+/// Adds an encoder description (RegisterEncoder in module_registry.h adds the factory with it).
+/// Registered once, as RegisterModelInfo (field "encoder.type"). Throws InputError for an empty
+/// type.
 void RegisterEncoderInfo(EncoderInfo info);
+/// "built-in", the plugin's file, "the program", or "" (not registered), as ModelOwner.
+std::string EncoderOwner(const std::string& type);
 std::optional<EncoderInfo> FindEncoderInfo(const std::string& type);
 /// Every registered encoder: small_cnn, resnet, torchscript, then the others.
 std::vector<EncoderInfo> EncoderInfos();

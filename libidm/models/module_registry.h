@@ -38,11 +38,13 @@ using ModelModuleFactory = std::function<std::shared_ptr<IdmModelImpl>(const Mod
 using EncoderFactory = std::function<std::shared_ptr<EncoderImpl>(const EncoderConfig& config,
                                                                   const std::string& source)>;
 
-/// Adds (or replaces) a model: its description (RegisterModelInfo) and its factory. A model of
-/// family kStableIdm must build a StableIdmImpl (or a subclass). Thread-safe. Throws InputError
-/// for an empty name, no preset or no factory.
+/// Adds a model: its description (RegisterModelInfo) and its factory. A model of family
+/// kStableIdm must build a StableIdmImpl (or a subclass). Thread-safe. Throws InputError for an
+/// empty name, no preset, no factory, or a name already registered (RegisterModelInfo: names are
+/// registered once).
 void RegisterModel(ModelInfo info, ModelModuleFactory factory);
-/// Adds (or replaces) an encoder type: description and factory. Thread-safe.
+/// Adds an encoder type: description and factory (a type already registered throws, as
+/// RegisterEncoderInfo). Thread-safe.
 void RegisterEncoder(EncoderInfo info, EncoderFactory factory);
 
 }  // namespace idm

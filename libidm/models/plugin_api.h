@@ -10,7 +10,9 @@
 //
 // The host (the idm executable, a test) dlopens the file with RTLD_NOW | RTLD_GLOBAL and calls
 // idm_register_plugin once; the library stays loaded until the process exits (the modules it
-// made hold its code). Why an explicit entry point and not static initialisers: the host decides
+// made hold its code). A name (model, encoder type, DFA extractor) is registered once: a plugin
+// cannot replace a built-in (such as the extractor "line") or another plugin's name. Why an
+// explicit entry point and not static initialisers: the host decides
 // when registration happens (after its own tables exist, never during dlopen), an exception the
 // plugin throws becomes an InputError naming the file instead of std::terminate inside dlopen,
 // the host learns exactly which names each file added (recorded in the run's train.json, so that
@@ -37,12 +39,17 @@ namespace idm {
 inline constexpr int kPluginApiVersion = 1;
 
 /// The host's registries, as the plugin sees them (virtual calls: registering needs no idm symbol
-/// to resolve). Each Add registers into the process-wide tables at once, and records the name for
-/// the plugin's PluginRecord (libidm/models/plugins.h).
+/// to resolve). Names are registered once: an Add whose name a built-in, another plugin or this
+/// plugin already registered throws InputError(this plugin's file, "Add...", ..., "'name', already
+/// registered by <the other file, or built-in>") and the load fails (even if the plugin catches
+/// it). Each Add is kept and registered into the process-wide tables when the entry point has
+/// returned, so a plugin that fails to load registers nothing. Anything the entry point or a
+/// registered function (factory, preset, check) throws that is not a std::exception becomes an
+/// InputError naming the plugin file.
 class PluginRegistry {
  public:
   virtual ~PluginRegistry() = default;
-  /// RegisterDirectionalExtractor(name, factory): a DFA operator for dfa.extractor = name.
+  /// A DFA operator for dfa.extractor = name (RegisterDirectionalExtractor, owner: the plugin).
   virtual void AddExtractor(const std::string& name, DirectionalExtractorFactory factory) = 0;
   /// RegisterModel(info, factory); info.plugin is set to the plugin's file.
   virtual void AddModel(ModelInfo info, ModelModuleFactory factory) = 0;

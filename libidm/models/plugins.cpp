@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <functional>
 #include <mutex>
+#include <optional>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -19,32 +21,88 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-// The host's side of PluginRegistry: registers at once and remembers the names.
+// `f`, a function of the plugin, with anything it throws that is not a std::exception turned into
+// an InputError naming the plugin file (a bare `throw 1` would otherwise end in std::terminate).
+template <class R, class... A>
+std::function<R(A...)> Guarded(std::function<R(A...)> f, const std::string& path,
+                               const std::string& what) {
+  if (!f) return f;
+  return [f = std::move(f), path, what](A... a) -> R {
+    try {
+      return f(std::forward<A>(a)...);
+    } catch (const std::exception&) {
+      throw;
+    } catch (...) {
+      ThrowInputError(path, what, "a plugin function that returns or throws a std::exception",
+                      "an exception of another type");
+    }
+  };
+}
+
+// The host's side of PluginRegistry. Each Add checks the name against the registries and the
+// plugin's own earlier names and keeps the registration; Commit registers them all once the entry
+// point has returned, so a plugin that fails to load registers nothing. A clash is an InputError
+// naming both files; it is also kept, so that a plugin that catches it still fails to load.
 class HostRegistry : public PluginRegistry {
  public:
   explicit HostRegistry(PluginRecord* record) : record_(record) {}
   void AddExtractor(const std::string& name, DirectionalExtractorFactory factory) override {
     if (name.empty()) ThrowInputError(record_->path, "AddExtractor", "an extractor name", "''");
     if (!factory) ThrowInputError(record_->path, "AddExtractor", "a factory", "none");
-    RegisterDirectionalExtractor(name, std::move(factory));
-    record_->extractors.push_back(name);
+    Claim("AddExtractor", "DFA extractor", name, DirectionalExtractorOwner(name),
+          &record_->extractors);
+    factory = Guarded(std::move(factory), record_->path, "DFA extractor '" + name + "'");
+    commits_.push_back([name, factory, path = record_->path] {
+      RegisterDirectionalExtractor(name, factory, path);
+    });
   }
   void AddModel(ModelInfo info, ModelModuleFactory factory) override {
+    const std::string name = info.name, what = "model '" + info.name + "'";
+    if (name.empty()) ThrowInputError(record_->path, "AddModel", "a model name", "''");
+    Claim("AddModel", "model", name, ModelOwner(name), &record_->models);
     info.plugin = record_->path;
-    const std::string name = info.name;
-    RegisterModel(std::move(info), std::move(factory));
-    record_->models.push_back(name);
+    info.preset = Guarded(std::move(info.preset), record_->path, what + " preset");
+    info.check = Guarded(std::move(info.check), record_->path, what + " check");
+    factory = Guarded(std::move(factory), record_->path, what);
+    commits_.push_back([info, factory] { RegisterModel(info, factory); });
   }
   void AddEncoder(EncoderInfo info, EncoderFactory factory) override {
+    const std::string type = info.type, what = "encoder '" + info.type + "'";
+    if (type.empty()) ThrowInputError(record_->path, "AddEncoder", "an encoder type", "''");
+    Claim("AddEncoder", "encoder", type, EncoderOwner(type), &record_->encoders);
     info.plugin = record_->path;
-    const std::string type = info.type;
-    RegisterEncoder(std::move(info), std::move(factory));
-    record_->encoders.push_back(type);
+    info.check = Guarded(std::move(info.check), record_->path, what + " check");
+    factory = Guarded(std::move(factory), record_->path, what);
+    commits_.push_back([info, factory] { RegisterEncoder(info, factory); });
   }
   const std::string& path() const override { return record_->path; }
 
+  /// The first clash an Add reported, if any.
+  const std::optional<InputError>& clash() const { return clash_; }
+  void Commit() {
+    for (const auto& c : commits_) c();
+  }
+
  private:
+  void Claim(const char* field, const std::string& kind, const std::string& name,
+             const std::string& owner, std::vector<std::string>* names) {
+    std::string by = owner;
+    if (by.empty() && std::find(names->begin(), names->end(), name) != names->end()) {
+      by = "this plugin (twice)";
+    }
+    if (!by.empty()) {
+      InputError e(record_->path, field,
+                   "a " + kind + " name not registered yet (a name is registered once)",
+                   "'" + name + "', already registered by " + by);
+      if (!clash_) clash_ = e;
+      throw e;
+    }
+    names->push_back(name);
+  }
+
   PluginRecord* record_;
+  std::vector<std::function<void()>> commits_;
+  std::optional<InputError> clash_;
 };
 
 struct Loaded {
@@ -116,14 +174,19 @@ PluginRecord LoadPlugin(const std::string& path) {
   PluginRecord record;
   record.path = abs;
   HostRegistry registry(&record);
+  const char* expected = "an entry point that registers and returns";
   try {
     entry(registry);
-  } catch (const InputError&) {
-    throw;
   } catch (const std::exception& e) {
-    ThrowInputError(path, IDM_PLUGIN_ENTRY_SYMBOL, "an entry point that registers and returns",
-                    e.what());
+    if (registry.clash()) throw *registry.clash();
+    ThrowInputError(abs, IDM_PLUGIN_ENTRY_SYMBOL, expected, e.what());
+  } catch (...) {
+    if (registry.clash()) throw *registry.clash();
+    ThrowInputError(abs, IDM_PLUGIN_ENTRY_SYMBOL, expected,
+                    "an exception that is not a std::exception");
   }
+  if (registry.clash()) throw *registry.clash();  // caught by the plugin: still a failed load
+  registry.Commit();
   l.records.push_back(record);
   return record;
 }

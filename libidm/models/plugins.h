@@ -26,7 +26,10 @@ struct PluginRecord {
 /// kPluginApiVersion and calls idm_register_plugin once. Loading the same file again returns its
 /// record without registering twice. Throws InputError(path, ...): a file dlopen refuses (the
 /// field "dlopen", dlerror()'s text as found), a missing entry point or version symbol (the
-/// symbol's name as field), another API version, or an exception thrown by the entry point.
+/// symbol's name as field), another API version, anything the entry point throws (a
+/// std::exception or not), or a name that is already registered (the field "AddModel",
+/// "AddEncoder" or "AddExtractor"; found "'name', already registered by <the other plugin's file,
+/// or built-in>"). A plugin that fails to load registers nothing.
 PluginRecord LoadPlugin(const std::string& path);
 /// LoadPlugin for each path, in order.
 void LoadPlugins(const std::vector<std::string>& paths);

@@ -43,6 +43,7 @@ torch::Tensor BaseGrid(int64_t h, int64_t w, const torch::TensorOptions& opt) {
 struct Registry {
   std::mutex mutex;
   std::map<std::string, DirectionalExtractorFactory> factories;
+  std::map<std::string, std::string> owners;  // name -> "built-in", a plugin file, "the program"
 };
 
 Registry& GetRegistry() {
@@ -54,6 +55,7 @@ Registry& GetRegistry() {
     r->factories["rotate_pool"] = [](const DirectionalExtractorOptions& o) {
       return std::make_shared<RotatePoolExtractorImpl>(o);
     };
+    for (const auto& kv : r->factories) r->owners[kv.first] = "built-in";
     return r;
   }();
   return *registry;
@@ -249,10 +251,28 @@ torch::Tensor RotateGrid(const torch::Tensor& x, double angle_rad) {
                             .align_corners(false));
 }
 
-void RegisterDirectionalExtractor(const std::string& name, DirectionalExtractorFactory factory) {
+void RegisterDirectionalExtractor(const std::string& name, DirectionalExtractorFactory factory,
+                                  const std::string& owner) {
+  const std::string source = owner.empty() ? "extractor registry" : owner;
+  if (name.empty()) ThrowInputError(source, "dfa.extractor", "an extractor name", "''");
+  if (!factory) ThrowInputError(source, "dfa.extractor", "a factory for '" + name + "'", "none");
   Registry& r = GetRegistry();
   std::lock_guard<std::mutex> lock(r.mutex);
+  const auto old = r.owners.find(name);
+  if (old != r.owners.end()) {
+    ThrowInputError(source, "dfa.extractor",
+                    "a DFA extractor name not registered yet (a name is registered once)",
+                    "'" + name + "', already registered by " + old->second);
+  }
   r.factories[name] = std::move(factory);
+  r.owners[name] = owner.empty() ? "the program" : owner;
+}
+
+std::string DirectionalExtractorOwner(const std::string& name) {
+  Registry& r = GetRegistry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  const auto it = r.owners.find(name);
+  return it == r.owners.end() ? "" : it->second;
 }
 
 bool IsDirectionalExtractorRegistered(const std::string& name) {
