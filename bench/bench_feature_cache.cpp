@@ -2,6 +2,8 @@
 // cache"):
 //  * BM_CacheFrames: building the cache: frames encoded and written per second (entries of 64
 //    frames at 96x96, in a temporary folder).
+//  * BM_Checksum64, BM_CacheOpenVerifying, BM_CacheOpenVerified: the integrity check's cost (the
+//    checksum's bytes/s; opening 8 entries with and without their payload verified).
 //  * BM_TrainStepEndToEnd/<model>: one optimiser step with the frozen encoder run on the B x K
 //    frames of the batch (Forward), as without the cache.
 //  * BM_TrainStepFromCache/<model>: the same step from cached features: the batch windows'
@@ -159,10 +161,57 @@ void TrainStep(benchmark::State& state, bool cached) {
   state.SetItemsProcessed(state.iterations() * kB);
 }
 
+// The integrity check (feature_cache.h, "Integrity"): Checksum64 alone over 64 MB (bytes/s), and
+// opening a built cache of 8 episodes with every entry verified (its files touched before each
+// iteration, so the once-per-process record does not apply: the payload checksum, the finite
+// scan and the episodes' content hashes) against an open whose entries this process verified.
+void BM_Checksum64(benchmark::State& state) {
+  std::vector<uint8_t> buf(64 << 20);
+  for (size_t i = 0; i < buf.size(); ++i) buf[i] = static_cast<uint8_t>(i * 131 + (i >> 12));
+  for (auto _ : state) {
+    idm::Checksum64 sum;
+    sum.Add(buf.data(), buf.size());
+    benchmark::DoNotOptimize(sum.Value());
+  }
+  state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(buf.size()));
+}
+
+void CacheOpen(benchmark::State& state, bool verify) {
+  SetThreads();
+  const idm::ModelConfig c = Config("stableidm");
+  const auto eps = Episodes(8);
+  std::vector<const idm::CachedEpisode*> ptrs;
+  for (const auto& e : eps) ptrs.push_back(&e);
+  const idm::FeatureCacheSpec spec = Spec(c, Folder() + "/cache_open");
+  const idm::FeatureCache built = idm::FeatureCache::Ensure(spec, ptrs);
+  int64_t bytes = 0;
+  std::vector<fs::path> entries;
+  for (const auto& f : fs::directory_iterator(built.stats().dir)) {
+    if (f.path().extension() != ".feat") continue;
+    entries.push_back(f.path());
+    bytes += static_cast<int64_t>(fs::file_size(f.path()));
+  }
+  for (auto _ : state) {
+    if (verify) {
+      state.PauseTiming();
+      for (const auto& e : entries) fs::last_write_time(e, fs::file_time_type::clock::now());
+      state.ResumeTiming();
+    }
+    benchmark::DoNotOptimize(idm::FeatureCache::OpenIfComplete(spec, ptrs));
+  }
+  state.SetBytesProcessed(state.iterations() * bytes);
+  state.counters["cache_MB"] = static_cast<double>(bytes) / 1e6;
+}
+void BM_CacheOpenVerifying(benchmark::State& state) { CacheOpen(state, true); }
+void BM_CacheOpenVerified(benchmark::State& state) { CacheOpen(state, false); }
+
 void BM_TrainStepEndToEnd(benchmark::State& state) { TrainStep(state, false); }
 void BM_TrainStepFromCache(benchmark::State& state) { TrainStep(state, true); }
 
 BENCHMARK(BM_CacheFrames)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK(BM_Checksum64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CacheOpenVerifying)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CacheOpenVerified)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_TrainStepEndToEnd)
     ->Arg(0)
     ->Arg(1)

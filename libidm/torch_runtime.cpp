@@ -1,8 +1,12 @@
 #include "libidm/torch_runtime.h"
 
 #include <ATen/Parallel.h>
+#include <c10/util/Exception.h>
 #include <torch/cuda.h>
 #include <torch/version.h>
+
+#include <sstream>
+#include <vector>
 
 #include "common/error.h"
 
@@ -45,6 +49,19 @@ std::string ResolveDevice(const std::string& spec, const std::string& flag) {
     return "cuda:" + std::to_string(index);
   }
   ThrowInputError(flag, "", "auto, cpu, cuda or cuda:N", "'" + spec + "'");
+}
+
+std::string TorchErrorReason(const std::exception& e) {
+  const auto* c10 = dynamic_cast<const c10::Error*>(&e);
+  std::istringstream text(c10 ? c10->what_without_backtrace() : e.what());
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(text, line);) {
+    const size_t b = line.find_first_not_of(" \t\r"), end = line.find_last_not_of(" \t\r");
+    if (b != std::string::npos) lines.push_back(line.substr(b, end - b + 1));
+  }
+  if (lines.empty()) return "an error without a message";
+  return lines.front().rfind("The following operation failed", 0) == 0 ? lines.back()
+                                                                       : lines.front();
 }
 
 }  // namespace idm

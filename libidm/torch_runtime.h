@@ -2,6 +2,7 @@
 // only need to report or validate the device stay free of <torch/torch.h>.
 #pragma once
 
+#include <exception>
 #include <string>
 
 namespace idm {
@@ -20,5 +21,11 @@ TorchRuntimeInfo QueryTorchRuntime();
 /// Returns the canonical spec ("cpu" or "cuda:N"). Throws InputError(flag, ...) when CUDA is asked
 /// for but unavailable, or the spec is malformed.
 std::string ResolveDevice(const std::string& spec, const std::string& flag = "--device");
+
+/// The one-line reason of an exception from libtorch, for an InputError's "found": a c10::Error's
+/// what_without_backtrace() (never its C++ stack trace), cut to its first line; for an error of
+/// the TorchScript interpreter ("The following operation failed ..."), its last line (the
+/// "RuntimeError: ..." that says what went wrong). Any other exception: its what(), cut likewise.
+std::string TorchErrorReason(const std::exception& e);
 
 }  // namespace idm

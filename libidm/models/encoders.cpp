@@ -7,6 +7,7 @@
 #include "common/error.h"
 #include "libidm/models/factory_table.h"
 #include "libidm/models/module_registry.h"
+#include "libidm/torch_runtime.h"
 
 namespace idm {
 namespace {
@@ -133,7 +134,8 @@ TorchScriptEncoderImpl::TorchScriptEncoderImpl(const EncoderConfig& config,
   try {
     module_ = torch::jit::load(config.path);
   } catch (const std::exception& e) {
-    ThrowInputError(config.path, "encoder.path", "a TorchScript module (torch.jit.save)", e.what());
+    ThrowInputError(config.path, "encoder.path", "a TorchScript module (torch.jit.save)",
+                    TorchErrorReason(e));
   }
   if (config.trainable) {
     int i = 0;
@@ -221,9 +223,17 @@ EncoderOutput TorchScriptEncoderImpl::Parse(const torch::jit::IValue& out) const
 }
 
 EncoderOutput TorchScriptEncoderImpl::Encode(const torch::Tensor& images) {
-  if (config_.trainable) return Parse(module_.forward({images}));
+  const auto forward = [&] {
+    try {
+      return module_.forward({images});
+    } catch (const c10::Error& e) {  // the module's own error, without libtorch's stack trace
+      ThrowInputError(config_.path, "forward", "a module taking x " + ToString(images.sizes()),
+                      TorchErrorReason(e));
+    }
+  };
+  if (config_.trainable) return Parse(forward());
   torch::NoGradGuard no_grad;
-  EncoderOutput r = Parse(module_.forward({images}));
+  EncoderOutput r = Parse(forward());
   r.grid = r.grid.detach();
   r.global = r.global.detach();
   return r;

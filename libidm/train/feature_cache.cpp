@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cinttypes>
 #include <cmath>
@@ -12,6 +13,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
 
 #include <spdlog/spdlog.h>
 #include <torch/script.h>
@@ -22,6 +25,7 @@
 #include "common/io.h"
 #include "libidm/models/baselines.h"
 #include "libidm/models/encoders.h"
+#include "libidm/torch_runtime.h"
 #include "libidm/train/feature_store.h"
 
 namespace idm {
@@ -30,9 +34,7 @@ using nlohmann::json;
 
 namespace {
 
-constexpr char kMagic[8] = {'I', 'D', 'M', 'F', 'E', 'A', 'T', '1'};
-constexpr int64_t kHeaderWords = 6;  // frames, C, h, w, Cg, dtype (0 = float32)
-constexpr int64_t kHeaderBytes = 8 + kHeaderWords * 8;
+constexpr char kMagic[8] = {'I', 'D', 'M', 'F', 'E', 'A', 'T', '2'};
 
 std::string Absolute(const std::string& p) {
   std::error_code ec;
@@ -92,6 +94,59 @@ void EnsureWritable(const std::string& dir) {
 }  // namespace
 
 // ---- Public, torch-free part -------------------------------------------------------------------
+
+namespace {
+constexpr uint64_t kP1 = 0x9E3779B185EBCA87ull, kP2 = 0xC2B2AE3D27D4EB4Full,
+                   kP3 = 0x165667B19E3779F9ull, kP4 = 0x85EBCA77C2B2AE63ull,
+                   kP5 = 0x27D4EB2F165667C5ull;
+inline uint64_t Rotl(uint64_t x, int r) { return (x << r) | (x >> (64 - r)); }
+inline uint64_t ChecksumRound(uint64_t acc, uint64_t in) { return Rotl(acc + in * kP2, 31) * kP1; }
+}  // namespace
+
+Checksum64::Checksum64(uint64_t seed) : v_{seed + kP1 + kP2, seed + kP2, seed, seed - kP1} {}
+
+void Checksum64::Stripe(const unsigned char* p) {
+  uint64_t w[4];
+  std::memcpy(w, p, sizeof(w));
+  for (int i = 0; i < 4; ++i) v_[i] = ChecksumRound(v_[i], w[i]);
+}
+
+void Checksum64::Add(const void* data, size_t n) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  total_ += n;
+  if (tail_n_ > 0) {
+    const size_t take = std::min(n, sizeof(tail_) - tail_n_);
+    std::memcpy(tail_ + tail_n_, p, take);
+    tail_n_ += take;
+    p += take;
+    n -= take;
+    if (tail_n_ < sizeof(tail_)) return;
+    Stripe(tail_);
+    tail_n_ = 0;
+  }
+  for (; n >= 32; p += 32, n -= 32) Stripe(p);
+  std::memcpy(tail_, p, n);
+  tail_n_ = n;
+}
+
+uint64_t Checksum64::Value() const {
+  uint64_t h = Rotl(v_[0], 1) + Rotl(v_[1], 7) + Rotl(v_[2], 12) + Rotl(v_[3], 18);
+  for (const uint64_t v : v_) h = (h ^ ChecksumRound(0, v)) * kP1 + kP4;
+  h += total_;
+  size_t i = 0;
+  for (; i + 8 <= tail_n_; i += 8) {
+    uint64_t w;
+    std::memcpy(&w, tail_ + i, 8);
+    h = Rotl(h ^ ChecksumRound(0, w), 27) * kP1 + kP4;
+  }
+  for (; i < tail_n_; ++i) h = Rotl(h ^ (tail_[i] * kP5), 11) * kP1;
+  h ^= h >> 33;
+  h *= kP2;
+  h ^= h >> 29;
+  h *= kP3;
+  h ^= h >> 32;
+  return h;
+}
 
 bool HasFrozenEncoder(const ModelConfig& c) {
   return c.encoder.type == "torchscript" && !c.encoder.trainable;
@@ -175,7 +230,8 @@ EncoderInfo DescribeTorchScriptEncoder(const std::string& path, int width, int h
   try {
     m = torch::jit::load(path);
   } catch (const std::exception& e) {
-    ThrowInputError(path, "--encoder", "a TorchScript module (torch.jit.save)", e.what());
+    ThrowInputError(path, "--encoder", "a TorchScript module (torch.jit.save)",
+                    TorchErrorReason(e));
   }
   m.eval();
   torch::NoGradGuard no_grad;
@@ -185,7 +241,7 @@ EncoderInfo DescribeTorchScriptEncoder(const std::string& path, int width, int h
   } catch (const std::exception& e) {
     ThrowInputError(path, "forward",
                     "a module taking x [N,3," + ToString(height) + "," + ToString(width) + "]",
-                    e.what());
+                    TorchErrorReason(e));
   }
   torch::Tensor tokens, global;
   if (out.isTuple() && out.toTupleRef().elements().size() == 2 &&
@@ -264,6 +320,7 @@ FrameFeatures CachedToModel(const ModelConfig& config, FrameFeatures f) {
 struct FeatureCache::Mapped {
   std::string path;
   int64_t frames = 0, c = 0, h = 0, w = 0, cg = 0;
+  uint64_t content = 0, checksum = 0;  // header words 6 and 7
   const float* grid = nullptr;
   const float* global = nullptr;
   const float* mask = nullptr;
@@ -276,55 +333,206 @@ struct FeatureCache::Mapped {
 
 int64_t FeatureCache::EpisodeFrames(size_t e) const { return entries_.at(e)->frames; }
 
-// Maps an entry; nullptr when it is missing or not whole (a kill cannot leave one: entries are
-// renamed into place, but a file of the wrong size or header is never taken for a whole one).
-static std::shared_ptr<FeatureCache::Mapped> OpenEntry(const std::string& path, int64_t frames) {
+namespace {
+
+// The files whose payload checksum was verified in this process, with their identity then (a file
+// changed since, even in place and to the same size, has another mtime / ctime and is verified
+// again): each entry is read in full once per process, not at every open.
+struct FileId {
+  dev_t dev = 0;
+  ino_t ino = 0;
+  off_t size = 0;
+  int64_t mtime_ns = 0, ctime_ns = 0;
+  uint64_t checksum = 0;
+  bool operator==(const FileId& o) const {
+    return dev == o.dev && ino == o.ino && size == o.size && mtime_ns == o.mtime_ns &&
+           ctime_ns == o.ctime_ns && checksum == o.checksum;
+  }
+};
+
+FileId IdOf(const struct stat& st, uint64_t checksum) {
+  FileId id;
+  id.dev = st.st_dev;
+  id.ino = st.st_ino;
+  id.size = st.st_size;
+  id.mtime_ns = static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+  id.ctime_ns = static_cast<int64_t>(st.st_ctim.tv_sec) * 1000000000 + st.st_ctim.tv_nsec;
+  id.checksum = checksum;
+  return id;
+}
+
+struct Verified {
+  std::mutex mutex;
+  std::map<std::string, FileId> files;
+};
+Verified& TheVerified() {
+  static Verified v;
+  return v;
+}
+
+bool WasVerified(const std::string& path, const FileId& id) {
+  Verified& v = TheVerified();
+  std::lock_guard<std::mutex> lock(v.mutex);
+  const auto it = v.files.find(path);
+  return it != v.files.end() && it->second == id;
+}
+void MarkVerified(const std::string& path, const FileId& id) {
+  Verified& v = TheVerified();
+  std::lock_guard<std::mutex> lock(v.mutex);
+  v.files[path] = id;
+}
+
+// The index of the first NaN or infinity among n floats, or -1.
+int64_t FirstNonFinite(const float* f, int64_t n) {
+  for (int64_t i = 0; i < n; ++i)
+    if (!std::isfinite(f[i])) return i;
+  return -1;
+}
+
+// Checksum64 of the payload and whether every float in it is finite, in one pass (blocks small
+// enough to stay in cache between the two loops).
+uint64_t ScanPayload(const float* data, int64_t n, bool* finite) {
+  Checksum64 sum;
+  uint32_t bad = 0;
+  constexpr int64_t kBlock = 1 << 16;  // floats
+  for (int64_t i = 0; i < n; i += kBlock) {
+    const int64_t m = std::min(kBlock, n - i);
+    const float* f = data + i;
+    for (int64_t j = 0; j < m; ++j) {
+      uint32_t u;
+      std::memcpy(&u, f + j, 4);
+      bad |= static_cast<uint32_t>((u & 0x7f800000u) == 0x7f800000u);  // exponent all ones
+    }
+    sum.Add(f, static_cast<size_t>(m) * sizeof(float));
+  }
+  *finite = bad == 0;
+  return sum.Value();
+}
+
+std::string Hex16(uint64_t v) {
+  char buf[17];
+  std::snprintf(buf, sizeof(buf), "%016" PRIx64, v);
+  return buf;
+}
+
+// An entry opened for an episode: the mapping, or (none) the reason it is not that episode's
+// whole entry; both empty when the file does not exist (not written yet).
+struct Opened {
+  std::shared_ptr<FeatureCache::Mapped> entry;
+  std::string problem;
+};
+
+// Maps the entry of `ep` (content hash `content`) and checks it: magic and format, frame count,
+// shapes against the spec, size, the episode content hash, and (once per process) the payload
+// against its checksum. Non-finite values under a matching checksum are what the writer stored,
+// never a damaged file: an InputError naming the file (the writer refuses them, so only a file
+// made elsewhere has them).
+Opened OpenEntry(const std::string& path, const CachedEpisode& ep, uint64_t content,
+                 const FeatureCacheSpec& spec) {
+  Opened r;
   const int fd = ::open(path.c_str(), O_RDONLY);
-  if (fd < 0) return nullptr;
+  if (fd < 0) return r;
   struct stat st {};
-  if (fstat(fd, &st) != 0 || st.st_size < kHeaderBytes) {
+  if (fstat(fd, &st) != 0 || st.st_size < kFeatureEntryHeaderBytes) {
     ::close(fd);
-    return nullptr;
+    r.problem = "shorter than its header (" + ToString(kFeatureEntryHeaderBytes) + " bytes)";
+    return r;
   }
   void* base = mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_SHARED, fd, 0);
   ::close(fd);
-  if (base == MAP_FAILED) return nullptr;
+  if (base == MAP_FAILED) {
+    r.problem = std::string("cannot be mapped (") + std::strerror(errno) + ")";
+    return r;
+  }
   auto m = std::make_shared<FeatureCache::Mapped>();
   m->base = base;
   m->size = static_cast<size_t>(st.st_size);
   m->path = path;
   const char* p = static_cast<const char*>(base);
-  int64_t hdr[kHeaderWords];
+  int64_t hdr[kFeatureEntryHeaderWords];
   std::memcpy(hdr, p + 8, sizeof(hdr));
-  if (std::memcmp(p, kMagic, 8) != 0 || hdr[0] != frames || hdr[5] != 0 || hdr[1] < 1 ||
-      hdr[2] < 1 || hdr[3] < 1 || hdr[4] < 1) {
-    return nullptr;
+  if (std::memcmp(p, kMagic, 8) != 0 || hdr[5] != 0) {
+    r.problem = "not a float32 entry of cache format " + ToString(kFeatureCacheFormatVersion);
+    return r;
+  }
+  if (hdr[0] != ep.frames) {
+    r.problem = ToString(hdr[0]) + " frames, the episode has " + ToString(ep.frames);
+    return r;
+  }
+  if (hdr[1] < 1 || hdr[2] < 1 || hdr[3] < 1 || hdr[4] < 1 || hdr[1] > 1 << 20 ||
+      hdr[2] > 1 << 16 || hdr[3] > 1 << 16 || hdr[4] > 1 << 20 ||
+      (spec.channels > 0 && hdr[1] != spec.channels) ||
+      (spec.global_channels > 0 && hdr[4] != spec.global_channels)) {
+    r.problem = "shapes C, h, w, Cg = " + ToString(hdr[1]) + ", " + ToString(hdr[2]) + ", " +
+                ToString(hdr[3]) + ", " + ToString(hdr[4]) +
+                ", the encoder has C = " + ToString(spec.channels) +
+                ", Cg = " + ToString(spec.global_channels);
+    return r;
   }
   m->frames = hdr[0];
   m->c = hdr[1];
   m->h = hdr[2];
   m->w = hdr[3];
   m->cg = hdr[4];
+  std::memcpy(&m->content, &hdr[6], 8);
+  std::memcpy(&m->checksum, &hdr[7], 8);
   const int64_t cells = m->h * m->w;
   const int64_t floats = m->frames * (m->c * cells + m->cg + cells);
-  if (static_cast<int64_t>(m->size) != kHeaderBytes + floats * 4) return nullptr;
-  m->grid = reinterpret_cast<const float*>(p + kHeaderBytes);
+  if (static_cast<int64_t>(m->size) != kFeatureEntryHeaderBytes + floats * 4) {
+    r.problem = ToString(m->size) + " bytes, its header says " +
+                ToString(kFeatureEntryHeaderBytes + floats * 4);
+    return r;
+  }
+  if (m->content != content) {
+    r.problem = "made from other frames (episode content hash " + Hex16(m->content) +
+                ", the episode's is " + Hex16(content) + ")";
+    return r;
+  }
+  m->grid = reinterpret_cast<const float*>(p + kFeatureEntryHeaderBytes);
   m->global = m->grid + m->frames * m->c * cells;
   m->mask = m->global + m->frames * m->cg;
-  return m;
+  const FileId id = IdOf(st, m->checksum);
+  if (!WasVerified(path, id)) {
+    bool finite = true;
+    const uint64_t sum = ScanPayload(m->grid, floats, &finite);
+    if (sum != m->checksum) {
+      r.problem = "checksum " + Hex16(sum) + ", its header says " + Hex16(m->checksum) +
+                  " (edited or damaged)";
+      return r;
+    }
+    if (!finite) {
+      const int64_t i = FirstNonFinite(m->grid, floats);
+      ThrowInputError(path, "features",
+                      "finite float32 features (delete the file to re-encode the episode)",
+                      "a NaN or infinity at value " + ToString(i) + " of " + ToString(floats));
+    }
+    MarkVerified(path, id);
+  }
+  r.entry = std::move(m);
+  return r;
 }
 
-static void WriteEntry(const std::string& path, const FrameFeatures& f) {
+// Writes an episode's entry atomically; returns the payload checksum (the file is marked
+// verified: its bytes are the ones just hashed).
+uint64_t WriteEntry(const std::string& path, const FrameFeatures& f, uint64_t content) {
   const torch::Tensor grid = f.grid.to(torch::kCPU, torch::kFloat32).contiguous();
   const torch::Tensor global = f.global.to(torch::kCPU, torch::kFloat32).contiguous();
   const torch::Tensor mask = f.mask.to(torch::kCPU, torch::kFloat32).contiguous();
-  const int64_t hdr[kHeaderWords] = {grid.size(0), grid.size(1),   grid.size(2),
-                                     grid.size(3), global.size(1), 0};
+  Checksum64 sum;
+  for (const torch::Tensor* t : {&grid, &global, &mask}) {
+    sum.Add(t->data_ptr<float>(), static_cast<size_t>(t->numel()) * sizeof(float));
+  }
+  const uint64_t checksum = sum.Value();
+  int64_t hdr[kFeatureEntryHeaderWords] = {grid.size(0), grid.size(1),   grid.size(2),
+                                           grid.size(3), global.size(1), 0};
+  std::memcpy(&hdr[6], &content, 8);
+  std::memcpy(&hdr[7], &checksum, 8);
   WriteAtomicWith(path, [&](const std::string& tmp) {
     FILE* out = std::fopen(tmp.c_str(), "wb");
     if (!out) ThrowInputError(tmp, "", "a writable feature cache entry", std::strerror(errno));
     bool ok = std::fwrite(kMagic, 1, 8, out) == 8 &&
-              std::fwrite(hdr, sizeof(int64_t), kHeaderWords, out) == kHeaderWords;
+              std::fwrite(hdr, sizeof(int64_t), kFeatureEntryHeaderWords, out) ==
+                  static_cast<size_t>(kFeatureEntryHeaderWords);
     for (const torch::Tensor* t : {&grid, &global, &mask}) {
       ok = ok && std::fwrite(t->data_ptr<float>(), sizeof(float), static_cast<size_t>(t->numel()),
                              out) == static_cast<size_t>(t->numel());
@@ -334,34 +542,114 @@ static void WriteEntry(const std::string& path, const FrameFeatures& f) {
     ok = (std::fclose(out) == 0) && ok;
     if (!ok) ThrowInputError(tmp, "", "a complete feature cache entry", "a short write");
   });
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0) MarkVerified(path, IdOf(st, checksum));
+  return checksum;
 }
 
-std::unique_ptr<FeatureCache> FeatureCache::OpenIfComplete(
-    const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes) {
-  const json inputs = KeyInputs(spec, episodes);
+std::string KeyOf(const json& inputs) {
   ContentHash h;
   const std::string text = inputs.dump();
   h.Add(text.data(), text.size());
-  const std::string key = h.Hex();
-  const std::string root = spec.root.empty() ? DefaultFeatureCacheRoot(spec.data) : spec.root;
-  const fs::path dir = fs::path(root) / key;
-  const fs::path manifest = dir / "manifest.json";
-  if (!fs::exists(manifest)) return nullptr;
-  json m = json::parse(ReadTextFile(manifest.string()), nullptr, false);
-  if (m.is_discarded() || !m.contains("inputs") || m["inputs"] != inputs) return nullptr;
+  return h.Hex();
+}
+
+fs::path CacheDir(const FeatureCacheSpec& spec, const std::string& key) {
+  return fs::path(spec.root.empty() ? DefaultFeatureCacheRoot(spec.data) : spec.root) / key;
+}
+
+std::vector<uint64_t> Contents(const std::vector<const CachedEpisode*>& episodes) {
+  std::vector<uint64_t> c;
+  for (const CachedEpisode* e : episodes) c.push_back(EpisodeContentHash(*e));
+  return c;
+}
+
+// The manifest's record of episode i, as Ensure writes it.
+json EpisodeRecord(const CachedEpisode& e, size_t i, uint64_t content, uint64_t checksum) {
+  return {{"task", e.task},
+          {"episode", e.episode},
+          {"frames", e.frames},
+          {"width", e.width},
+          {"height", e.height},
+          {"file", EntryName(i)},
+          {"content", Hex16(content)},
+          {"checksum", Hex16(checksum)}};
+}
+
+}  // namespace
+
+uint64_t EpisodeContentHash(const CachedEpisode& e) {
+  const int64_t dims[3] = {e.frames, e.height, e.width};
+  Checksum64 sum(0x6964'6d65'7069'736fULL);  // "idmepiso"
+  sum.Add(dims, sizeof(dims));
+  sum.Add(e.rgb.data(), e.rgb.size());
+  sum.Add(e.mask.data(), e.mask.size());
+  return sum.Value();
+}
+
+std::unique_ptr<FeatureCache> FeatureCache::OpenChecked(
+    const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes,
+    const std::vector<uint64_t>& contents, CacheProblem* problem) {
+  const json inputs = KeyInputs(spec, episodes);
+  const std::string key = KeyOf(inputs);
+  const fs::path dir = CacheDir(spec, key);
+  const std::string manifest_path = (dir / "manifest.json").string();
+  if (!fs::exists(manifest_path)) return nullptr;  // not built yet, or a build was killed
+  CacheProblem local;
+  CacheProblem& why = problem ? *problem : local;
+  const auto bad_manifest = [&](const std::string& field, const std::string& found,
+                                const std::string& expected) {
+    why.manifest = manifest_path + ": " + field + " is " + found + ", expected " + expected;
+    return nullptr;
+  };
+  const json m = json::parse(ReadTextFile(manifest_path), nullptr, false);
+  if (m.is_discarded() || !m.is_object()) return bad_manifest("the file", "not JSON", "JSON");
+  if (!m.contains("version") || m["version"] != kFeatureCacheFormatVersion) {
+    return bad_manifest("version", m.value("version", json()).dump(),
+                        ToString(kFeatureCacheFormatVersion));
+  }
+  if (!m.contains("inputs") || m["inputs"] != inputs) {
+    return bad_manifest("inputs", "another dataset, encoder or variant", inputs.dump());
+  }
+  if (!m.contains("episodes") || !m["episodes"].is_array() ||
+      m["episodes"].size() != episodes.size()) {
+    return bad_manifest("episodes",
+                        m.contains("episodes") ? m["episodes"].dump().substr(0, 80) : "missing",
+                        ToString(episodes.size()) + " episode records");
+  }
   auto cache = std::make_unique<FeatureCache>();
   for (size_t e = 0; e < episodes.size(); ++e) {
-    auto entry = OpenEntry((dir / EntryName(e)).string(), episodes[e]->frames);
-    if (!entry) return nullptr;
-    if (e > 0 && (entry->c != cache->c_ || entry->h != cache->h_ || entry->w != cache->w_ ||
-                  entry->cg != cache->cg_)) {
+    const std::string path = (dir / EntryName(e)).string();
+    Opened o = OpenEntry(path, *episodes[e], contents[e], spec);
+    if (!o.entry) {
+      why.entry = path + ": " + (o.problem.empty() ? "missing" : o.problem);
       return nullptr;
     }
-    cache->c_ = entry->c;
-    cache->h_ = entry->h;
-    cache->w_ = entry->w;
-    cache->cg_ = entry->cg;
-    cache->entries_.push_back(std::move(entry));
+    const json expected = EpisodeRecord(*episodes[e], e, contents[e], o.entry->checksum);
+    if (m["episodes"][e] != expected) {
+      return bad_manifest("episodes[" + ToString(e) + "]", m["episodes"][e].dump(),
+                          expected.dump() + " (the episode and its entry)");
+    }
+    if (e > 0 && (o.entry->c != cache->c_ || o.entry->h != cache->h_ || o.entry->w != cache->w_ ||
+                  o.entry->cg != cache->cg_)) {
+      why.entry = path + ": shapes other than those of " + EntryName(0);
+      return nullptr;
+    }
+    cache->c_ = o.entry->c;
+    cache->h_ = o.entry->h;
+    cache->w_ = o.entry->w;
+    cache->cg_ = o.entry->cg;
+    cache->entries_.push_back(std::move(o.entry));
+  }
+  const std::pair<const char*, int64_t> shapes[] = {{"channels", cache->c_},
+                                                    {"grid_height", cache->h_},
+                                                    {"grid_width", cache->w_},
+                                                    {"global_channels", cache->cg_}};
+  for (const auto& [field, value] : shapes) {
+    if (!episodes.empty() && (!m.contains(field) || m[field] != value)) {
+      return bad_manifest(field, m.value(field, json()).dump(),
+                          ToString(value) + " (the entries')");
+    }
   }
   cache->stats_.dir = dir.string();
   cache->stats_.key = key;
@@ -369,38 +657,58 @@ std::unique_ptr<FeatureCache> FeatureCache::OpenIfComplete(
   return cache;
 }
 
+std::unique_ptr<FeatureCache> FeatureCache::OpenIfComplete(
+    const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes,
+    CacheProblem* problem) {
+  return OpenChecked(spec, episodes, Contents(episodes), problem);
+}
+
 FeatureCache FeatureCache::Ensure(const FeatureCacheSpec& spec,
                                   const std::vector<const CachedEpisode*>& episodes,
                                   const std::function<void(int64_t, int64_t)>& progress) {
-  if (auto done = OpenIfComplete(spec, episodes)) return std::move(*done);
+  const std::vector<uint64_t> contents = Contents(episodes);
+  CacheProblem problem;
+  if (auto done = OpenChecked(spec, episodes, contents, &problem)) return std::move(*done);
   const json inputs = KeyInputs(spec, episodes);
-  ContentHash h;
-  const std::string text = inputs.dump();
-  h.Add(text.data(), text.size());
-  const std::string key = h.Hex();
+  const std::string key = KeyOf(inputs);
   const std::string root = spec.root.empty() ? DefaultFeatureCacheRoot(spec.data) : spec.root;
   EnsureWritable(root);
-  const fs::path dir = fs::path(root) / key;
+  const fs::path dir = CacheDir(spec, key);
   EnsureWritable(dir.string());
+  if (!problem.manifest.empty()) {
+    spdlog::warn("feature cache: {}; checking every entry against its episode", problem.manifest);
+  }
 
   const bool masked = spec.variant != "unmasked";
-  std::shared_ptr<EncoderImpl> encoder = MakeEncoder(EncoderConfigOf(spec), spec.encoder_path);
-  encoder->eval();
+  std::shared_ptr<EncoderImpl> encoder;  // made at the first episode to encode
   torch::NoGradGuard no_grad;
   int64_t total = 0, done = 0, encoded = 0;
   for (const CachedEpisode* e : episodes) total += e->frames;
   double seconds = 0;
+  std::vector<std::string> rejected;
+  json eps = json::array();
   for (size_t i = 0; i < episodes.size(); ++i) {
     const CachedEpisode& ep = *episodes[i];
     const std::string path = (dir / EntryName(i)).string();
-    if (OpenEntry(path, ep.frames)) {  // whole entry of an interrupted build
+    const Opened o = OpenEntry(path, ep, contents[i], spec);
+    if (o.entry) {  // whole entry of an interrupted build, or of a cache with a bad manifest
+      eps.push_back(EpisodeRecord(ep, i, contents[i], o.entry->checksum));
       done += ep.frames;
       continue;
+    }
+    if (!o.problem.empty()) {
+      spdlog::warn("feature cache entry {} does not match episode {}/{} ({}): re-encoding it", path,
+                   ep.task, ep.episode, o.problem);
+      rejected.push_back(path + ": " + o.problem);
     }
     if (ep.width != spec.width || ep.height != spec.height) {
       ThrowInputError(ep.task + "/" + ep.episode, "frame size",
                       ToString(spec.width) + "x" + ToString(spec.height),
                       ToString(ep.width) + "x" + ToString(ep.height));
+    }
+    if (!encoder) {
+      encoder = MakeEncoder(EncoderConfigOf(spec), spec.encoder_path);
+      encoder->eval();
     }
     const int64_t H = ep.height, W = ep.width;
     const auto t0 = std::chrono::steady_clock::now();
@@ -424,41 +732,46 @@ FeatureCache FeatureCache::Ensure(const FeatureCacheSpec& spec,
     all.global = torch::cat(gl);
     all.mask = torch::cat(m);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    for (const torch::Tensor* t : {&all.grid, &all.global}) {
+      if (!torch::isfinite(*t).all().item<bool>()) {
+        ThrowInputError(spec.encoder_path, "forward", "finite features",
+                        "a NaN or infinity in the features of episode " + ep.task + "/" +
+                            ep.episode + " (nothing cached for it)");
+      }
+    }
     encoded += ep.frames;
-    WriteEntry(path, all);
+    eps.push_back(EpisodeRecord(ep, i, contents[i], WriteEntry(path, all, contents[i])));
   }
-  json eps = json::array();
-  for (size_t i = 0; i < episodes.size(); ++i) {
-    eps.push_back({{"task", episodes[i]->task},
-                   {"episode", episodes[i]->episode},
-                   {"frames", episodes[i]->frames},
-                   {"file", EntryName(i)}});
-  }
-  auto opened_first =
-      episodes.empty() ? nullptr : OpenEntry((dir / EntryName(0)).string(), episodes[0]->frames);
-  json manifest = {{"format", "idm-feature-cache"},
-                   {"version", kFeatureCacheFormatVersion},
-                   {"key", key},
-                   {"inputs", inputs},
-                   {"encoder_path", Absolute(spec.encoder_path)},
-                   {"dtype", "float32"},
-                   {"episodes", eps},
-                   {"frames", total},
-                   {"encoded_frames", encoded},
-                   {"encode_seconds", seconds},
-                   {"frames_per_s", seconds > 0 ? encoded / seconds : 0.0}};
-  if (opened_first) {
-    manifest["channels"] = opened_first->c;
-    manifest["grid_height"] = opened_first->h;
-    manifest["grid_width"] = opened_first->w;
-    manifest["global_channels"] = opened_first->cg;
+  json manifest = {
+      {"format", "idm-feature-cache"},
+      {"version", kFeatureCacheFormatVersion},
+      {"key", key},
+      {"inputs", inputs},
+      {"encoder_path", Absolute(spec.encoder_path)},
+      {"dtype", "float32"},
+      {"checksum", "Checksum64 of each entry's payload (libidm/train/feature_cache.h)"},
+      {"episodes", eps},
+      {"frames", total},
+      {"encoded_frames", encoded},
+      {"encode_seconds", seconds},
+      {"frames_per_s", seconds > 0 ? encoded / seconds : 0.0}};
+  if (!episodes.empty()) {
+    const Opened first = OpenEntry((dir / EntryName(0)).string(), *episodes[0], contents[0], spec);
+    IDM_ASSERT(first.entry, "feature cache entry " << EntryName(0) << ": " << first.problem);
+    manifest["channels"] = first.entry->c;
+    manifest["grid_height"] = first.entry->h;
+    manifest["grid_width"] = first.entry->w;
+    manifest["global_channels"] = first.entry->cg;
   }
   WriteJsonFile((dir / "manifest.json").string(), manifest);
-  auto cache = OpenIfComplete(spec, episodes);
-  IDM_ASSERT(cache, "feature cache " << dir.string() << " unreadable right after writing it");
+  problem = {};
+  auto cache = OpenChecked(spec, episodes, contents, &problem);
+  IDM_ASSERT(cache, "feature cache " << dir.string() << " unreadable right after writing it: "
+                                     << problem.manifest << problem.entry);
   cache->stats_.encoded_frames = encoded;
   cache->stats_.encode_seconds = seconds;
   cache->stats_.frames_per_s = seconds > 0 ? encoded / seconds : 0.0;
+  cache->stats_.rejected = rejected;
   spdlog::info("feature cache {}: {} frames encoded in {:.2f} s ({:.1f} frames/s), variant {}",
                dir.string(), encoded, seconds, cache->stats_.frames_per_s, spec.variant);
   return std::move(*cache);

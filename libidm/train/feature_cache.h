@@ -10,26 +10,56 @@
 // stableidm-no-mask), "masked_corrupted" (image * mask from "masks_corrupted"); another mask
 // folder "masks_X" gives "masked_X".
 //
-// Layout (docs/MODELS.md, "Feature cache"):
+// Layout (docs/MODELS.md, "Feature cache"), format 2:
 //   <root>/<key>/manifest.json   written last: format, the key's inputs, episodes (task, episode,
-//                                frames, file), shapes (C, h, w, Cg), dtype "float32", timing
-//   <root>/<key>/eNNNNNN.feat    one episode: header + grid [T,C,h,w], global [T,Cg] and the
+//                                frames, width, height, file, content, checksum), shapes (C, h,
+//                                w, Cg), dtype "float32", timing
+//   <root>/<key>/eNNNNNN.feat    one episode: magic "IDMFEAT2", 8 int64 header words (frames, C,
+//                                h, w, Cg, dtype 0 = float32, the episode's content hash, the
+//                                payload's Checksum64), then grid [T,C,h,w], global [T,Cg] and the
 //                                variant's mask pooled to the grid [T,1,h,w], float32,
 //                                written atomically (temporary file + rename)
 // root defaults to <data>/.idm_cache/features. The key hashes the encoder file's bytes, the dataset
 // (root, episode list with frame counts, mask folder), the image size and the variant, so any
 // change of those makes a new cache; a killed build leaves only whole entries, and the next run
 // encodes the missing ones.
+//
+// Integrity: an entry is used only when its header matches the episode (frames, the content hash
+// of the episode's decoded frames and masks, the encoder's C and Cg), its size matches the header,
+// and its payload matches its checksum (verified once per file per process, at memory speed); the
+// manifest must list every episode as it is now, with each entry's checksum. An entry that does
+// not is re-encoded with a warning naming it (FeatureCacheStats::rejected); one whose checksum
+// holds but whose values are not finite is refused (InputError naming it). Caches of format 1
+// (no checksums) have another key: they are not read, the episodes are encoded again.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "libidm/models/model_config.h"
 
 namespace idm {
 
-inline constexpr int kFeatureCacheFormatVersion = 1;
+inline constexpr int kFeatureCacheFormatVersion = 2;
+
+/// The feature cache's checksum: a 64-bit hash of the bytes in four lanes of 8-byte words
+/// (xxHash64's round and avalanche; not cryptographic: it tells a damaged or edited file from the
+/// one written). Add may be called with any split of the bytes; the value is the same.
+class Checksum64 {
+ public:
+  explicit Checksum64(uint64_t seed = 0);
+  void Add(const void* data, size_t n);
+  uint64_t Value() const;
+
+ private:
+  void Stripe(const unsigned char* p);
+  uint64_t v_[4];
+  unsigned char tail_[32] = {};
+  size_t tail_n_ = 0;
+  uint64_t total_ = 0;
+};
 
 /// True when `config`'s encoder is a frozen TorchScript module (the feature cache applies).
 bool HasFrozenEncoder(const ModelConfig& config);
@@ -85,6 +115,9 @@ struct FeatureCacheStats {
   int64_t encoded_frames = 0;  ///< frames encoded by this call (0: everything was cached)
   double encode_seconds = 0;   ///< encoder time of this call
   double frames_per_s = 0;     ///< encoded_frames / encode_seconds (0 when nothing was encoded)
+  /// Entries that were found not to match their episode (checksum, content hash, frames, size,
+  /// shapes) and were encoded again by this call: "path: reason" (each also logged as a warning).
+  std::vector<std::string> rejected;
 };
 
 }  // namespace idm

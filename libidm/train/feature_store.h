@@ -26,19 +26,41 @@ FrameFeatures EncodeForCache(EncoderImpl& encoder, bool masked, const torch::Ten
 /// without mask sees an all-ones grid mask; every other model the cached mask).
 FrameFeatures CachedToModel(const ModelConfig& config, FrameFeatures cached);
 
+/// An entry file: 8 bytes of magic "IDMFEAT2", then these int64 words (frames, C, h, w, Cg, dtype,
+/// content hash, payload checksum), then the float32 payload.
+inline constexpr int64_t kFeatureEntryHeaderWords = 8;
+inline constexpr int64_t kFeatureEntryHeaderBytes = 8 + 8 * kFeatureEntryHeaderWords;
+
+/// The content hash of an episode as the cache encodes it: Checksum64 of (frames, height, width),
+/// its RGB frames and its masks (the mask folder of the spec).
+uint64_t EpisodeContentHash(const CachedEpisode& episode);
+
+/// Why an existing cache was not opened: its manifest disagrees with the episodes ("manifest.json:
+/// field is ..., expected ..."), or an entry does not match its episode ("eNNNNNN.feat: reason");
+/// both empty when there is no manifest (not built, or a build was killed).
+struct CacheProblem {
+  std::string manifest, entry;
+};
+
 class FeatureCache {
  public:
   /// Opens the cache of `episodes` (decoded at spec.width x spec.height with spec.masks, in the
   /// dataset's list order) or builds its missing entries with the encoder of the spec.
   /// `progress(frames done, total)` is called while encoding. Throws InputError naming the folder
   /// when it cannot be written.
+  /// Entries that do not match their episode (feature_cache.h, "Integrity") are re-encoded, each
+  /// with a warning naming the file (stats().rejected); an entry whose checksum holds but whose
+  /// values are not finite throws InputError naming it, and so do non-finite features from the
+  /// encoder (naming the encoder file; nothing is cached for that episode).
   static FeatureCache Ensure(const FeatureCacheSpec& spec,
                              const std::vector<const CachedEpisode*>& episodes,
                              const std::function<void(int64_t, int64_t)>& progress = {});
-  /// Opens a complete cache (manifest present and matching) of `episodes` without building it;
-  /// nullptr when there is none.
+  /// Opens a complete cache (manifest present and matching the episodes, every entry checked) of
+  /// `episodes` without building it; nullptr when there is none or it does not match (`problem`,
+  /// when given, says why).
   static std::unique_ptr<FeatureCache> OpenIfComplete(
-      const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes);
+      const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes,
+      CacheProblem* problem = nullptr);
 
   const FeatureCacheStats& stats() const { return stats_; }
   int64_t channels() const { return c_; }
@@ -56,6 +78,10 @@ class FeatureCache {
   struct Mapped;  ///< one memory-mapped entry
 
  private:
+  static std::unique_ptr<FeatureCache> OpenChecked(
+      const FeatureCacheSpec& spec, const std::vector<const CachedEpisode*>& episodes,
+      const std::vector<uint64_t>& contents, CacheProblem* problem);
+
   std::vector<std::shared_ptr<Mapped>> entries_;
   FeatureCacheStats stats_;
   int64_t c_ = 0, cg_ = 0, h_ = 0, w_ = 0;

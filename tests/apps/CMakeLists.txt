@@ -24,6 +24,18 @@ target_compile_definitions(test_cli_plugin PRIVATE IDM_EXE="$<TARGET_FILE:idm>"
   IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>")
 add_dependencies(test_cli_plugin idm idm_test_plugin)
 
+# Hostile plugins through the executable (issue 32): name clashes with a built-in and with another
+# plugin, an entry point throwing a non-std value: exit 1 naming both files, never an abort; and
+# `train --encoder` with a corrupt TorchScript file: one line naming it, no libtorch stack trace.
+idm_add_test(NAME cli_plugin_hostile SRCS cli_plugin_hostile_test.cpp cli_encoder_file_test.cpp
+  LABELS reliability
+  DEPS nlohmann_json::nlohmann_json)
+target_include_directories(test_cli_plugin_hostile PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_cli_plugin_hostile PRIVATE IDM_EXE="$<TARGET_FILE:idm>"
+  IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>"
+  IDM_TEST_HOSTILE_PLUGIN="$<TARGET_FILE:idm_test_hostile_plugin>")
+add_dependencies(test_cli_plugin_hostile idm idm_test_plugin idm_test_hostile_plugin)
+
 # idm robot render --background (the real-frame check) through the executable.
 idm_add_test(NAME cli_real_frame SRCS cli_real_frame_test.cpp DEPS ${OpenCV_LIBS})
 target_compile_definitions(test_cli_real_frame PRIVATE IDM_EXE="$<TARGET_FILE:idm>")

@@ -12,6 +12,12 @@ idm_add_test(NAME train
   DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 target_compile_options(test_train PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_train REUSE_FROM test_libidm)
+# The feature cache's integrity checks (issue 32): checksums, NaNs, manifest against the episodes,
+# corrupt encoder files.
+idm_add_test(NAME feature_cache_integrity LABELS reliability
+  SRCS feature_cache_integrity_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_feature_cache_integrity PRIVATE ${TORCH_CXX_FLAGS})
 # idm annotate --format lerobot: the LeRobot v3.0 writer, shards + finalize, hyparquet, and a run
 # trained on the written dataset.
 idm_add_test(NAME annotate_lerobot
@@ -57,3 +63,19 @@ target_compile_definitions(test_registry PRIVATE
   IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>"
   IDM_TEST_NO_ENTRY_PLUGIN="$<TARGET_FILE:idm_test_no_entry_plugin>")
 add_dependencies(test_registry idm_test_plugin idm_test_no_entry_plugin)
+# Hostile plugins (issue 32): a plugin that registers a built-in's or another plugin's name, or
+# throws a non-std value from its entry point (tests/libidm/plugin/hostile_plugin.cpp; the case is
+# chosen by IDM_TEST_HOSTILE). In-process: the registries refuse a second registration of a name.
+add_library(idm_test_hostile_plugin MODULE plugin/hostile_plugin.cpp)
+target_include_directories(idm_test_hostile_plugin PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(idm_test_hostile_plugin PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+target_compile_options(idm_test_hostile_plugin PRIVATE ${TORCH_CXX_FLAGS})
+idm_add_test(NAME plugin_clash LABELS reliability
+  SRCS plugin_clash_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_plugin_clash PRIVATE ${TORCH_CXX_FLAGS})
+set_target_properties(test_plugin_clash PROPERTIES ENABLE_EXPORTS ON)
+target_compile_definitions(test_plugin_clash PRIVATE
+  IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>"
+  IDM_TEST_HOSTILE_PLUGIN="$<TARGET_FILE:idm_test_hostile_plugin>")
+add_dependencies(test_plugin_clash idm_test_plugin idm_test_hostile_plugin)
