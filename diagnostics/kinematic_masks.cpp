@@ -53,6 +53,46 @@ std::vector<int> QIndices(const RobotModel& model, const std::vector<std::string
   return q;
 }
 
+// A complete marker's per-episode record, each field typed (a hand-edited marker is named, not a
+// bare nlohmann type_error).
+void ReadCompleteMarker(const nlohmann::json& m, const std::string& marker,
+                        KinematicMaskEpisode* ep) {
+  auto need = [&](const char* key, bool ok, const char* expected) -> const nlohmann::json& {
+    if (!m.contains(key) || !ok) {
+      ThrowInputError(marker, key, expected,
+                      m.contains(key) ? m[key].dump().substr(0, 80) : "missing");
+    }
+    return m[key];
+  };
+  ep->frames = need("frames",
+                    m.contains("frames") && m["frames"].is_number_integer() &&
+                        m["frames"].get<int64_t>() >= 0 && m["frames"].get<int64_t>() <= 100000000,
+                    "a frame count")
+                   .get<int>();
+  for (auto [key, values] :
+       {std::pair{"occupancy", &ep->occupancy}, std::pair{"left_occupancy", &ep->left},
+        std::pair{"right_occupancy", &ep->right}}) {
+    bool ok =
+        m.contains(key) && m[key].is_array() && m[key].size() == static_cast<size_t>(ep->frames);
+    for (size_t t = 0; ok && t < m[key].size(); ++t) ok = m[key][t].is_number();
+    *values = need(key, ok, "one number per frame").get<std::vector<float>>();
+  }
+  auto text = [&](const char* key) {
+    return need(key, !m.contains(key) || m[key].is_string(), "a string").get<std::string>();
+  };
+  ep->camera = m.contains("camera_source") ? text("camera_source") : "";
+  ep->head = m.contains("head_source") ? text("head_source") : "";
+  ep->waist = m.contains("waist_source") ? text("waist_source") : "";
+  if (m.contains("frames_with_robot")) {
+    ep->frames_with_robot = need("frames_with_robot",
+                                 m["frames_with_robot"].is_number_integer() &&
+                                     m["frames_with_robot"].get<int64_t>() >= 0 &&
+                                     m["frames_with_robot"].get<int64_t>() <= ep->frames,
+                                 "a frame count")
+                                .get<int>();
+  }
+}
+
 }  // namespace
 
 Camera MaskHeadCamera(const RobotModel& model, int width, int height) {
@@ -354,12 +394,13 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
          o.camera.empty() && fs::is_regular_file(camera_file, ec) ? HashFile(camera_file) : ""}};
     if (fs::is_regular_file(marker, ec)) {
       const nlohmann::json m = ReadJsonFile(marker);
-      if (m.value("complete", false) && m.value("settings", nlohmann::json()) == settings &&
+      const bool complete = m.is_object() && m.contains("complete") && m["complete"] == true;
+      if (complete && m.value("settings", nlohmann::json()) == settings &&
           m.value("inputs", nlohmann::json()) == item.inputs) {
         todo.push_back(std::move(item));
         continue;  // complete: skipped below
       }
-      if (m.value("complete", false)) {
+      if (complete) {
         spdlog::info("{}: masks written with other settings or inputs, rendering again",
                      item.mask_dir);
       }
@@ -405,13 +446,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
     if (!item.render) {
       const nlohmann::json m = ReadJsonFile(marker);
       ep.skipped = true;
-      ep.frames = m.at("frames").get<int>();
-      ep.occupancy = m.at("occupancy").get<std::vector<float>>();
-      ep.left = m.at("left_occupancy").get<std::vector<float>>();
-      ep.right = m.at("right_occupancy").get<std::vector<float>>();
-      ep.camera = m.value("camera_source", "");
-      ep.head = m.value("head_source", "");
-      ep.waist = m.value("waist_source", "");
+      ReadCompleteMarker(m, marker, &ep);
       ++result.episodes_skipped;
     } else {
       const Episode labels = source->ReadLabels(ref);
@@ -465,6 +500,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
 
       const Eigen::MatrixXf actions = labels.Actions(o.dataset.gripper);
       ep.frames = T;
+      ep.frames_with_robot = 0;
       ep.occupancy.resize(T);
       ep.left.resize(T);
       ep.right.resize(T);
@@ -494,6 +530,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
               camera.camera_from_world * fk.world_from_link[base_link].inverse();
         }
         mask = renderer->Render(q, camera);
+        ep.frames_with_robot += cv::countNonZero(mask) > 0 ? 1 : 0;
         const MaskOccupancy occ = AnalyzeMask(mask, occupancy_options, ep.mask_file);
         ep.occupancy[t] = static_cast<float>(occ.occupancy);
         ep.left[t] = static_cast<float>(occ.left);
@@ -511,6 +548,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
                           {"head_source", ep.head},
                           {"waist_source", ep.waist},
                           {"mask_values", "link index + 1 (robot links), 0 elsewhere"},
+                          {"frames_with_robot", ep.frames_with_robot},
                           {"occupancy", ep.occupancy},
                           {"left_occupancy", ep.left},
                           {"right_occupancy", ep.right}};
@@ -528,26 +566,38 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
           << Fixed(ep.left[t]) << "," << Fixed(ep.right[t]) << "," << (is_heavy ? "heavy" : "light")
           << "\n";
     }
+    if (ep.frames_with_robot == 0 && ep.frames > 0) {
+      spdlog::warn(
+          "{}: no robot pixel in any of its {} masks: camera {} sees no robot (check --camera, "
+          "the calibration's extrinsics and --base-link)",
+          EpisodeName(ref), ep.frames, ep.camera.empty() ? "episode calibration" : ep.camera);
+    }
     result.frames += ep.frames;
     result.episodes.push_back(std::move(ep));
   }
 
   // Summary.
   nlohmann::json episodes = nlohmann::json::array();
+  std::vector<std::string> without_robot;
   double occ_sum = 0;
   for (const KinematicMaskEpisode& ep : result.episodes) {
     double s = 0;
     for (float v : ep.occupancy) s += v;
     occ_sum += s;
-    episodes.push_back({{"task", ep.task},
-                        {"episode", ep.episode},
-                        {"frames", ep.frames},
-                        {"skipped", ep.skipped},
-                        {"mask_file", ep.mask_file},
-                        {"camera", ep.camera},
-                        {"head", ep.head},
-                        {"waist", ep.waist},
-                        {"mean_occupancy", ep.frames > 0 ? s / ep.frames : 0.0}});
+    if (ep.frames_with_robot == 0 && ep.frames > 0)
+      without_robot.push_back(ep.task + "/" + ep.episode);
+    episodes.push_back(
+        {{"task", ep.task},
+         {"episode", ep.episode},
+         {"frames", ep.frames},
+         {"skipped", ep.skipped},
+         {"mask_file", ep.mask_file},
+         {"camera", ep.camera},
+         {"head", ep.head},
+         {"waist", ep.waist},
+         {"frames_with_robot", ep.frames_with_robot >= 0 ? nlohmann::json(ep.frames_with_robot)
+                                                         : nlohmann::json(nullptr)},
+         {"mean_occupancy", ep.frames > 0 ? s / ep.frames : 0.0}});
   }
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   nlohmann::json& s = result.summary;
@@ -573,6 +623,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
                                ? result.frames_rendered / result.seconds
                                : 0.0;
   s["episodes"] = episodes;
+  s["episodes_without_robot"] = without_robot;
   const std::string suffix = sharded ? std::string("-") + shard_name : "";
   result.csv_path = (fs::path(out) / ("occupancy" + suffix + ".csv")).string();
   result.summary_path = (fs::path(out) / ("summary" + suffix + ".json")).string();
@@ -589,6 +640,24 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
            << ", heavy frames " << heavy << "\nmasks: " << o.dataset.masks
            << " folder of each episode\nsummary: " << result.summary_path
            << "\nper frame: " << result.csv_path << "\n";
+    if (!without_robot.empty()) {
+      *o.log << "warning: " << without_robot.size() << " of " << result.episodes.size()
+             << " episodes have no robot pixel in any mask (the camera sees no robot): "
+             << JoinList(without_robot) << "\n";
+    }
+  }
+  // Every mask of every episode empty: the camera (or the link its extrinsics are relative to)
+  // is wrong, not the robot out of view in each of them.
+  if (!result.episodes.empty() && without_robot.size() == result.episodes.size()) {
+    ThrowInputError(o.camera.empty() ? "the episodes' camera calibrations" : o.camera, "camera",
+                    "a camera that sees the robot in some frame (check --camera, the calibration's "
+                    "extrinsics and --base-link" +
+                        std::string(o.base_link.empty() ? " (now the root link)"
+                                                        : " (now " + o.base_link + ")") +
+                        ")",
+                    "no robot pixel in any of " + std::to_string(result.frames) + " masks of " +
+                        std::to_string(result.episodes.size()) + " episodes; summary " +
+                        result.summary_path);
   }
   return result;
 }

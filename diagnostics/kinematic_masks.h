@@ -180,6 +180,9 @@ struct KinematicMaskEpisode {
   std::vector<float> occupancy, left, right;  ///< per frame, mask_occupancy.h's definitions
   std::string camera;                         ///< where the calibration came from
   std::string head, waist;  ///< where the head / waist states came from, or "held at ..."
+  /// Frames whose mask holds a robot pixel (0: the camera saw no robot: a warning); -1 for a
+  /// skipped episode whose marker predates the count.
+  int frames_with_robot = -1;
 };
 
 struct KinematicMaskResult {
@@ -208,9 +211,14 @@ inline constexpr const char* kKinematicMaskMarker = "kinematic_masks.json";
 /// writes occupancy.csv (task, episode, frame, occupancy, left_occupancy, right_occupancy, label)
 /// and summary.json (counts, settings, links without geometry, per-episode sources and mean
 /// occupancy, histograms) into the summary folder (summary-shard-I-of-N.json /
-/// occupancy-shard-I-of-N.csv when num_shards > 1). Throws InputError naming the episode and the
-/// file for: no episode selected, an episode without a calibration (and no `camera`), head/waist
-/// states of another length, a base_link the robot lacks, and the layout's errors.
+/// occupancy-shard-I-of-N.csv when num_shards > 1). An episode whose every mask is empty (the
+/// camera sees no robot) is warned about on the log (spdlog) and listed in the summary
+/// ("episodes_without_robot", and per episode "frames_with_robot"); when that holds for every
+/// episode of the run, the summary is written and then an InputError names the camera and
+/// --base-link (the masks stay: a rerun with other settings renders them again). Throws InputError
+/// naming the episode and the file for: no episode selected, an episode without a calibration (and
+/// no `camera`), head/waist states of another length, a base_link the robot lacks, and the layout's
+/// errors.
 KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& options);
 
 }  // namespace idm::diagnostics

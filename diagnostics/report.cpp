@@ -354,8 +354,11 @@ viz::ReportReplay ReadReplaySummary(const std::string& replay_dir) {
   auto count = [&](const nlohmann::json& c, const std::string& field) {
     viz::ReportReplayCount n;
     for (const char* k : {"episodes", "successes"}) {
-      if (!c.contains(k) || !c[k].is_number_integer() || c[k].get<int64_t>() < 0)
-        ThrowInputError(path, field + "." + k, "a non-negative integer", "missing or other");
+      if (!c.is_object() || !c.contains(k) || !c[k].is_number_integer() ||
+          c[k].get<int64_t>() < 0 || c[k].get<int64_t>() > 100000000) {
+        ThrowInputError(path, field + "." + k, "a non-negative integer (at most 10^8)",
+                        c.is_object() && c.contains(k) ? c[k].dump().substr(0, 80) : "missing");
+      }
     }
     n.episodes = c["episodes"].get<int>();
     n.successes = c["successes"].get<int>();
@@ -366,17 +369,29 @@ viz::ReportReplay ReadReplaySummary(const std::string& replay_dir) {
   };
   auto mm = [&](const nlohmann::json& c, const std::string& key, const std::string& field) {
     if (!c.contains(key) || c[key].is_null()) return std::nan("");
-    if (!c[key].is_number()) ThrowInputError(path, field + "." + key, "a number or null", "other");
+    if (!c[key].is_number()) {
+      ThrowInputError(path, field + "." + key, "a number or null", c[key].dump().substr(0, 80));
+    }
     return c[key].get<double>();
+  };
+  // Optional strings: a value of another type is named, not nlohmann's bare type_error.
+  auto text = [&](const std::string& key) {
+    if (!j.contains(key) || j[key].is_null()) return std::string();
+    if (!j[key].is_string()) ThrowInputError(path, key, "a string", j[key].dump().substr(0, 80));
+    return j[key].get<std::string>();
   };
   viz::ReportReplay r;
   r.source = replay_dir;
-  if (!j.contains("trajectory") || !j["trajectory"].is_string())
-    ThrowInputError(path, "trajectory", "\"ground truth\" or \"predictions\"", "missing");
-  r.control = j["trajectory"] == "ground truth";
-  r.name = r.control ? "ground truth (control)" : j.value("model", std::string());
-  r.data = j.value("data", std::string());
-  r.predictions = j.value("predictions", std::string());
+  if (!j.is_object()) ThrowInputError(path, "", "an object (idm replay's summary)", "other JSON");
+  const std::string trajectory = text("trajectory");
+  if (trajectory != "ground truth" && trajectory != "predictions") {
+    ThrowInputError(path, "trajectory", "\"ground truth\" or \"predictions\"",
+                    j.contains("trajectory") ? j["trajectory"].dump().substr(0, 80) : "missing");
+  }
+  r.control = trajectory == "ground truth";
+  r.name = r.control ? "ground truth (control)" : text("model");
+  r.data = text("data");
+  r.predictions = text("predictions");
   if (r.name.empty()) r.name = fs::path(replay_dir).filename().string();
   const nlohmann::json& all = object(j, "all", "all");
   r.all = count(all, "all");

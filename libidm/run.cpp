@@ -10,6 +10,7 @@
 #include "common/io.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/plugins.h"
+#include "libidm/run_robot.h"
 #include "libidm/torch_runtime.h"
 #include "libidm/train/checkpoint.h"
 
@@ -87,6 +88,68 @@ LoadedRun LoadRun(const std::string& run_dir, const std::string& device) {
   run.step = latest->step;
   run.complete = fs::exists(root / "COMPLETE");
   return run;
+}
+
+// ---- The robot of a run and of a dataset (run_robot.h) -------------------------------------
+
+std::optional<RobotRecord> DatasetRobot(const std::string& root) {
+  std::error_code ec;
+  const std::string synth = (fs::path(root) / "synth_config.json").string();
+  if (fs::is_regular_file(synth, ec)) {
+    const nlohmann::json j = ReadJsonFile(synth);
+    if (j.is_object() && j.contains("robot") && j["robot"].is_string()) {
+      const std::string robot = j["robot"].get<std::string>();
+      return RobotRecord{robot == "builtin" ? robot : fs::path(robot).stem().string(), synth};
+    }
+  }
+  const std::string info = (fs::path(root) / "meta" / "info.json").string();
+  if (fs::is_regular_file(info, ec)) {
+    const nlohmann::json j = ReadJsonFile(info);
+    if (j.is_object() && j.contains("robot_type") && j["robot_type"].is_string() &&
+        !j["robot_type"].get<std::string>().empty()) {
+      return RobotRecord{j["robot_type"].get<std::string>(), info};
+    }
+  }
+  return std::nullopt;
+}
+
+nlohmann::json RobotRecordToJson(const std::optional<RobotRecord>& robot) {
+  if (!robot) return nullptr;
+  return {{"name", robot->name}, {"file", robot->file}};
+}
+
+std::optional<RobotRecord> RunRobot(const std::string& run_dir) {
+  const std::string path = (fs::path(run_dir) / "train.json").string();
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return std::nullopt;
+  const nlohmann::json j = ReadJsonFile(path);
+  if (!j.is_object()) return std::nullopt;
+  if (j.contains("robot")) {
+    const nlohmann::json& r = j["robot"];
+    if (r.is_null()) return std::nullopt;
+    if (!r.is_object() || !r.contains("name") || !r["name"].is_string() || !r.contains("file") ||
+        !r["file"].is_string()) {
+      ThrowInputError(path, "robot", "null or {\"name\": text, \"file\": text}",
+                      r.dump().substr(0, 80));
+    }
+    return RobotRecord{r["name"].get<std::string>(), r["file"].get<std::string>()};
+  }
+  // Runs from before the record: the training dataset, if it is still where it was.
+  if (j.contains("options") && j["options"].is_object() && j["options"].contains("data") &&
+      j["options"]["data"].is_string()) {
+    const std::string data = j["options"]["data"].get<std::string>();
+    if (!data.empty() && fs::is_directory(data, ec)) return DatasetRobot(data);
+  }
+  return std::nullopt;
+}
+
+std::string RobotMismatch(const std::optional<RobotRecord>& run,
+                          const std::optional<RobotRecord>& data) {
+  if (!run || !data || run->name == data->name) return "";
+  return "the run was trained on robot '" + run->name + "' (" + run->file +
+         ") and the dataset is of robot '" + data->name + "' (" + data->file +
+         "): both are read as the toolkit's 16 action dims, which mean other joints on another "
+         "robot, so the predictions and metrics compare different things";
 }
 
 }  // namespace idm

@@ -114,8 +114,6 @@ ReplaySummary RunReplay(const ReplayOptions& o) {
                       "the options this folder was replayed with (use another --out)",
                       "other values");
     }
-  } else {
-    WriteJsonFile(options_path, options);
   }
 
   UrdfLoadOptions load;
@@ -130,6 +128,22 @@ ReplaySummary RunReplay(const ReplayOptions& o) {
     out_paths[i] = SafeJoin((fs::path(o.out) / "episodes").string(),
                             refs[i].task + "_" + refs[i].episode + ".json", o.data, "episode");
   }
+  // The plans of the episodes to replay, read (and checked: ReadScenePlan) before anything is
+  // written, so a bad scene stops the run with no episode result of it counted.
+  std::vector<ScenePlan> plans(n);
+  for (int i = 0; i < n; ++i) {
+    if (fs::exists(out_paths[i])) continue;
+    const EpisodeRef& ref = refs[i];
+    const std::string synth_json = SafeJoin(
+        o.data, "parameters/" + ref.task + "/" + ref.episode + "/synth.json", o.data, "episode");
+    if (!fs::is_regular_file(synth_json)) {
+      ThrowInputError(synth_json, "synth.json", "the episode's plan (a dataset of idm synth)",
+                      "missing");
+    }
+    plans[i] = ReadScenePlan(synth_json);
+  }
+  if (!fs::exists(options_path)) WriteJsonFile(options_path, options);
+
   std::mutex mutex;
   int64_t done = 0;
   int replayed = 0;
@@ -137,13 +151,7 @@ ReplaySummary RunReplay(const ReplayOptions& o) {
   ParallelFor(n, o.workers, [&](int i) {
     const EpisodeRef& ref = refs[i];
     if (!fs::exists(out_paths[i])) {
-      const std::string synth_json = SafeJoin(
-          o.data, "parameters/" + ref.task + "/" + ref.episode + "/synth.json", o.data, "episode");
-      if (!fs::is_regular_file(synth_json)) {
-        ThrowInputError(synth_json, "synth.json", "the episode's plan (a dataset of idm synth)",
-                        "missing");
-      }
-      const ScenePlan plan = ReadScenePlan(synth_json);
+      const ScenePlan& plan = plans[i];
       const Episode e = source->ReadLabels(ref);
       const Eigen::MatrixXd gt = e.Actions(source->Options().gripper).cast<double>();
       Eigen::MatrixXd cmd = gt;
@@ -199,22 +207,37 @@ ReplaySummary RunReplay(const ReplayOptions& o) {
   double sim_s = 0, wall_s = 0;
   json episodes = json::array();
   for (int i = 0; i < n; ++i) {
+    // An episode's result, this run's or an earlier one's: each field typed, else an InputError
+    // naming the file and the field (not nlohmann's bare type_error).
     const json e = ReadJsonFile(out_paths[i]);
-    const bool ok = e.at("success").get<bool>();
-    const std::string t = e.at("template").get<std::string>();
+    auto typed = [&](const char* key, bool (json::*is)() const noexcept,
+                     const char* expected) -> const json& {
+      if (!e.is_object() || !e.contains(key) || !(e[key].*is)()) {
+        ThrowInputError(out_paths[i], key, expected,
+                        e.is_object() && e.contains(key) ? e[key].dump().substr(0, 80) : "missing");
+      }
+      return e[key];
+    };
+    const bool ok = typed("success", &json::is_boolean, "true or false").get<bool>();
+    const std::string t = typed("template", &json::is_string, "a template name").get<std::string>();
+    typed("task", &json::is_string, "a task id");
+    typed("episode", &json::is_string, "an episode id");
+    const json grasp = e.value("grasp_ee_error_mm", json(nullptr));
+    if (!grasp.is_null() && !grasp.is_number()) {
+      ThrowInputError(out_paths[i], "grasp_ee_error_mm", "a number or null",
+                      grasp.dump().substr(0, 80));
+    }
     for (Count* c : {&by_template[t], &all}) {
       ++c->n;
       c->ok += ok;
-      if (e["grasp_ee_error_mm"].is_number()) {
-        (ok ? c->grasp_ok : c->grasp_fail).push_back(e["grasp_ee_error_mm"].get<double>());
-      }
+      if (grasp.is_number()) (ok ? c->grasp_ok : c->grasp_fail).push_back(grasp.get<double>());
     }
-    if (e.at("heavy_share").get<double>() >= 0.5) {
+    if (typed("heavy_share", &json::is_number, "a number").get<double>() >= 0.5) {
       ++heavy.n;
       heavy.ok += ok;
     }
-    sim_s += e.at("simulated_s").get<double>();
-    wall_s += e.at("wall_s").get<double>();
+    sim_s += typed("simulated_s", &json::is_number, "a number").get<double>();
+    wall_s += typed("wall_s", &json::is_number, "a number").get<double>();
     episodes.push_back(
         {{"task", e["task"]}, {"episode", e["episode"]}, {"template", t}, {"success", ok}});
   }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <set>
+#include <sstream>
 
 #include "common/error.h"
 #include "common/io.h"
@@ -15,6 +16,14 @@ namespace {
 
 using nlohmann::json;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kMaxSceneExtent = 10.0;  // [m], ReadScenePlan's bound on positions and sizes
+
+// A length in a goal's text: 6 significant digits (ToString gives every digit).
+std::string Metres(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
 
 const json& Field(const json& j, const std::string& key, const std::string& path,
                   const std::string& where, const std::string& expected) {
@@ -24,25 +33,67 @@ const json& Field(const json& j, const std::string& key, const std::string& path
   return j.at(key);
 }
 
+std::string Name(const std::string& where, const std::string& key) {
+  return where.empty() ? key : where + "." + key;
+}
+
+const json& Array(const json& j, const std::string& key, const std::string& path,
+                  const std::string& where, const std::string& expected) {
+  const json& v = Field(j, key, path, where, expected);
+  if (!v.is_array()) ThrowInputError(path, Name(where, key), expected, v.dump().substr(0, 80));
+  return v;
+}
+
+// A finite number (JSON's 1e999 reads as inf).
 double Number(const json& j, const std::string& key, const std::string& path,
               const std::string& where) {
   const json& v = Field(j, key, path, where, "a number");
-  if (!v.is_number()) {
-    ThrowInputError(path, where.empty() ? key : where + "." + key, "a number", v.dump());
-  }
-  return v.get<double>();
+  if (!v.is_number()) ThrowInputError(path, Name(where, key), "a number", v.dump());
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) ThrowInputError(path, Name(where, key), "a finite number", ToString(d));
+  return d;
 }
 
+// A length of the scene [m]: a position (|value| <= kMaxSceneExtent from the robot's base, the
+// world origin) or a size (0 < value <= kMaxSceneExtent). A tabletop scene of idm synth spans
+// about 2 m; a value beyond the bound would only make the episode fail as if the model had.
+double Length(double v, bool size, const std::string& path, const std::string& field) {
+  const bool ok = size ? v > 0 && v <= kMaxSceneExtent : std::abs(v) <= kMaxSceneExtent;
+  if (!ok) {
+    ThrowInputError(path, field,
+                    size ? "a size in (0, " + ToString(kMaxSceneExtent) + "] m"
+                         : "a position within " + ToString(kMaxSceneExtent) +
+                               " m of the robot's base (a tabletop scene)",
+                    ToString(v));
+  }
+  return v;
+}
+
+double Position(const json& j, const std::string& key, const std::string& path,
+                const std::string& where) {
+  return Length(Number(j, key, path, where), false, path, Name(where, key));
+}
+
+// 3 finite numbers; positions or sizes checked by Length.
+enum class Extent { kNone, kPosition, kSize };
 Eigen::Vector3d Vec3(const json& j, const std::string& key, const std::string& path,
-                     const std::string& where) {
+                     const std::string& where, Extent extent = Extent::kNone) {
   const json& v = Field(j, key, path, where, "3 numbers");
   if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() ||
       !v[2].is_number()) {
     ThrowInputError(path, where + "." + key, "3 numbers", v.dump().substr(0, 80));
   }
-  return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
+  Eigen::Vector3d out;
+  for (int i = 0; i < 3; ++i) {
+    const std::string field = where + "." + key + "[" + std::to_string(i) + "]";
+    out[i] = v[i].get<double>();
+    if (!std::isfinite(out[i])) ThrowInputError(path, field, "a finite number", ToString(out[i]));
+    if (extent != Extent::kNone) Length(out[i], extent == Extent::kSize, path, field);
+  }
+  return out;
 }
 
+// 16 finite numbers, the translation a position (Length).
 Eigen::Isometry3d Pose16(const json& j, const std::string& key, const std::string& path,
                          const std::string& where) {
   const json& v = Field(j, key, path, where, "16 numbers (row-major 4x4)");
@@ -50,8 +101,17 @@ Eigen::Isometry3d Pose16(const json& j, const std::string& key, const std::strin
     ThrowInputError(path, where + "." + key, "16 numbers (row-major 4x4)", v.dump().substr(0, 80));
   }
   Eigen::Matrix4d m;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) m(r, c) = v[4 * r + c].get<double>();
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) {
+      const json& e = v[4 * r + c];
+      const std::string field = where + "." + key + "[" + std::to_string(4 * r + c) + "]";
+      if (!e.is_number()) ThrowInputError(path, field, "a number", e.dump().substr(0, 80));
+      m(r, c) = e.get<double>();
+      if (!std::isfinite(m(r, c)))
+        ThrowInputError(path, field, "a finite number", ToString(m(r, c)));
+      if (c == 3 && r < 3) Length(m(r, c), false, path, field);
+    }
+  }
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = m.topLeftCorner<3, 3>();
   T.translation() = m.topRightCorner<3, 1>();
@@ -76,7 +136,7 @@ std::vector<PlanObject> Objects(const json& plan, const std::string& key, const 
     if (!kShapes.count(o.shape)) {
       ThrowInputError(path, where + ".shape", "box, cylinder, sphere or compound", o.shape);
     }
-    o.size = Vec3(arr[i], "size", path, where);
+    o.size = Vec3(arr[i], "size", path, where, Extent::kSize);
     o.pose = Pose16(arr[i], "world_from_object", path, where);
     out.push_back(o);
   }
@@ -148,6 +208,8 @@ ScenePlan ReadScenePlan(const std::string& path) {
   ScenePlan p;
   p.source = path;
   p.fps = Number(j, "fps", path, "");
+  if (!(p.fps > 0 && p.fps <= 10000))
+    ThrowInputError(path, "fps", "a frame rate in (0, 10000] Hz", ToString(p.fps));
   const json& plan = Field(j, "plan", path, "", "the episode's task plan (idm synth)");
   const json& tname = Field(plan, "template", path, "plan", "a template name");
   if (!tname.is_string()) ThrowInputError(path, "plan.template", "a string", tname.dump());
@@ -160,42 +222,58 @@ ScenePlan ReadScenePlan(const std::string& path) {
   }
   const json& table =
       Field(Field(j, "scene", path, "", "the scene"), "table", path, "scene", "the table");
-  p.table_height = Number(table, "height", path, "scene.table");
-  p.table_front_x = Number(table, "front_x", path, "scene.table");
-  p.table_far_x = Number(table, "far_x", path, "scene.table");
-  p.table_half_width = Number(table, "half_width", path, "scene.table");
+  p.table_height = Position(table, "height", path, "scene.table");
+  p.table_front_x = Position(table, "front_x", path, "scene.table");
+  p.table_far_x = Position(table, "far_x", path, "scene.table");
+  p.table_half_width = Position(table, "half_width", path, "scene.table");
   p.objects = Objects(plan, "objects", path);
   p.fixtures = Objects(plan, "fixtures", path);
-  const json& attach = Field(plan, "attach", path, "plan", "an array of attach events");
+  const json& attach = Array(plan, "attach", path, "plan", "an array of attach events");
   for (size_t i = 0; i < attach.size(); ++i) {
     const std::string where = "plan.attach[" + std::to_string(i) + "]";
     PlanAttach a;
     a.time = Number(attach[i], "time", path, where);
-    a.object = static_cast<int>(Number(attach[i], "object", path, where));
+    const double object = Number(attach[i], "object", path, where);
+    a.object = object >= 0 && object < static_cast<double>(p.objects.size())
+                   ? static_cast<int>(object)
+                   : -1;
     const json& arm = Field(attach[i], "arm", path, where, "left or right");
     a.arm = arm == "right" ? 1 : 0;
-    a.attach = Field(attach[i], "attach", path, where, "true or false").get<bool>();
+    const json& attach_flag = Field(attach[i], "attach", path, where, "true or false");
+    if (!attach_flag.is_boolean()) {
+      ThrowInputError(path, where + ".attach", "true or false", attach_flag.dump().substr(0, 80));
+    }
+    a.attach = attach_flag.get<bool>();
+    if (attach[i].contains("slide") && !attach[i]["slide"].is_boolean()) {
+      ThrowInputError(path, where + ".slide", "true or false",
+                      attach[i]["slide"].dump().substr(0, 80));
+    }
     a.slide = attach[i].value("slide", false);
     if (a.object < 0 || a.object >= static_cast<int>(p.objects.size())) {
       ThrowInputError(path, where + ".object",
                       "an index into plan.objects (0.." + std::to_string(p.objects.size()) + ")",
-                      std::to_string(a.object));
+                      ToString(object));
     }
     p.attach.push_back(a);
   }
   for (int s = 0; s < 2; ++s) {
     const std::string side = s == 0 ? "left" : "right";
     const json& arm = Field(plan, side, path, "plan", "waypoints and gripper keys");
-    for (const json& k : Field(arm, "gripper", path, "plan." + side, "gripper keys")) {
+    for (const json& k : Array(arm, "gripper", path, "plan." + side, "an array of gripper keys")) {
       PlanGripperKey g;
       g.time = Number(k, "time", path, "plan." + side + ".gripper");
       g.closed = k.contains("closed") && k["closed"].is_number() ? k["closed"].get<double>() : kNaN;
+      if (k.contains("object") && !k["object"].is_number_integer()) {
+        ThrowInputError(path, "plan." + side + ".gripper.object", "an object index",
+                        k["object"].dump().substr(0, 80));
+      }
       g.object = k.value("object", -1);
       p.gripper[s].push_back(g);
     }
-    for (const json& k : Field(arm, "waypoints", path, "plan." + side, "waypoints")) {
-      p.waypoints[s].push_back({Number(k, "time", path, "plan." + side + ".waypoints"),
-                                Vec3(k, "position", path, "plan." + side + ".waypoints")});
+    for (const json& k : Array(arm, "waypoints", path, "plan." + side, "an array of waypoints")) {
+      p.waypoints[s].push_back(
+          {Number(k, "time", path, "plan." + side + ".waypoints"),
+           Vec3(k, "position", path, "plan." + side + ".waypoints", Extent::kPosition)});
     }
   }
 
@@ -410,13 +488,13 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
     return top - tr.object[o][0].translation().z();
   };
   if (t == "pick_place_left" || t == "pick_place_right" || t == "handover" || t == "push") {
-    r->goal = "the " + plan.objects[0].name + " rests within " + ToString(s.place_tolerance) +
+    r->goal = "the " + plan.objects[0].name + " rests within " + Metres(s.place_tolerance) +
               " m of its planned final position, upright, on the table";
     r->success = rests_at_plan(0, plan.objects[0].name);
   } else if (t == "reach_high" || t == "bimanual_lift") {
     const double planned_lift = lift(planned, 0), sim_lift = lift(sim, 0);
     r->goal = "the " + plan.objects[0].name + " is lifted by at least half the planned " +
-              ToString(planned_lift) + " m and rests within " + ToString(s.place_tolerance) +
+              Metres(planned_lift) + " m and rests within " + Metres(s.place_tolerance) +
               " m of its planned final position";
     const bool rests = rests_at_plan(0, plan.objects[0].name);
     m["planned_lift_m"] = planned_lift;
@@ -430,9 +508,9 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
     m["simulated_max_open_m"] = smax;
     m["planned_final_open_m"] = pend;
     m["simulated_final_open_m"] = send;
-    r->goal = "the drawer opens by the planned " + ToString(pmax) + " m (within " +
-              ToString(s.drawer_tolerance) + " m) and ends " + ToString(pend) + " m open (within " +
-              ToString(s.drawer_tolerance) + " m)";
+    r->goal = "the drawer opens by the planned " + Metres(pmax) + " m (within " +
+              Metres(s.drawer_tolerance) + " m) and ends " + Metres(pend) + " m open (within " +
+              Metres(s.drawer_tolerance) + " m)";
     r->success = smax >= pmax - s.drawer_tolerance && std::abs(send - pend) <= s.drawer_tolerance;
   } else if (t == "wipe") {
     // Held frames: from the attach to the release of the sponge (planned).
@@ -448,8 +526,8 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
           worst, (sim.object[0][f].translation() - planned.object[0][f].translation()).norm());
     }
     m["max_path_error_m"] = worst;
-    r->goal = "the sponge follows its planned path within " + ToString(s.wipe_tolerance) +
-              " m while held and rests within " + ToString(s.place_tolerance) +
+    r->goal = "the sponge follows its planned path within " + Metres(s.wipe_tolerance) +
+              " m while held and rests within " + Metres(s.place_tolerance) +
               " m of its planned final position";
     const bool rests = rests_at_plan(0, "sponge", false);  // a sponge may land on any face
     r->success = worst <= s.wipe_tolerance && rests;
@@ -468,7 +546,7 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
       r->success = r->success && best <= s.reach_tolerance;
     }
     m["marker_min_distance_m"] = markers;
-    r->goal = "the gripper centre comes within " + ToString(s.reach_tolerance) +
+    r->goal = "the gripper centre comes within " + Metres(s.reach_tolerance) +
               " m of every marker's reach point (3 cm above the table)";
   } else if (t == "bimanual_tray") {
     const int tray = FindObject(plan.fixtures, "tray");

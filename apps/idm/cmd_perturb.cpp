@@ -10,6 +10,7 @@
 #include "apps/idm/cli.h"
 #include "apps/idm/progress.h"
 #include "common/error.h"
+#include "common/number_format.h"
 #include "datasets/perturb/perturb.h"
 
 namespace idm::cli {
@@ -41,7 +42,7 @@ int RunPerturb(int argc, char** argv) {
     const PerturbSummary s = ::idm::RunPerturb(o, bar.Callback());
     std::cout << std::fixed << std::setprecision(2) << "wrote " << s.episodes_written
               << " episodes (" << s.frames_written << " frames), skipped " << s.episodes_skipped
-              << " complete ones; " << o.kind << " at severity " << o.severity << ": "
+              << " complete ones; " << o.kind << " at severity " << FormatNumber(o.severity) << ": "
               << s.parameter.name << " " << s.parameter.value << " " << s.parameter.unit;
     if (s.seconds > 0 && s.frames_written > 0) {
       std::cout << " (" << s.frames_written / s.seconds << " frames/s)";

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <set>
 
+#include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
@@ -174,6 +175,16 @@ bool GroupSlices(const Feature& f, const std::string& prefix, Slice* joint, Slic
   *joint = {f.key, j->second};
   *effector = {f.key, {l->second[0], r->second[0]}};
   return true;
+}
+
+// An action feature that is there but maps to nothing: a warning naming it (its episodes' actions
+// are then taken from the states, as for a dataset without one), not a silent drop.
+void WarnUnmappedAction(const Info& info, const std::string& key, const std::string& expected,
+                        int64_t width = -1) {
+  const Feature* f = info.Find(key);
+  if (f == nullptr || f->Width() == width) return;
+  spdlog::warn("{} (ignored: actions from the states)",
+               InputError(info.path, key, expected, "width " + std::to_string(f->Width())).what());
 }
 
 // The toolkit's own action vector (ActionLayout::Labels(): left joints 1-7, left gripper, right
@@ -444,7 +455,11 @@ LabelMapping RecognizeMapping(const Info& info) {
     m.source =
         "recognised: AgiBot field_descriptions (state/joint/position, "
         "state/{left,right}_effector/position)";
-    if (action != nullptr) GroupSlices(*action, "action", &m.action_joint, &m.action_effector);
+    if (action != nullptr && !GroupSlices(*action, "action", &m.action_joint, &m.action_effector)) {
+      WarnUnmappedAction(info, "action",
+                         "field_descriptions action/joint/position [14] and action/{left,right}_"
+                         "effector/position [1] as observation.state has");
+    }
     return m;
   }
   // The toolkit's own vector (idm annotate --format lerobot).
@@ -454,6 +469,7 @@ LabelMapping RecognizeMapping(const Info& info) {
         "right_gripper) in observation.state";
     if (action != nullptr && !ToolkitSlices(*action, &m.action_joint, &m.action_effector)) {
       m.action_joint = m.action_effector = {};
+      WarnUnmappedAction(info, "action", "width 16 named as observation.state (the toolkit's)");
     }
     return m;
   }
@@ -466,8 +482,11 @@ LabelMapping RecognizeMapping(const Info& info) {
         "observation.states.effector.position)";
     m.action_joint = WholeFeature(info, "actions.joint.position", 14);
     m.action_effector = WholeFeature(info, "actions.effector.position", 2);
-    if (m.action_joint.empty() || m.action_effector.empty())
+    if (m.action_joint.empty() || m.action_effector.empty()) {
       m.action_joint = m.action_effector = {};
+      WarnUnmappedAction(info, "actions.joint.position", "width 14", 14);
+      WarnUnmappedAction(info, "actions.effector.position", "width 2", 2);
+    }
     return m;
   }
   std::string found = "no feature 'observation.state'";

@@ -302,11 +302,15 @@ class LeRobotSource final : public EpisodeSource {
     const EpisodeEntry& entry = Entry(ref);
     run([&] { ReadLabels(ref); });
     std::error_code ec;
+    cv::Size frame_size;  // of the first frame, for the masks' size
     if (!entry.video_file.empty() && fs::is_regular_file(entry.video_file, ec)) {
       run([&] { CheckVideoLength(entry); });
       run([&] {
         auto stream = OpenFrames(ref);
-        for (int64_t t = 0; t < entry.length; ++t) stream->Frame(static_cast<int>(t));
+        for (int64_t t = 0; t < entry.length; ++t) {
+          const cv::Mat& f = stream->Frame(static_cast<int>(t));
+          if (t == 0) frame_size = f.size();
+        }
       });
     } else if (Options().require_video) {
       problems.push_back({VideoWhere(entry), "", -1, VideoWhat(entry), "no such file"});
@@ -316,6 +320,12 @@ class LeRobotSource final : public EpisodeSource {
       if (!masks.empty() && static_cast<int64_t>(masks.size()) != entry.length) {
         ThrowInputError(ref.mask_dir, "masks", std::to_string(entry.length) + " (one a frame)",
                         std::to_string(masks.size()));
+      }
+      if (!masks.empty() && !frame_size.empty() && masks[0].size() != frame_size) {
+        ThrowInputError(ref.mask_dir, "mask size",
+                        std::to_string(frame_size.width) + "x" + std::to_string(frame_size.height) +
+                            " (the video's frame size)",
+                        std::to_string(masks[0].cols) + "x" + std::to_string(masks[0].rows));
       }
     });
     return problems;

@@ -14,6 +14,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/number_format.h"
 #include "common/output_lock.h"
 #include "common/parallel_for.h"
 #include "datasets/formats/agibot_layout.h"
@@ -168,7 +169,7 @@ void CheckInputs(double severity, const std::vector<cv::Mat>& frames,
                  const std::vector<std::vector<cv::Mat>>& mask_sets) {
   const std::string src = "perturb";
   if (!(severity >= 0 && severity <= 1)) {
-    ThrowInputError(src, "--severity", "a number in [0, 1]", ToString(severity));
+    ThrowInputError(src, "--severity", "a number in [0, 1]", FormatNumber(severity));
   }
   for (size_t t = 0; t < frames.size(); ++t) {
     if (frames[t].type() != CV_8UC3 || frames[t].size() != frames[0].size()) {
@@ -368,16 +369,15 @@ void PerturbOptions::Check() const {
   if (out.empty()) ThrowInputError(src, "--out", "an output folder", "an empty path");
   ParsePerturbKind(kind, src);
   if (!(severity >= 0 && severity <= 1)) {
-    ThrowInputError(src, "--severity", "a number in [0, 1]", ToString(severity));
+    ThrowInputError(src, "--severity", "a number in [0, 1]", FormatNumber(severity));
   }
   if (workers < 1) ThrowInputError(src, "--workers", "at least 1", std::to_string(workers));
   if (max_episodes < 0) {
     ThrowInputError(src, "--max-episodes", "0 (all) or more", std::to_string(max_episodes));
   }
-  std::error_code ec;
-  if (fs::weakly_canonical(data, ec) == fs::weakly_canonical(out, ec)) {
-    ThrowInputError(src, "--out", "a folder other than --data", out);
-  }
+  // Not --data, nor inside it (its observations/, masks/, ...) or holding it: exit 1, like the
+  // other commands' outputs.
+  CheckOutputApartFromInputs(out, {data}, src, "out");
 }
 
 nlohmann::json PerturbOptions::ToJson() const {

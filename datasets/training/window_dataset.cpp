@@ -98,6 +98,17 @@ CachedEpisode DecodeEpisode(const EpisodeSource& source, const EpisodeRef& ref,
     ThrowInputError(source.Where(ref, EpisodePart::kMasks), "masks", std::to_string(T),
                     std::to_string(masks.size()));
   }
+  // Masks of another size than the frames (rendered for another camera or resolution) would be
+  // resized over them without a word: refused here, for every dataset format.
+  for (size_t t = 0; t < masks.size() && !frames.empty(); ++t) {
+    if (masks[t].size() != frames[0].size()) {
+      ThrowInputError(source.Where(ref, EpisodePart::kMasks), "mask size",
+                      std::to_string(frames[0].cols) + "x" + std::to_string(frames[0].rows) +
+                          " (the video's frame size)",
+                      std::to_string(masks[t].cols) + "x" + std::to_string(masks[t].rows) +
+                          " at frame " + std::to_string(t));
+    }
+  }
   CachedEpisode c;
   c.task = e.task;
   c.episode = e.episode;

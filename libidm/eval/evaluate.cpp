@@ -18,6 +18,7 @@
 #include "libidm/eval/eval_output.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
+#include "libidm/run_robot.h"
 #include "libidm/train/trainer.h"
 
 namespace idm {
@@ -61,6 +62,10 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
     ThrowInputError(o.data, "split", "episodes in split '" + o.split + "'", "none");
   }
   const bool corrupted_masks = o.masks != "masks";
+  // A run of one robot on another robot's data: said (and recorded in metrics.json).
+  const std::optional<RobotRecord> run_robot = RunRobot(o.run), data_robot = DatasetRobot(o.data);
+  const std::string other_robot = RobotMismatch(run_robot, data_robot);
+  if (!other_robot.empty()) spdlog::warn("eval: {}", other_robot);
 
   Predictions p;
   p.model = c.model;
@@ -102,6 +107,9 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
   j["episodes"] = r.episodes;
   j["frames_per_s"] = r.frames_per_s;
   j["device"] = run.device;
+  j["run_robot"] = RobotRecordToJson(run_robot);
+  j["data_robot"] = RobotRecordToJson(data_robot);
+  if (!other_robot.empty()) j["warnings"] = {other_robot};
   WriteEvalOutputs(o.out, p, r.metrics, j, &r.predictions_path, &r.metrics_path);
   return r;
 }

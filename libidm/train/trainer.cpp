@@ -26,6 +26,7 @@
 #include "libidm/models/model_factory.h"
 #include "libidm/models/plugins.h"
 #include "libidm/run.h"
+#include "libidm/run_robot.h"
 #include "libidm/torch_runtime.h"
 #include "libidm/train/checkpoint.h"
 #include "libidm/train/feature_store.h"
@@ -326,7 +327,9 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                        {"train_episodes", train_ids},
                        {"val_episodes", val_ids},
                        {"val_windows", val_data.NumWindows()},
-                       {"steps_per_epoch", steps_per_epoch}};
+                       {"steps_per_epoch", steps_per_epoch},
+                       // Which robot the data is of (run_robot.h): eval warns on another's.
+                       {"robot", RobotRecordToJson(DatasetRobot(options.data))}};
     if (cache) train_json["feature_cache"] = cache->stats().dir;
     // The plugins this process loaded (libidm/models/plugins.h): eval / annotate of the run
     // without them name the file. Absent for a run without plugins (train.json as before).

@@ -20,3 +20,5 @@ idm_add_test(NAME diagnostics_drivers SRCS drivers_test.cpp DEPS idm::diagnostic
 # the real G1 over the real proprio_stats.h5 (../shared; skips without), resume and bad input.
 idm_add_test(NAME kinematic_masks SRCS kinematic_masks_test.cpp DEPS idm::diagnostics idm::synth
   TORCH_FREE)
+# ReadReplaySummary (idm report --replay) on summary.json files with fields of another type.
+idm_add_test(NAME replay_summary SRCS replay_summary_test.cpp DEPS idm::diagnostics TORCH_FREE)
