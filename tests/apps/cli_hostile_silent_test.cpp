@@ -130,18 +130,20 @@ bool CliHostileSilent::ok_ = false;
 
 TEST_F(CliHostileSilent, PerturbSeverityIsPrintedWithEveryDigit) {
   const std::string data = WriteAgibot(tmp(), "data");
-  for (const char* severity : {"1.0000001", "-0.0000001", "1.0000000000000002"}) {
+  for (const auto& [severity, shown] : std::vector<std::pair<std::string, std::string>>{
+           {"1.0000001", "1.0000001"},
+           {"-0.0000001", "-1e-07"},
+           {"1.0000000000000002", "1.0000000000000002"}}) {
     const CmdResult r = Idm("perturb --data " + data + " --out " + Tmp("o") +
-                            " --kind warp --severity " + severity);
+                            " --kind warp --split '' --severity " + severity);
     EXPECT_EQ(r.code, 2) << r.out;
-    EXPECT_TRUE(
-        Contains(r.out, "--severity: expected a number in [0, 1], found " + std::string(severity)))
+    EXPECT_TRUE(Contains(r.out, "--severity: expected a number in [0, 1], found " + shown + "\n"))
         << r.out;
     EXPECT_FALSE(fs::exists(Tmp("o"))) << r.out;
   }
   // In range: the summary line prints the severity as given, not rounded to 2 decimals.
-  const CmdResult r =
-      Idm("perturb --data " + data + " --out " + Tmp("ok") + " --kind warp --severity 0.125");
+  const CmdResult r = Idm("perturb --data " + data + " --out " + Tmp("ok") +
+                          " --kind warp --split '' --severity 0.125");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(Contains(r.out, "warp at severity 0.125:")) << r.out;
 }
@@ -269,7 +271,15 @@ TEST_F(CliHostileSilent, MasksOfAnotherSizeInALeRobotDatasetAreRefused) {
   CmdResult r = Idm("dataset check " + data + " --no-robot");
   ASSERT_EQ(r.code, 0) << r.out;
   // idm masks at 32x24 into the dataset's masks/ (the video is 64x48).
-  r = Idm("masks --data " + data + " --camera head --size 32x24 --out " + Tmp("summary"));
+  // Through a world-fixed camera 3 m in front of the robot looking back at it (x_cam = y,
+  // y_cam = -z, z_cam = -x).
+  const std::string camera = Tmp("front.json");
+  WriteJson(
+      camera,
+      {{"intrinsics",
+        {{"fx", 50.0}, {"fy", 50.0}, {"cx", 31.5}, {"cy", 23.5}, {"width", 64}, {"height", 48}}},
+       {"camera_from_world", {0, 1, 0, 0, 0, 0, -1, 1, -1, 0, 0, 3, 0, 0, 0, 1}}});
+  r = Idm("masks --data " + data + " --camera " + camera + " --size 32x24 --out " + Tmp("summary"));
   ASSERT_EQ(r.code, 0) << r.out;
   const std::string mask_dir = data + "/masks/observation.images.top_head/episode_000000";
   ASSERT_TRUE(fs::exists(mask_dir + "/robot_mask.h5")) << r.out;
