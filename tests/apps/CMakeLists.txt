@@ -36,9 +36,10 @@ add_dependencies(test_cli_perturb idm)
 
 # Issue 32's silent acceptance and unclear messages through the executable (helper "silent"):
 # perturb's severity and --out, replay scenes and results, masks that see no robot, LeRobot
-# masks of another size and actions of another width, a run on another robot's data.
-idm_add_test(NAME cli_hostile_silent SRCS cli_hostile_silent_test.cpp
+# masks of another size and actions of another width, a run on another robot's data. Named
+# cli_reliability_* so that `ctest -L reliability` (a regex over the target-name label) runs it.
+idm_add_test(NAME cli_reliability_silent SRCS cli_hostile_silent_test.cpp
   DEPS idm::formats nlohmann_json::nlohmann_json ${OpenCV_LIBS} LABELS reliability TIMEOUT 600)
-target_include_directories(test_cli_hostile_silent PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_definitions(test_cli_hostile_silent PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
-add_dependencies(test_cli_hostile_silent idm)
+target_include_directories(test_cli_reliability_silent PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_cli_reliability_silent PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_reliability_silent idm)
