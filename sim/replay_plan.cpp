@@ -3,10 +3,10 @@
 #include <cmath>
 #include <limits>
 #include <set>
-#include <sstream>
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/number_format.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/kinematics.h"
 #include "sim/replay_internal.h"
@@ -17,13 +17,6 @@ namespace {
 using nlohmann::json;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kMaxSceneExtent = 10.0;  // [m], ReadScenePlan's bound on positions and sizes
-
-// A length in a goal's text: 6 significant digits (ToString gives every digit).
-std::string Metres(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
 
 const json& Field(const json& j, const std::string& key, const std::string& path,
                   const std::string& where, const std::string& expected) {
@@ -50,7 +43,8 @@ double Number(const json& j, const std::string& key, const std::string& path,
   const json& v = Field(j, key, path, where, "a number");
   if (!v.is_number()) ThrowInputError(path, Name(where, key), "a number", v.dump());
   const double d = v.get<double>();
-  if (!std::isfinite(d)) ThrowInputError(path, Name(where, key), "a finite number", ToString(d));
+  if (!std::isfinite(d))
+    ThrowInputError(path, Name(where, key), "a finite number", FormatNumber(d));
   return d;
 }
 
@@ -64,7 +58,7 @@ double Length(double v, bool size, const std::string& path, const std::string& f
                     size ? "a size in (0, " + ToString(kMaxSceneExtent) + "] m"
                          : "a position within " + ToString(kMaxSceneExtent) +
                                " m of the robot's base (a tabletop scene)",
-                    ToString(v));
+                    FormatNumber(v));
   }
   return v;
 }
@@ -87,7 +81,8 @@ Eigen::Vector3d Vec3(const json& j, const std::string& key, const std::string& p
   for (int i = 0; i < 3; ++i) {
     const std::string field = where + "." + key + "[" + std::to_string(i) + "]";
     out[i] = v[i].get<double>();
-    if (!std::isfinite(out[i])) ThrowInputError(path, field, "a finite number", ToString(out[i]));
+    if (!std::isfinite(out[i]))
+      ThrowInputError(path, field, "a finite number", FormatNumber(out[i]));
     if (extent != Extent::kNone) Length(out[i], extent == Extent::kSize, path, field);
   }
   return out;
@@ -108,7 +103,7 @@ Eigen::Isometry3d Pose16(const json& j, const std::string& key, const std::strin
       if (!e.is_number()) ThrowInputError(path, field, "a number", e.dump().substr(0, 80));
       m(r, c) = e.get<double>();
       if (!std::isfinite(m(r, c)))
-        ThrowInputError(path, field, "a finite number", ToString(m(r, c)));
+        ThrowInputError(path, field, "a finite number", FormatNumber(m(r, c)));
       if (c == 3 && r < 3) Length(m(r, c), false, path, field);
     }
   }
@@ -209,7 +204,7 @@ ScenePlan ReadScenePlan(const std::string& path) {
   p.source = path;
   p.fps = Number(j, "fps", path, "");
   if (!(p.fps > 0 && p.fps <= 10000))
-    ThrowInputError(path, "fps", "a frame rate in (0, 10000] Hz", ToString(p.fps));
+    ThrowInputError(path, "fps", "a frame rate in (0, 10000] Hz", FormatNumber(p.fps));
   const json& plan = Field(j, "plan", path, "", "the episode's task plan (idm synth)");
   const json& tname = Field(plan, "template", path, "plan", "a template name");
   if (!tname.is_string()) ThrowInputError(path, "plan.template", "a string", tname.dump());
@@ -252,7 +247,7 @@ ScenePlan ReadScenePlan(const std::string& path) {
     if (a.object < 0 || a.object >= static_cast<int>(p.objects.size())) {
       ThrowInputError(path, where + ".object",
                       "an index into plan.objects (0.." + std::to_string(p.objects.size()) + ")",
-                      ToString(object));
+                      FormatNumber(object));
     }
     p.attach.push_back(a);
   }
@@ -488,13 +483,13 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
     return top - tr.object[o][0].translation().z();
   };
   if (t == "pick_place_left" || t == "pick_place_right" || t == "handover" || t == "push") {
-    r->goal = "the " + plan.objects[0].name + " rests within " + Metres(s.place_tolerance) +
+    r->goal = "the " + plan.objects[0].name + " rests within " + ToString(s.place_tolerance) +
               " m of its planned final position, upright, on the table";
     r->success = rests_at_plan(0, plan.objects[0].name);
   } else if (t == "reach_high" || t == "bimanual_lift") {
     const double planned_lift = lift(planned, 0), sim_lift = lift(sim, 0);
     r->goal = "the " + plan.objects[0].name + " is lifted by at least half the planned " +
-              Metres(planned_lift) + " m and rests within " + Metres(s.place_tolerance) +
+              ToString(planned_lift) + " m and rests within " + ToString(s.place_tolerance) +
               " m of its planned final position";
     const bool rests = rests_at_plan(0, plan.objects[0].name);
     m["planned_lift_m"] = planned_lift;
@@ -508,9 +503,9 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
     m["simulated_max_open_m"] = smax;
     m["planned_final_open_m"] = pend;
     m["simulated_final_open_m"] = send;
-    r->goal = "the drawer opens by the planned " + Metres(pmax) + " m (within " +
-              Metres(s.drawer_tolerance) + " m) and ends " + Metres(pend) + " m open (within " +
-              Metres(s.drawer_tolerance) + " m)";
+    r->goal = "the drawer opens by the planned " + ToString(pmax) + " m (within " +
+              ToString(s.drawer_tolerance) + " m) and ends " + ToString(pend) + " m open (within " +
+              ToString(s.drawer_tolerance) + " m)";
     r->success = smax >= pmax - s.drawer_tolerance && std::abs(send - pend) <= s.drawer_tolerance;
   } else if (t == "wipe") {
     // Held frames: from the attach to the release of the sponge (planned).
@@ -526,8 +521,8 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
           worst, (sim.object[0][f].translation() - planned.object[0][f].translation()).norm());
     }
     m["max_path_error_m"] = worst;
-    r->goal = "the sponge follows its planned path within " + Metres(s.wipe_tolerance) +
-              " m while held and rests within " + Metres(s.place_tolerance) +
+    r->goal = "the sponge follows its planned path within " + ToString(s.wipe_tolerance) +
+              " m while held and rests within " + ToString(s.place_tolerance) +
               " m of its planned final position";
     const bool rests = rests_at_plan(0, "sponge", false);  // a sponge may land on any face
     r->success = worst <= s.wipe_tolerance && rests;
@@ -546,7 +541,7 @@ void JudgeGoal(const ScenePlan& plan, const Trace& planned, const Trace& sim,
       r->success = r->success && best <= s.reach_tolerance;
     }
     m["marker_min_distance_m"] = markers;
-    r->goal = "the gripper centre comes within " + Metres(s.reach_tolerance) +
+    r->goal = "the gripper centre comes within " + ToString(s.reach_tolerance) +
               " m of every marker's reach point (3 cm above the table)";
   } else if (t == "bimanual_tray") {
     const int tray = FindObject(plan.fixtures, "tray");

@@ -181,6 +181,10 @@ TEST_F(CliHostileSilent, ReplaySceneValuesOutsideTheSceneAreRefused) {
        "plan.objects[0].size[1]: expected a size in (0, 10] m, found -0.05"},
       {"huge size", [](json& j) { j["plan"]["objects"][0]["size"][0] = 1e300; },
        "plan.objects[0].size[0]: expected a size in (0, 10] m, found 1e+300"},
+      {"just past the bound",
+       [](json& j) { j["plan"]["left"]["waypoints"][0]["position"][2] = 10.000001; },
+       "plan.left.waypoints.position[2]: expected a position within 10 m of the robot's base (a "
+       "tabletop scene), found 10.000001"},
       {"table far away", [](json& j) { j["scene"]["table"]["far_x"] = -3e4; },
        "scene.table.far_x: expected a position within 10 m"},
       {"pose element a string",
