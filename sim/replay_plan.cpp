@@ -6,6 +6,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/number_format.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/kinematics.h"
 #include "sim/replay_internal.h"
@@ -15,6 +16,7 @@ namespace {
 
 using nlohmann::json;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kMaxSceneExtent = 10.0;  // [m], ReadScenePlan's bound on positions and sizes
 
 const json& Field(const json& j, const std::string& key, const std::string& path,
                   const std::string& where, const std::string& expected) {
@@ -24,25 +26,69 @@ const json& Field(const json& j, const std::string& key, const std::string& path
   return j.at(key);
 }
 
+std::string Name(const std::string& where, const std::string& key) {
+  return where.empty() ? key : where + "." + key;
+}
+
+const json& Array(const json& j, const std::string& key, const std::string& path,
+                  const std::string& where, const std::string& expected) {
+  const json& v = Field(j, key, path, where, expected);
+  if (!v.is_array()) ThrowInputError(path, Name(where, key), expected, v.dump().substr(0, 80));
+  return v;
+}
+
+// A finite number (JSON's 1e999 reads as inf).
 double Number(const json& j, const std::string& key, const std::string& path,
               const std::string& where) {
   const json& v = Field(j, key, path, where, "a number");
-  if (!v.is_number()) {
-    ThrowInputError(path, where.empty() ? key : where + "." + key, "a number", v.dump());
-  }
-  return v.get<double>();
+  if (!v.is_number()) ThrowInputError(path, Name(where, key), "a number", v.dump());
+  const double d = v.get<double>();
+  if (!std::isfinite(d))
+    ThrowInputError(path, Name(where, key), "a finite number", FormatNumber(d));
+  return d;
 }
 
+// A length of the scene [m]: a position (|value| <= kMaxSceneExtent from the robot's base, the
+// world origin) or a size (0 < value <= kMaxSceneExtent). A tabletop scene of idm synth spans
+// about 2 m; a value beyond the bound would only make the episode fail as if the model had.
+double Length(double v, bool size, const std::string& path, const std::string& field) {
+  const bool ok = size ? v > 0 && v <= kMaxSceneExtent : std::abs(v) <= kMaxSceneExtent;
+  if (!ok) {
+    ThrowInputError(path, field,
+                    size ? "a size in (0, " + ToString(kMaxSceneExtent) + "] m"
+                         : "a position within " + ToString(kMaxSceneExtent) +
+                               " m of the robot's base (a tabletop scene)",
+                    FormatNumber(v));
+  }
+  return v;
+}
+
+double Position(const json& j, const std::string& key, const std::string& path,
+                const std::string& where) {
+  return Length(Number(j, key, path, where), false, path, Name(where, key));
+}
+
+// 3 finite numbers; positions or sizes checked by Length.
+enum class Extent { kNone, kPosition, kSize };
 Eigen::Vector3d Vec3(const json& j, const std::string& key, const std::string& path,
-                     const std::string& where) {
+                     const std::string& where, Extent extent = Extent::kNone) {
   const json& v = Field(j, key, path, where, "3 numbers");
   if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() ||
       !v[2].is_number()) {
     ThrowInputError(path, where + "." + key, "3 numbers", v.dump().substr(0, 80));
   }
-  return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
+  Eigen::Vector3d out;
+  for (int i = 0; i < 3; ++i) {
+    const std::string field = where + "." + key + "[" + std::to_string(i) + "]";
+    out[i] = v[i].get<double>();
+    if (!std::isfinite(out[i]))
+      ThrowInputError(path, field, "a finite number", FormatNumber(out[i]));
+    if (extent != Extent::kNone) Length(out[i], extent == Extent::kSize, path, field);
+  }
+  return out;
 }
 
+// 16 finite numbers, the translation a position (Length).
 Eigen::Isometry3d Pose16(const json& j, const std::string& key, const std::string& path,
                          const std::string& where) {
   const json& v = Field(j, key, path, where, "16 numbers (row-major 4x4)");
@@ -50,8 +96,17 @@ Eigen::Isometry3d Pose16(const json& j, const std::string& key, const std::strin
     ThrowInputError(path, where + "." + key, "16 numbers (row-major 4x4)", v.dump().substr(0, 80));
   }
   Eigen::Matrix4d m;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) m(r, c) = v[4 * r + c].get<double>();
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) {
+      const json& e = v[4 * r + c];
+      const std::string field = where + "." + key + "[" + std::to_string(4 * r + c) + "]";
+      if (!e.is_number()) ThrowInputError(path, field, "a number", e.dump().substr(0, 80));
+      m(r, c) = e.get<double>();
+      if (!std::isfinite(m(r, c)))
+        ThrowInputError(path, field, "a finite number", FormatNumber(m(r, c)));
+      if (c == 3 && r < 3) Length(m(r, c), false, path, field);
+    }
+  }
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = m.topLeftCorner<3, 3>();
   T.translation() = m.topRightCorner<3, 1>();
@@ -76,7 +131,7 @@ std::vector<PlanObject> Objects(const json& plan, const std::string& key, const 
     if (!kShapes.count(o.shape)) {
       ThrowInputError(path, where + ".shape", "box, cylinder, sphere or compound", o.shape);
     }
-    o.size = Vec3(arr[i], "size", path, where);
+    o.size = Vec3(arr[i], "size", path, where, Extent::kSize);
     o.pose = Pose16(arr[i], "world_from_object", path, where);
     out.push_back(o);
   }
@@ -148,6 +203,8 @@ ScenePlan ReadScenePlan(const std::string& path) {
   ScenePlan p;
   p.source = path;
   p.fps = Number(j, "fps", path, "");
+  if (!(p.fps > 0 && p.fps <= 10000))
+    ThrowInputError(path, "fps", "a frame rate in (0, 10000] Hz", FormatNumber(p.fps));
   const json& plan = Field(j, "plan", path, "", "the episode's task plan (idm synth)");
   const json& tname = Field(plan, "template", path, "plan", "a template name");
   if (!tname.is_string()) ThrowInputError(path, "plan.template", "a string", tname.dump());
@@ -160,42 +217,58 @@ ScenePlan ReadScenePlan(const std::string& path) {
   }
   const json& table =
       Field(Field(j, "scene", path, "", "the scene"), "table", path, "scene", "the table");
-  p.table_height = Number(table, "height", path, "scene.table");
-  p.table_front_x = Number(table, "front_x", path, "scene.table");
-  p.table_far_x = Number(table, "far_x", path, "scene.table");
-  p.table_half_width = Number(table, "half_width", path, "scene.table");
+  p.table_height = Position(table, "height", path, "scene.table");
+  p.table_front_x = Position(table, "front_x", path, "scene.table");
+  p.table_far_x = Position(table, "far_x", path, "scene.table");
+  p.table_half_width = Position(table, "half_width", path, "scene.table");
   p.objects = Objects(plan, "objects", path);
   p.fixtures = Objects(plan, "fixtures", path);
-  const json& attach = Field(plan, "attach", path, "plan", "an array of attach events");
+  const json& attach = Array(plan, "attach", path, "plan", "an array of attach events");
   for (size_t i = 0; i < attach.size(); ++i) {
     const std::string where = "plan.attach[" + std::to_string(i) + "]";
     PlanAttach a;
     a.time = Number(attach[i], "time", path, where);
-    a.object = static_cast<int>(Number(attach[i], "object", path, where));
+    const double object = Number(attach[i], "object", path, where);
+    a.object = object >= 0 && object < static_cast<double>(p.objects.size())
+                   ? static_cast<int>(object)
+                   : -1;
     const json& arm = Field(attach[i], "arm", path, where, "left or right");
     a.arm = arm == "right" ? 1 : 0;
-    a.attach = Field(attach[i], "attach", path, where, "true or false").get<bool>();
+    const json& attach_flag = Field(attach[i], "attach", path, where, "true or false");
+    if (!attach_flag.is_boolean()) {
+      ThrowInputError(path, where + ".attach", "true or false", attach_flag.dump().substr(0, 80));
+    }
+    a.attach = attach_flag.get<bool>();
+    if (attach[i].contains("slide") && !attach[i]["slide"].is_boolean()) {
+      ThrowInputError(path, where + ".slide", "true or false",
+                      attach[i]["slide"].dump().substr(0, 80));
+    }
     a.slide = attach[i].value("slide", false);
     if (a.object < 0 || a.object >= static_cast<int>(p.objects.size())) {
       ThrowInputError(path, where + ".object",
                       "an index into plan.objects (0.." + std::to_string(p.objects.size()) + ")",
-                      std::to_string(a.object));
+                      FormatNumber(object));
     }
     p.attach.push_back(a);
   }
   for (int s = 0; s < 2; ++s) {
     const std::string side = s == 0 ? "left" : "right";
     const json& arm = Field(plan, side, path, "plan", "waypoints and gripper keys");
-    for (const json& k : Field(arm, "gripper", path, "plan." + side, "gripper keys")) {
+    for (const json& k : Array(arm, "gripper", path, "plan." + side, "an array of gripper keys")) {
       PlanGripperKey g;
       g.time = Number(k, "time", path, "plan." + side + ".gripper");
       g.closed = k.contains("closed") && k["closed"].is_number() ? k["closed"].get<double>() : kNaN;
+      if (k.contains("object") && !k["object"].is_number_integer()) {
+        ThrowInputError(path, "plan." + side + ".gripper.object", "an object index",
+                        k["object"].dump().substr(0, 80));
+      }
       g.object = k.value("object", -1);
       p.gripper[s].push_back(g);
     }
-    for (const json& k : Field(arm, "waypoints", path, "plan." + side, "waypoints")) {
-      p.waypoints[s].push_back({Number(k, "time", path, "plan." + side + ".waypoints"),
-                                Vec3(k, "position", path, "plan." + side + ".waypoints")});
+    for (const json& k : Array(arm, "waypoints", path, "plan." + side, "an array of waypoints")) {
+      p.waypoints[s].push_back(
+          {Number(k, "time", path, "plan." + side + ".waypoints"),
+           Vec3(k, "position", path, "plan." + side + ".waypoints", Extent::kPosition)});
     }
   }
 
