@@ -1,6 +1,7 @@
 #include "common/io.h"
 
 #include <atomic>
+#include <cerrno>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -10,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/io_error.h"
 
 namespace idm {
 namespace fs = std::filesystem;
@@ -42,28 +44,35 @@ std::string TempPathFor(const std::string& path) {
 void WriteAtomicWith(const std::string& path,
                      const std::function<void(const std::string& tmp_path)>& write) {
   fs::path p(path);
-  if (p.has_parent_path()) fs::create_directories(p.parent_path());
   const std::string tmp = TempPathFor(path);
+  const auto remove_tmp = [&] {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+  };
   try {
+    if (p.has_parent_path()) fs::create_directories(p.parent_path());
     write(tmp);
     if (!fs::exists(tmp))
       ThrowInputError(path, "", "the writer to produce a file", "nothing written");
     fs::rename(tmp, p);
+  } catch (const IoError& e) {
+    remove_tmp();
+    if (e.file() == tmp) throw IoError(path, e.expected(), e.reason());
+    throw;
+  } catch (const fs::filesystem_error& e) {
+    remove_tmp();
+    const int err = e.code().value();
+    if (err == ENOSPC || err == EFBIG || err == EDQUOT || err == EIO) ThrowIoError(path, err);
+    throw;
   } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
+    remove_tmp();
     throw;
   }
 }
 
 void WriteFileAtomic(const std::string& path, const std::string& contents) {
-  WriteAtomicWith(path, [&](const std::string& tmp) {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) ThrowInputError(tmp, "", "a writable file", "cannot open for writing");
-    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    out.flush();
-    if (!out) ThrowInputError(tmp, "", "a complete write", "write failed (disk full?)");
-  });
+  WriteAtomicWith(
+      path, [&](const std::string& tmp) { WriteBytes(tmp, contents.data(), contents.size()); });
 }
 
 nlohmann::json ReadJsonFile(const std::string& path) {
