@@ -16,6 +16,7 @@
 #include "datasets/formats/episode.h"
 #include "datasets/formats/episode_index.h"
 #include "datasets/formats/hdf5_util.h"
+#include "datasets/formats/sequential_video.h"
 
 namespace idm {
 namespace fs = std::filesystem;
@@ -91,6 +92,7 @@ std::string WriteVideo(const std::vector<cv::Mat>& frames, const std::string& pa
       }
     }
     writer.release();
+    CheckWrittenVideo(tmp, path, static_cast<int>(frames.size()));
   });
   return used;
 }

@@ -2,14 +2,17 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <type_traits>
 
 #include <hdf5.h>
 
 #include "common/error.h"
+#include "common/io_error.h"
 
 namespace idm::h5 {
 namespace {
@@ -160,18 +163,75 @@ File File::Open(const std::string& path) {
   return File(id, path);
 }
 
+// The bytes of a file built in memory (the core driver without a backing store), taken when HDF5
+// frees its image at H5Fclose: then the file is final (the superblock's status flags cleared and
+// its checksum recomputed; H5Fget_file_image's copy of a file open for writing clears the flags
+// without the checksum, and HDF5 1.10 refuses to open it).
+struct File::MemoryImage {
+  std::vector<char> bytes;
+  size_t allocated = 0;
+  bool taken = false;
+};
+
+namespace {
+void* ImageMalloc(size_t size, H5FD_file_image_op_t, void* udata) {
+  static_cast<File::MemoryImage*>(udata)->allocated = size;
+  return std::malloc(size);
+}
+void* ImageMemcpy(void* dest, const void* src, size_t size, H5FD_file_image_op_t, void*) {
+  return std::memcpy(dest, src, size);
+}
+void* ImageRealloc(void* ptr, size_t size, H5FD_file_image_op_t, void* udata) {
+  static_cast<File::MemoryImage*>(udata)->allocated = size;
+  return std::realloc(ptr, size);
+}
+herr_t ImageFree(void* ptr, H5FD_file_image_op_t op, void* udata) {
+  auto* image = static_cast<File::MemoryImage*>(udata);
+  const auto* b = static_cast<const unsigned char*>(ptr);
+  // Superblock version 2 (the v1.8 bounds of Create), 8-byte addresses: the end-of-file
+  // address, little-endian, at byte 28.
+  if (op == H5FD_FILE_IMAGE_OP_FILE_CLOSE && b && image->allocated >= 48 &&
+      std::memcmp(b, "\x89HDF\r\n\x1a\n", 8) == 0 && b[8] == 2 && b[9] == 8) {
+    uint64_t eof = 0;
+    for (int i = 7; i >= 0; --i) eof = eof << 8 | b[28 + i];
+    if (eof <= image->allocated) {
+      image->bytes.assign(b, b + eof);
+      image->taken = true;
+    }
+  }
+  std::free(ptr);
+  return 0;
+}
+void* UdataCopy(void* udata) { return udata; }
+herr_t UdataFree(void*) { return 0; }
+}  // namespace
+
 File File::Create(const std::string& path) {
   QuietErrors();
+  auto image = std::make_unique<MemoryImage>();
   Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
+  // Built in memory and written by Close() with every write checked: HDF5 1.10 cannot get over
+  // a failed write to disk (a full disk, a file larger than ulimit -f): H5Fclose then fails
+  // with "slist already enabled?", leaves the file open inside the library and the process
+  // segfaults at exit.
+  H5Pset_fapl_core(fapl.get(), size_t{1} << 20, /*backing_store=*/false);
+  H5FD_file_image_callbacks_t callbacks = {ImageMalloc, ImageMemcpy, ImageRealloc, ImageFree,
+                                           UdataCopy,   UdataFree,   image.get()};
+  H5Pset_file_image_callbacks(fapl.get(), &callbacks);
   Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
   H5Pset_obj_track_times(fcpl.get(), false);
   const hid_t id = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get());
   if (id < 0) ThrowInputError(path, "", "a writable HDF5 file", LastError());
-  return File(id, path);
+  File f(id, path);
+  f.image_ = std::move(image);
+  return f;
 }
 
-File::File(File&& other) noexcept : id_(other.id_), path_(std::move(other.path_)) {
+File::File(int64_t id, std::string path) : id_(id), path_(std::move(path)) {}
+
+File::File(File&& other) noexcept
+    : id_(other.id_), path_(std::move(other.path_)), image_(std::move(other.image_)) {
   other.id_ = -1;
 }
 
@@ -180,22 +240,29 @@ File& File::operator=(File&& other) noexcept {
     if (id_ >= 0) H5Fclose(id_);
     id_ = other.id_;
     path_ = std::move(other.path_);
+    image_ = std::move(other.image_);
     other.id_ = -1;
   }
   return *this;
 }
 
 File::~File() {
-  if (id_ >= 0) H5Fclose(id_);
+  if (id_ >= 0) {
+    H5Fclose(id_);  // a file being written is in memory: closing it touches no disk
+    H5Eclear2(H5E_DEFAULT);
+  }
 }
 
 void File::Close() {
   QuietErrors();
   if (id_ < 0) return;
-  const herr_t flushed = H5Fflush(id_, H5F_SCOPE_LOCAL);
-  const herr_t closed = H5Fclose(id_);
+  const hid_t id = id_;
   id_ = -1;
-  if (flushed < 0 || closed < 0) ThrowInputError(path_, "", "a complete write", LastError());
+  if (H5Fclose(id) < 0) ThrowInputError(path_, "", "a complete HDF5 file", LastError());
+  if (!image_) return;  // opened for reading
+  IDM_ASSERT(image_->taken, "the in-memory HDF5 file " << path_ << " gave no image at close");
+  WriteBytes(path_, image_->bytes.data(), image_->bytes.size());  // IoError when it fails
+  image_.reset();
 }
 
 bool File::HasDataset(const std::string& key) const {

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -42,10 +43,13 @@ std::string ShapeString(const std::vector<int64_t>& shape);
 
 class File {
  public:
+  struct MemoryImage;  ///< a file being written (hdf5_util.cpp)
+
   /// Opens read-only. Throws InputError(path, "", "an HDF5 file", ...) for a missing, truncated
   /// or non-HDF5 file.
   static File Open(const std::string& path);
-  /// Creates (truncates) a file for writing with the deterministic properties above.
+  /// Creates (truncates) a file for writing with the deterministic properties above. The file is
+  /// built in memory and written to `path` by Close() (nothing is on disk before it).
   static File Create(const std::string& path);
 
   File(File&& other) noexcept;
@@ -98,18 +102,20 @@ class File {
   /// Writes rows [row0, row0 + rows) along the first dimension of an existing dataset.
   void WriteRows(const std::string& key, int64_t row0, int64_t rows, Type type, const void* data);
 
-  /// Flushes and closes; throws InputError when HDF5 reports a failure (disk full). The
-  /// destructor closes silently.
+  /// Closes; a file from Create() is then written to its path with every write checked: throws
+  /// IoError(path, ...) when that fails (disk full, file too large), InputError when HDF5 reports
+  /// a failure. The destructor closes silently and, for a file from Create(), writes nothing.
   void Close();
 
  private:
-  File(int64_t id, std::string path) : id_(id), path_(std::move(path)) {}
+  File(int64_t id, std::string path);
   void EnsureGroup(const std::string& group);
   template <typename T>
   std::vector<T> Read(const std::string& key, int64_t mem_type) const;
 
   int64_t id_ = -1;  ///< hid_t
   std::string path_;
+  std::unique_ptr<MemoryImage> image_;  ///< from Create(): the bytes Close() writes to path_
 };
 
 /// True when the file starts with the HDF5 signature.

@@ -15,6 +15,7 @@
 #include "common/error.h"
 #include "common/io.h"
 #include "datasets/formats/lerobot.h"
+#include "datasets/formats/sequential_video.h"
 #include "datasets/parquet/parquet.h"
 
 namespace idm::lerobot {
@@ -500,6 +501,7 @@ void EncodeVideo(const std::vector<cv::Mat>& frames, const std::string& path, do
     }
     for (const cv::Mat& f : frames) writer.write(f);
     writer.release();
+    CheckWrittenVideo(tmp, path, static_cast<int>(frames.size()));
   });
 }
 

@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "common/error.h"
+#include "common/io_error.h"
 
 namespace idm {
 
@@ -42,6 +43,28 @@ const cv::Mat& SequentialVideo::Frame(int index) {
     ++current_;
   }
   return frame_;
+}
+
+void CheckWrittenVideo(const std::string& written, const std::string& path, int frames) {
+  const std::string expected = "a complete video of " + std::to_string(frames) + " frames";
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(written, ec);
+  if (ec || bytes == 0) throw IoError(path, expected, "an empty file (a write failed: disk full?)");
+  cv::VideoCapture cap;
+  try {
+    cap.open(written, cv::CAP_FFMPEG);
+  } catch (const cv::Exception&) {
+  }
+  if (!cap.isOpened()) {
+    throw IoError(path, expected,
+                  "an unreadable file of " + std::to_string(bytes) +
+                      " bytes (a write failed: disk full or file too large?)");
+  }
+  const auto n = static_cast<int64_t>(cap.get(cv::CAP_PROP_FRAME_COUNT));
+  if (n != frames) {
+    throw IoError(path, expected,
+                  std::to_string(n) + " frames (a write failed: disk full or file too large?)");
+  }
 }
 
 }  // namespace idm

@@ -27,4 +27,10 @@ class SequentialVideo : public FrameStream {
   int current_ = -1;
 };
 
+/// Checks a video that cv::VideoWriter has just released into `written` (the temporary of
+/// WriteAtomicWith for `path`): OpenCV reports no failed write, so a full disk would otherwise
+/// leave a cut file under the final name. Throws IoError(path, "a complete video of N frames",
+/// ...) when the file cannot be opened or holds another number of frames.
+void CheckWrittenVideo(const std::string& written, const std::string& path, int frames);
+
 }  // namespace idm

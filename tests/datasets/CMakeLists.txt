@@ -21,3 +21,7 @@ idm_add_test(NAME lerobot SRCS lerobot_test.cpp DEPS idm::formats idm::parquet $
 idm_add_test(NAME predictions SRCS predictions_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME mask_occupancy SRCS mask_occupancy_test.cpp DEPS idm::diagnostics ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME fuzz_regression SRCS fuzz_regression_test.cpp DEPS idm::formats ${OpenCV_LIBS} TORCH_FREE)
+
+# The HDF5 and video writers on a full disk (RLIMIT_FSIZE with SIGXFSZ ignored).
+idm_add_test(NAME hdf5_diskfull SRCS hdf5_diskfull_test.cpp DEPS idm::formats ${OpenCV_LIBS}
+  TORCH_FREE)
