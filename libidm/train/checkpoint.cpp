@@ -11,6 +11,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/io_error.h"
 #include "libidm/models/model_config.h"
 #include "libidm/train/trainer.h"
 
@@ -24,15 +25,20 @@ std::string StepDirName(int step) {
   return buf;
 }
 
-// Saves an archive atomically. Through a stream: given a file name, libtorch names the archive's
-// records after it, and the temporary name (with the pid) would make the bytes differ from run
-// to run; a stream archive's records are always "archive/...".
+// Saves an archive atomically. Through a writer function: given a file name, libtorch names the
+// archive's records after it, and the temporary name (with the pid) would make the bytes differ
+// from run to run; a function's (or stream's) archive records are always "archive/...". The
+// function never reports a failed write to libtorch: its zip writer then throws c10::Error, and
+// throws again from its destructor while unwinding (std::terminate, exit 134). CheckedFile keeps
+// the first failure and Close() throws IoError, which WriteAtomicWith names after `path`.
 void SaveArchive(torch::serialize::OutputArchive& archive, const std::string& path) {
   WriteAtomicWith(path, [&](const std::string& tmp) {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    archive.save_to(out);
-    out.close();
-    if (!out) ThrowInputError(path, "", "a writable file", "writing failed (disk full?)");
+    CheckedFile out(tmp);
+    archive.save_to([&out](const void* data, size_t size) -> size_t {
+      out.Write(data, size);
+      return size;
+    });
+    out.Close();
   });
 }
 
@@ -100,12 +106,11 @@ void CheckModelConfigMatches(const std::string& recorded, const std::string& now
   CheckJsonMatches(was, now, source, "the value the checkpoint's weights were trained with");
 }
 
-void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& module,
-                    torch::optim::Optimizer* optimizer, int keep, const std::string& model_config) {
-  const fs::path root(run_dir);
-  const fs::path dir = root / "checkpoints" / StepDirName(step);
-  fs::remove_all(dir);  // a partial folder from a killed attempt at the same step
-  fs::create_directories(dir);
+namespace {
+// The files of a checkpoint folder, then the run's pointer to it.
+void WriteCheckpointFiles(const fs::path& root, const fs::path& dir, int step,
+                          torch::nn::Module& module, torch::optim::Optimizer* optimizer,
+                          const std::string& model_config) {
   {
     torch::NoGradGuard guard;
     torch::serialize::OutputArchive weights;
@@ -137,6 +142,24 @@ void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& mod
   WriteJsonFile((dir / "state.json").string(), state);
   WriteJsonFile((root / "checkpoint.json").string(),
                 {{"step", step}, {"dir", "checkpoints/" + StepDirName(step)}});
+}
+}  // namespace
+
+void SaveCheckpoint(const std::string& run_dir, int step, torch::nn::Module& module,
+                    torch::optim::Optimizer* optimizer, int keep, const std::string& model_config) {
+  const fs::path root(run_dir);
+  const fs::path dir = root / "checkpoints" / StepDirName(step);
+  fs::remove_all(dir);  // a partial folder from a killed attempt at the same step
+  fs::create_directories(dir);
+  try {
+    WriteCheckpointFiles(root, dir, step, module, optimizer, model_config);
+  } catch (...) {
+    // A failed write (disk full): no partial folder stays behind; checkpoint.json still names
+    // the last whole checkpoint, which --resume continues from.
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+    throw;
+  }
   // Retention: the newest `keep` folders.
   std::set<std::string> names;
   for (const auto& e : fs::directory_iterator(root / "checkpoints")) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -19,6 +20,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/io_error.h"
 #include "common/output_lock.h"
 #include "common/parallel_for.h"
 #include "datasets/training/window_dataset.h"
@@ -432,7 +434,15 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     return sum / std::max(n, 1.0);
   };
 
+  errno = 0;
   std::ofstream log(log_path, std::ios::app);
+  // A line the disk had no room for stops the run (IoError, exit 1; errno is the failed write's);
+  // --resume goes on from the last checkpoint and drops the log's later lines (TrimLog).
+  const auto check_log = [&] {
+    const int err = errno;
+    if (!log) ThrowIoError(log_path, err != 0 ? err : EIO);
+  };
+  check_log();
   const auto t0 = std::chrono::steady_clock::now();
   auto t_last = t0;
   double loss_sum = 0, action_sum = 0;
@@ -494,6 +504,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
           targets / std::max(1e-9, std::chrono::duration<double>(now - t_last).count());
       e.seconds = std::chrono::duration<double>(now - t0).count();
       log << LogToJson(e).dump() << "\n" << std::flush;
+      check_log();
       result.log.push_back(e);
       result.final_loss = e.loss;
       loss_sum = action_sum = 0;
@@ -508,6 +519,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       note_val(v, done);
       const double epoch = std::round(1000.0 * done / steps_per_epoch) / 1000.0;
       log << json({{"step", done}, {"epoch", epoch}, {"val_loss", v}}).dump() << "\n" << std::flush;
+      check_log();
     }
     if (done % options.checkpoint_every == 0 || done == opt.steps) {
       SaveCheckpoint(run_dir, done, module, &optimizer, 2, ModelConfigToJson(model_config).dump());
