@@ -18,6 +18,7 @@
 #include "common/output_lock.h"
 #include "datasets/formats/episode_source.h"
 #include "datasets/formats/predictions.h"
+#include "datasets/formats/sequential_video.h"
 #include "diagnostics/overlay_pipeline.h"
 #include "geometry/builtin_robot.h"
 #include "viz/mesh_export.h"
@@ -372,7 +373,10 @@ RenderEpisodeResult RenderEpisode(const RenderEpisodeOptions& o) {
     render_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   };
   if (o.write_video && !rows.empty()) {
-    WriteAtomicWith(video_path, [&](const std::string& tmp) { render_all(&tmp); });
+    WriteAtomicWith(video_path, [&](const std::string& tmp) {
+      render_all(&tmp);
+      CheckWrittenVideo(tmp, video_path, static_cast<int>(rows.size()));  // a full disk
+    });
     summary["video"] = video_rel;
     result.video = video_rel;
   } else {

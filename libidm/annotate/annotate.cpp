@@ -14,6 +14,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/io_error.h"
 #include "common/output_lock.h"
 #include "datasets/formats/agibot_layout.h"
 #include "datasets/formats/episode.h"
@@ -39,9 +40,8 @@ std::string ShardName(int shard, int n) {
 
 void CopyFileAtomic(const fs::path& from, const fs::path& to) {
   fs::create_directories(to.parent_path());
-  WriteAtomicWith(to.string(), [&](const std::string& tmp) {
-    fs::copy_file(from, tmp, fs::copy_options::overwrite_existing);
-  });
+  WriteAtomicWith(to.string(),
+                  [&](const std::string& tmp) { CopyFileChecked(from.string(), tmp); });
 }
 
 // Labels one episode; throws InputError with the reason when it cannot be labelled.
@@ -332,6 +332,21 @@ AnnotateResult Annotate(const AnnotateOptions& o,
     const EpisodeRef& ref = all[k];
     const int64_t position = static_cast<int64_t>(k);
     const std::string key = ref.task + "/" + ref.episode;
+    // Files a killed run left (no COMPLETE marker / episode.json: never taken for a labelled
+    // episode), temporaries of atomic writes included, so the episode is redone from scratch.
+    const auto clear_episode = [&] {
+      if (lerobot_out) {
+        annotate_internal::ClearStaged(o.out, position, camera_key);
+      } else {
+        for (const std::string& d :
+             {agibot::ObservationDir(o.out, ref.task, ref.episode),
+              agibot::ParametersDir(o.out, ref.task, ref.episode),
+              fs::path(agibot::ProprioPath(o.out, ref.task, ref.episode)).parent_path().string()}) {
+          fs::remove_all(d);
+        }
+      }
+    };
+    bool writing = false;  // the episode's old files are gone: a failure leaves it partial
     try {
       if (lerobot_out && annotate_internal::IsStaged(o.out, position)) {
         Append(&shard_pred, annotate_internal::ReadStagedPredictions(o.out, position));
@@ -343,20 +358,8 @@ AnnotateResult Annotate(const AnnotateOptions& o,
         Append(&shard_pred, ReadPredictions(prev));
         r.skipped.push_back(key);
       } else {
-        // Files a killed run left (no COMPLETE marker / episode.json: never taken for a labelled
-        // episode) go first, temporaries of atomic writes included, so the episode is redone
-        // from scratch.
-        if (lerobot_out) {
-          annotate_internal::ClearStaged(o.out, position, camera_key);
-        } else {
-          for (const std::string& d : {agibot::ObservationDir(o.out, ref.task, ref.episode),
-                                       agibot::ParametersDir(o.out, ref.task, ref.episode),
-                                       fs::path(agibot::ProprioPath(o.out, ref.task, ref.episode))
-                                           .parent_path()
-                                           .string()}) {
-            fs::remove_all(d);
-          }
-        }
+        clear_episode();
+        writing = true;
         std::string warning;
         const Labelled l = LabelEpisode(*source, ref, o, run, predictor, &warning);
         if (lerobot_out) {
@@ -372,6 +375,14 @@ AnnotateResult Annotate(const AnnotateOptions& o,
         Append(&shard_pred, l.p);
         r.written.push_back(key);
       }
+    } catch (const IoError&) {
+      // A full disk fails every later episode too: the job stops (exit 1) without the
+      // episode's partial files; a rerun goes on from the episodes already complete.
+      try {
+        if (writing) clear_episode();
+      } catch (const std::exception&) {
+      }
+      throw;
     } catch (const std::exception& e) {
       r.failed.push_back({ref.task, ref.episode, e.what()});
       spdlog::warn("annotate: {} failed: {}", key, e.what());
