@@ -1,6 +1,7 @@
 #include "libidm/torch_runtime.h"
 
 #include <ATen/Parallel.h>
+#include <c10/util/Exception.h>
 #include <torch/cuda.h>
 #include <torch/version.h>
 
@@ -45,6 +46,11 @@ std::string ResolveDevice(const std::string& spec, const std::string& flag) {
     return "cuda:" + std::to_string(index);
   }
   ThrowInputError(flag, "", "auto, cpu, cuda or cuda:N", "'" + spec + "'");
+}
+
+std::string ExceptionMessage(const std::exception& e) {
+  if (const auto* c10 = dynamic_cast<const c10::Error*>(&e)) return c10->what_without_backtrace();
+  return e.what();
 }
 
 }  // namespace idm

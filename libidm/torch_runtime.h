@@ -2,6 +2,7 @@
 // only need to report or validate the device stay free of <torch/torch.h>.
 #pragma once
 
+#include <exception>
 #include <string>
 
 namespace idm {
@@ -20,5 +21,9 @@ TorchRuntimeInfo QueryTorchRuntime();
 /// Returns the canonical spec ("cpu" or "cuda:N"). Throws InputError(flag, ...) when CUDA is asked
 /// for but unavailable, or the spec is malformed.
 std::string ResolveDevice(const std::string& spec, const std::string& flag = "--device");
+
+/// The message of an exception for a user: a libtorch c10::Error's without its C++ stack trace,
+/// any other exception's what().
+std::string ExceptionMessage(const std::exception& e);
 
 }  // namespace idm

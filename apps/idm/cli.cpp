@@ -8,6 +8,8 @@
 #include <CLI/CLI.hpp>
 
 #include "common/error.h"
+#include "common/io_error.h"
+#include "libidm/torch_runtime.h"
 
 namespace idm::cli {
 
@@ -98,8 +100,16 @@ int Main(int argc, char** argv) {
   // Warnings and errors of every library go to stderr (spdlog's default logger writes to
   // stdout, where they mixed with a command's results).
   spdlog::set_default_logger(spdlog::stderr_color_mt("idm"));
-  return Dispatch("idm", "idm: StableIDM Toolkit, visual inverse dynamics for truncated robot arms",
-                  Commands(), argc, argv);
+  try {
+    return Dispatch("idm",
+                    "idm: StableIDM Toolkit, visual inverse dynamics for truncated robot arms",
+                    Commands(), argc, argv);
+  } catch (const std::exception& e) {  // outside a command's RunApp (which catches its own)
+    std::cerr << "error: " << ExceptionMessage(e) << "\n";
+  } catch (...) {
+    std::cerr << "error: failed with an exception of unknown type\n";
+  }
+  return kExitFailure;
 }
 
 bool IsUsageError(const InputError& e) {
@@ -133,8 +143,14 @@ int RunApp(CLI::App& app, int argc, char** argv, const std::function<int()>& bod
   } catch (const InputError& e) {
     std::cerr << "error: " << e.what() << "\n";
     return IsUsageError(e) ? kExitUsage : kExitFailure;
-  } catch (const std::exception& e) {
+  } catch (const IoError& e) {  // "<file>: expected space to write, found no space left ..."
     std::cerr << "error: " << e.what() << "\n";
+    return kExitFailure;
+  } catch (const std::exception& e) {  // libtorch's c10::Error without its C++ stack trace
+    std::cerr << "error: " << ExceptionMessage(e) << "\n";
+    return kExitFailure;
+  } catch (...) {  // a value that is no std::exception (a plugin's, a library's): never abort
+    std::cerr << "error: " << app.get_name() << ": failed with an exception of unknown type\n";
     return kExitFailure;
   }
 }
