@@ -33,3 +33,13 @@ add_dependencies(test_cli_real_frame idm)
 idm_add_test(NAME cli_perturb SRCS cli_perturb_test.cpp DEPS idm::formats ${OpenCV_LIBS})
 target_compile_definitions(test_cli_perturb PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli_perturb idm)
+
+# Disk full through the executable (docs/RELIABILITY.md): eval, annotate, train and synth under
+# `ulimit -f` with SIGXFSZ ignored exit 1 naming the file, leave no temporary, and rerun cleanly.
+# The name holds "reliability" so that `ctest -L reliability` (a regex over the one label, the
+# name) selects it.
+idm_add_test(NAME cli_reliability_diskfull SRCS cli_diskfull_test.cpp
+  DEPS nlohmann_json::nlohmann_json LABELS reliability TIMEOUT 600)
+target_include_directories(test_cli_reliability_diskfull PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_cli_reliability_diskfull PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_reliability_diskfull idm)
