@@ -39,7 +39,7 @@ add_dependencies(test_cli_perturb idm)
 # The name holds "reliability" so that `ctest -L reliability` (a regex over the one label, the
 # name) selects it.
 idm_add_test(NAME cli_reliability_diskfull SRCS cli_diskfull_test.cpp
-  DEPS nlohmann_json::nlohmann_json LABELS reliability TIMEOUT 600)
+  DEPS idm::cli CLI11::CLI11 nlohmann_json::nlohmann_json LABELS reliability TIMEOUT 600)
 target_include_directories(test_cli_reliability_diskfull PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_cli_reliability_diskfull PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli_reliability_diskfull idm)

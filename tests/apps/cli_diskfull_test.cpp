@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -20,8 +21,11 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "apps/idm/cli.h"
+#include "common/io_error.h"
 #include "tests/apps/cli_util.h"
 #include "tests/support/temp_dir.h"
 
@@ -269,6 +273,24 @@ TEST_F(CliDiskFull, SynthFailsCleanlyAndTheRerunWritesTheSameFiles) {
     ASSERT_EQ(again.code, 0) << again.out;
     ExpectSameTree(ref, out, IsLock);
   }
+}
+
+// The top-level catch of every command: an IoError, a value of no std type (a plugin's, a
+// library's) end in exit 1 with "error: ..." instead of std::terminate (exit 134).
+TEST(CliTopLevel, EveryExceptionIsExit1) {
+  CLI::App app{"t", "idm t"};
+  std::string arg0 = "idm t";
+  char* argv[] = {arg0.data(), nullptr};
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(idm::cli::RunApp(app, 1, argv, []() -> int { throw 42; }), idm::cli::kExitFailure);
+  EXPECT_EQ(idm::cli::RunApp(app, 1, argv, []() -> int { throw idm::IoError("out/a.h5", ENOSPC); }),
+            idm::cli::kExitFailure);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_TRUE(Contains(err, "error: idm t: failed with an exception of unknown type\n")) << err;
+  EXPECT_TRUE(Contains(err,
+                       "error: out/a.h5: expected space to write, found no space left on "
+                       "device\n"))
+      << err;
 }
 
 }  // namespace
