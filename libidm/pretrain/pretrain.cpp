@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -24,6 +25,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/io_error.h"
 #include "common/output_lock.h"
 #include "datasets/formats/episode.h"
 #include "datasets/formats/episode_source.h"
@@ -761,7 +763,14 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   result.resumed_from = start;
 
   // Training.
+  errno = 0;
   std::ofstream log(log_path, std::ios::app);
+  // A line the disk has no room for stops the job (IoError, exit 1; errno is the failed write's).
+  const auto check_log = [&] {
+    const int err = errno;
+    if (!log) ThrowIoError(log_path, err != 0 ? err : EIO);
+  };
+  check_log();
   std::vector<int64_t> order;
   int order_epoch = -1;
   double loss_sum = 0;
@@ -823,6 +832,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
                  .dump()
           << "\n"
           << std::flush;
+      check_log();
       loss_sum = 0;
       logged = 0;
     }
