@@ -11,8 +11,8 @@ find_library(IDM_CONSOLE_BRIDGE_LIB console_bridge REQUIRED)
 # this build several times longer). Same sources as idm_common + idm_geometry / idm_formats.
 set(C ${PROJECT_SOURCE_DIR}/common)
 set(G ${PROJECT_SOURCE_DIR}/geometry)
-add_library(idm_fuzz_geometry STATIC ${C}/error.cpp ${C}/io.cpp ${G}/mesh.cpp ${G}/mesh_simplify.cpp
-  ${G}/robot_model.cpp ${G}/urdf_loader.cpp ${G}/kinematics.cpp ${G}/camera.cpp
+add_library(idm_fuzz_geometry STATIC ${C}/error.cpp ${C}/io.cpp ${C}/io_error.cpp ${G}/mesh.cpp
+  ${G}/mesh_simplify.cpp ${G}/robot_model.cpp ${G}/urdf_loader.cpp ${G}/kinematics.cpp ${G}/camera.cpp
   ${G}/action_layout.cpp)
 target_include_directories(idm_fuzz_geometry PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(idm_fuzz_geometry PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
@@ -40,7 +40,7 @@ add_library(idm_fuzz_parquet STATIC ${IDM_PARQUET_SOURCES})
 target_include_directories(idm_fuzz_parquet PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(idm_fuzz_parquet PUBLIC nlohmann_json::nlohmann_json PRIVATE ${IDM_PARQUET_DEPS})
 _idm_target_defaults(idm_fuzz_parquet)
-add_library(idm_fuzz_common STATIC ${C}/error.cpp ${C}/io.cpp)
+add_library(idm_fuzz_common STATIC ${C}/error.cpp ${C}/io.cpp ${C}/io_error.cpp)
 target_include_directories(idm_fuzz_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(idm_fuzz_common PUBLIC nlohmann_json::nlohmann_json)
 _idm_target_defaults(idm_fuzz_common)
