@@ -51,9 +51,13 @@ std::string ResolveDevice(const std::string& spec, const std::string& flag) {
   ThrowInputError(flag, "", "auto, cpu, cuda or cuda:N", "'" + spec + "'");
 }
 
+std::string ExceptionMessage(const std::exception& e) {
+  if (const auto* c10 = dynamic_cast<const c10::Error*>(&e)) return c10->what_without_backtrace();
+  return e.what();
+}
+
 std::string TorchErrorReason(const std::exception& e) {
-  const auto* c10 = dynamic_cast<const c10::Error*>(&e);
-  std::istringstream text(c10 ? c10->what_without_backtrace() : e.what());
+  std::istringstream text(ExceptionMessage(e));
   std::vector<std::string> lines;
   for (std::string line; std::getline(text, line);) {
     const size_t b = line.find_first_not_of(" \t\r"), end = line.find_last_not_of(" \t\r");

@@ -22,6 +22,10 @@ TorchRuntimeInfo QueryTorchRuntime();
 /// for but unavailable, or the spec is malformed.
 std::string ResolveDevice(const std::string& spec, const std::string& flag = "--device");
 
+/// The message of an exception for a user: a libtorch c10::Error's without its C++ stack trace,
+/// any other exception's what().
+std::string ExceptionMessage(const std::exception& e);
+
 /// The one-line reason of an exception from libtorch, for an InputError's "found": a c10::Error's
 /// what_without_backtrace() (never its C++ stack trace), cut to its first line; for an error of
 /// the TorchScript interpreter ("The following operation failed ..."), its last line (the

@@ -62,3 +62,13 @@ idm_add_test(NAME cli_reliability_silent SRCS cli_hostile_silent_test.cpp
 target_include_directories(test_cli_reliability_silent PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_cli_reliability_silent PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
 add_dependencies(test_cli_reliability_silent idm)
+
+# Disk full through the executable (docs/RELIABILITY.md): eval, annotate, train and synth under
+# `ulimit -f` with SIGXFSZ ignored exit 1 naming the file, leave no temporary, and rerun cleanly.
+# The name holds "reliability" so that `ctest -L reliability` (a regex over the one label, the
+# name) selects it.
+idm_add_test(NAME cli_reliability_diskfull SRCS cli_diskfull_test.cpp
+  DEPS idm::cli CLI11::CLI11 nlohmann_json::nlohmann_json LABELS reliability TIMEOUT 600)
+target_include_directories(test_cli_reliability_diskfull PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_cli_reliability_diskfull PRIVATE IDM_EXE="$<TARGET_FILE:idm>")
+add_dependencies(test_cli_reliability_diskfull idm)

@@ -29,3 +29,7 @@ idm_add_test(NAME lerobot_paths SRCS lerobot_paths_test.cpp
 # allocate per element or compute undefined frames (issue 32).
 idm_add_test(NAME lerobot_info_bounds SRCS lerobot_info_bounds_test.cpp
   DEPS idm::formats idm::parquet TORCH_FREE LABELS reliability)
+
+# The HDF5 and video writers on a full disk (RLIMIT_FSIZE with SIGXFSZ ignored).
+idm_add_test(NAME hdf5_diskfull SRCS hdf5_diskfull_test.cpp DEPS idm::formats ${OpenCV_LIBS}
+  TORCH_FREE)
