@@ -58,6 +58,11 @@ bool CheckedFile::Write(const void* data, size_t size) {
   return error_ == 0;
 }
 
+bool CheckedFile::Sync() {
+  if (error_ == 0 && fd_ >= 0 && ::fsync(fd_) != 0) error_ = errno;
+  return error_ == 0;
+}
+
 void CheckedFile::Close() {
   if (fd_ < 0) return;
   const int closed = ::close(fd_);

@@ -51,7 +51,9 @@ class CheckedFile {
 
   /// Appends `size` bytes; never throws. Returns false once a write has failed.
   bool Write(const void* data, size_t size);
-  /// Closes the file; throws IoError(path, errno) for the first failed write or the close.
+  /// Flushes the file to the device (fsync); never throws. Returns false once anything failed.
+  bool Sync();
+  /// Closes the file; throws IoError(path, errno) for the first failed write, sync or the close.
   void Close();
 
  private:

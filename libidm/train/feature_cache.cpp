@@ -23,6 +23,7 @@
 #include "common/error.h"
 #include "common/file_hash.h"
 #include "common/io.h"
+#include "common/io_error.h"
 #include "libidm/models/baselines.h"
 #include "libidm/models/encoders.h"
 #include "libidm/torch_runtime.h"
@@ -527,20 +528,16 @@ uint64_t WriteEntry(const std::string& path, const FrameFeatures& f, uint64_t co
                                            grid.size(3), global.size(1), 0};
   std::memcpy(&hdr[6], &content, 8);
   std::memcpy(&hdr[7], &checksum, 8);
+  // Every write checked (a full disk is an IoError naming the entry, its temporary removed).
   WriteAtomicWith(path, [&](const std::string& tmp) {
-    FILE* out = std::fopen(tmp.c_str(), "wb");
-    if (!out) ThrowInputError(tmp, "", "a writable feature cache entry", std::strerror(errno));
-    bool ok = std::fwrite(kMagic, 1, 8, out) == 8 &&
-              std::fwrite(hdr, sizeof(int64_t), kFeatureEntryHeaderWords, out) ==
-                  static_cast<size_t>(kFeatureEntryHeaderWords);
+    CheckedFile out(tmp);
+    out.Write(kMagic, 8);
+    out.Write(hdr, sizeof(int64_t) * kFeatureEntryHeaderWords);
     for (const torch::Tensor* t : {&grid, &global, &mask}) {
-      ok = ok && std::fwrite(t->data_ptr<float>(), sizeof(float), static_cast<size_t>(t->numel()),
-                             out) == static_cast<size_t>(t->numel());
+      out.Write(t->data_ptr<float>(), sizeof(float) * static_cast<size_t>(t->numel()));
     }
-    ok = (std::fflush(out) == 0) && ok;
-    ok = (::fsync(fileno(out)) == 0) && ok;
-    ok = (std::fclose(out) == 0) && ok;
-    if (!ok) ThrowInputError(tmp, "", "a complete feature cache entry", "a short write");
+    out.Sync();
+    out.Close();
   });
   struct stat st {};
   if (::stat(path.c_str(), &st) == 0) MarkVerified(path, IdOf(st, checksum));

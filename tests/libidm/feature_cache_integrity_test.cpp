@@ -4,8 +4,11 @@
 // episode whose frames changed under an unchanged frame count, an encoder that outputs NaN, and
 // encoder files that are garbage or truncated. Each is re-encoded with the file named in
 // stats().rejected, or refused with an InputError naming the file.
+#include <sys/resource.h>
+
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -20,6 +23,7 @@
 
 #include "common/error.h"
 #include "common/io.h"
+#include "common/io_error.h"
 #include "datasets/training/window_dataset.h"
 #include "libidm/models/encoders.h"
 #include "libidm/train/feature_cache.h"
@@ -144,6 +148,37 @@ TEST_F(FeatureCacheIntegrity, GarbageOfTheSameSizeIsReencodedNamingTheFile) {
   ASSERT_EQ(third.stats().rejected.size(), 1u);
   EXPECT_TRUE(Has(third.stats().rejected[0], entry + ": " + std::to_string(frames) + " frames"))
       << third.stats().rejected[0];
+}
+
+// A full disk while the cache is written (RLIMIT_FSIZE with SIGXFSZ ignored, so a write past the
+// limit fails with EFBIG): an IoError naming a file of the cache under its final name (not a
+// temporary), no temporary left, and the next Ensure without the limit builds the whole cache.
+TEST_F(FeatureCacheIntegrity, AFullDiskIsAnIoErrorNamingTheEntryAndLeavesNoTemporary) {
+  std::signal(SIGXFSZ, SIG_IGN);
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+  rlimit small = old;
+  small.rlim_cur = 2048;
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  std::string file, what;
+  try {
+    FeatureCache::Ensure(spec_, ptrs_);
+  } catch (const IoError& e) {
+    file = e.file();
+    what = e.what();
+  }
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &old), 0);
+  ASSERT_FALSE(file.empty()) << "no IoError under a 2 KB file-size limit";
+  EXPECT_TRUE(Has(what, "expected space to write, found file too large")) << what;
+  EXPECT_EQ(fs::path(file).filename().string().find(".tmp."), std::string::npos) << file;
+  EXPECT_EQ(fs::path(file).filename().string().rfind('.', 0), std::string::npos) << file;
+  for (const auto& e : fs::recursive_directory_iterator(dir_->path())) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+  }
+  const FeatureCache again = FeatureCache::Ensure(spec_, ptrs_);
+  EXPECT_EQ(again.stats().frames, 3 * ptrs_[0]->frames);
+  EXPECT_GT(again.stats().encoded_frames, 0);  // what the failed call did not finish
+  EXPECT_TRUE(FeatureCache::OpenIfComplete(spec_, ptrs_));
 }
 
 TEST_F(FeatureCacheIntegrity, NaNsAreReencodedOrRefusedNamingTheFile) {
