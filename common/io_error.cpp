@@ -6,6 +6,7 @@
 #include <cctype>
 #include <cerrno>
 #include <cstring>
+#include <ostream>
 #include <vector>
 
 #include "common/error.h"
@@ -94,6 +95,11 @@ void CopyFileChecked(const std::string& from, const std::string& to) {
   }
   ::close(in);
   out.Close();
+}
+
+void CheckStreamWrite(const std::ostream& stream, const std::string& path) {
+  const int err = errno;
+  if (!stream) ThrowIoError(path, err != 0 ? err : EIO);
 }
 
 }  // namespace idm

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstddef>
+#include <iosfwd>
 #include <stdexcept>
 #include <string>
 
@@ -70,5 +71,10 @@ void WriteBytes(const std::string& path, const void* data, size_t size);
 /// is reported with its errno (std::filesystem::copy_file reports a short copy as an I/O
 /// error). Throws InputError when `from` cannot be read, IoError when `to` cannot be written.
 void CopyFileChecked(const std::string& from, const std::string& to);
+
+/// Throws IoError(path, errno) when `stream` has failed, with EIO when errno names no cause: for
+/// a log appended through an std::ofstream (set errno to 0 before opening it, so that the errno
+/// seen is the failed write's).
+void CheckStreamWrite(const std::ostream& stream, const std::string& path);
 
 }  // namespace idm

@@ -107,14 +107,17 @@ fs::path Resolved(const std::string& p) {
 
 }  // namespace
 
-int RemoveTemporaries(const std::string& folder) {
+int RemoveTemporaries(const std::string& folder, const std::string& of_file) {
   std::error_code ec;
   if (!fs::is_directory(folder, ec)) return 0;
   int removed = 0;
+  const std::string prefix = of_file.empty() ? "" : "." + of_file + ".tmp.";
   for (const auto& e : fs::directory_iterator(folder, ec)) {
     const std::string name = e.path().filename().string();
-    if (name.size() > 1 && name[0] == '.' && name.find(".tmp.") != std::string::npos &&
-        e.is_regular_file(ec)) {
+    const bool temporary = of_file.empty() ? name.size() > 1 && name[0] == '.' &&
+                                                 name.find(".tmp.") != std::string::npos
+                                           : name.rfind(prefix, 0) == 0;
+    if (temporary && e.is_regular_file(ec)) {
       if (fs::remove(e.path(), ec)) ++removed;
     }
   }

@@ -41,8 +41,9 @@ class OutputLock {
 
 /// Removes the temporaries of atomic writes (common/io.h: ".NAME.tmp.PID.N") that a killed job
 /// left directly in `folder` (not below it). Only while holding the folder's OutputLock: another
-/// job's temporaries are then not there. Returns how many were removed.
-int RemoveTemporaries(const std::string& folder);
+/// job's temporaries are then not there. With `of_file`, only that file's (".<of_file>.tmp.*"),
+/// for a folder other jobs write into as well. Returns how many were removed.
+int RemoveTemporaries(const std::string& folder, const std::string& of_file = "");
 
 /// Refuses an output folder that lies inside one of `inputs` or holds one of them (symbolic
 /// links and ".." resolved; paths that do not exist yet compared by their absolute, normalised

@@ -8,7 +8,6 @@
 #include <CLI/CLI.hpp>
 
 #include "common/error.h"
-#include "common/io_error.h"
 #include "libidm/torch_runtime.h"
 
 namespace idm::cli {
@@ -143,10 +142,8 @@ int RunApp(CLI::App& app, int argc, char** argv, const std::function<int()>& bod
   } catch (const InputError& e) {
     std::cerr << "error: " << e.what() << "\n";
     return IsUsageError(e) ? kExitUsage : kExitFailure;
-  } catch (const IoError& e) {  // "<file>: expected space to write, found no space left ..."
-    std::cerr << "error: " << e.what() << "\n";
-    return kExitFailure;
-  } catch (const std::exception& e) {  // libtorch's c10::Error without its C++ stack trace
+  } catch (const std::exception& e) {  // IoError ("<file>: expected space to write, found ...")
+    // and the rest; libtorch's c10::Error without its C++ stack trace
     std::cerr << "error: " << ExceptionMessage(e) << "\n";
     return kExitFailure;
   } catch (...) {  // a value that is no std::exception (a plugin's, a library's): never abort

@@ -327,12 +327,7 @@ FinalizeResult FinalizeLeRobot(const AnnotateOptions& o, const EpisodeSource& so
   // Temporaries of a killed finalize (the caller holds the finalize lock): meta/ and the merged
   // predictions are written by finalize alone.
   RemoveTemporaries((root / "meta").string());
-  {
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(root / "annotate", ec)) {
-      if (e.path().filename().string().rfind(".predictions.h5.tmp.", 0) == 0) fs::remove(e, ec);
-    }
-  }
+  RemoveTemporaries((root / "annotate").string(), "predictions.h5");
   // Every staged input is read and checked before the old dataset is touched.
   std::vector<lerobot::EpisodeData> episodes;
   Predictions everything;

@@ -766,10 +766,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   errno = 0;
   std::ofstream log(log_path, std::ios::app);
   // A line the disk has no room for stops the job (IoError, exit 1; errno is the failed write's).
-  const auto check_log = [&] {
-    const int err = errno;
-    if (!log) ThrowIoError(log_path, err != 0 ? err : EIO);
-  };
+  const auto check_log = [&] { CheckStreamWrite(log, log_path); };
   check_log();
   std::vector<int64_t> order;
   int order_epoch = -1;

@@ -441,10 +441,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   std::ofstream log(log_path, std::ios::app);
   // A line the disk had no room for stops the run (IoError, exit 1; errno is the failed write's);
   // --resume goes on from the last checkpoint and drops the log's later lines (TrimLog).
-  const auto check_log = [&] {
-    const int err = errno;
-    if (!log) ThrowIoError(log_path, err != 0 ? err : EIO);
-  };
+  const auto check_log = [&] { CheckStreamWrite(log, log_path); };
   check_log();
   const auto t0 = std::chrono::steady_clock::now();
   auto t_last = t0;
