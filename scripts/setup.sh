@@ -20,7 +20,7 @@ PACKAGES=(
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libepoxy-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  gnuplot-nox python3-torch
+  gnuplot-nox python3-torch jq
   clang libclang-rt-14-dev clang-format
   chromium
   libjs-three

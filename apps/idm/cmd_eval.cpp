@@ -40,7 +40,14 @@ int RunEval(int argc, char** argv) {
   DatasetFlags dataset;  // default: as the run's train.json records (a reference: detect)
   dataset.AddOpenOptions(app);
   app.add_option("--out", o.out, "output folder (predictions.h5, metrics.json)")->required();
-  app.add_option("--split", o.split, "split to evaluate (\"\" = all)")->capture_default_str();
+  auto* split_opt =
+      app.add_option("--split", o.split, "split to evaluate (\"\" = all)")->capture_default_str();
+  app.add_option("--holdout", o.holdout,
+                 "a run folder: evaluate the episodes it held out for validation (train.json "
+                 "val_episodes) instead of --split; --reference constant predicts the mean of "
+                 "its training episodes, nearest searches them. Measure changes here, not on "
+                 "the eval split")
+      ->excludes(split_opt);
   std::string train_split = "train";
   app.add_option("--train-split", train_split,
                  "--reference constant: split whose mean action is predicted")
@@ -79,6 +86,7 @@ int RunEval(int argc, char** argv) {
       n.encoder = encoder;
       n.data = o.data;
       n.split = o.split;
+      n.holdout = o.holdout;
       n.masks = o.masks;
       n.out = o.out;
       n.workers = o.workers;
@@ -95,6 +103,7 @@ int RunEval(int argc, char** argv) {
       ReferenceOptions ro;
       ro.data = o.data;
       ro.split = o.split;
+      ro.holdout = o.holdout;
       ro.train_split = train_split;
       ro.masks = o.masks;
       ro.format = dataset.format;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <mutex>
+#include <set>
 
 #include <opencv2/core.hpp>
 
@@ -86,6 +87,30 @@ std::vector<EpisodeRef> EpisodeSource::CompleteInSplit(const std::string& split)
   std::vector<EpisodeRef> out;
   for (const EpisodeRef& r : episodes_) {
     if (r.complete && (split.empty() || r.split == split)) out.push_back(r);
+  }
+  return out;
+}
+
+std::vector<EpisodeRef> EpisodeSource::CompleteInSplit(const std::string& split,
+                                                       const std::vector<std::string>& only) const {
+  std::vector<EpisodeRef> all = CompleteInSplit(split);
+  if (only.empty()) return all;
+  const std::set<std::string> wanted(only.begin(), only.end());
+  std::set<std::string> found;
+  std::vector<EpisodeRef> out;
+  for (EpisodeRef& r : all) {
+    const std::string id = r.task + "/" + r.episode;
+    if (wanted.count(id) == 0) continue;
+    found.insert(id);
+    out.push_back(std::move(r));
+  }
+  for (const std::string& id : only) {
+    if (found.count(id) == 0) {
+      ThrowInputError(root_, "episodes",
+                      "episode '" + id + "' among the complete episodes of split '" + split + "'",
+                      "no such episode (" + std::to_string(found.size()) + " of " +
+                          std::to_string(wanted.size()) + " requested found)");
+    }
   }
   return out;
 }

@@ -69,6 +69,12 @@ class EpisodeSource {
   /// The complete episodes (EpisodeRef::complete) of `split` ("" = all), in the dataset's order:
   /// what train, eval and the references read.
   std::vector<EpisodeRef> CompleteInSplit(const std::string& split) const;
+  /// CompleteInSplit(split) restricted to the ids in `only` ("task/episode"; empty = no
+  /// restriction), in the dataset's order. Throws InputError(root, "episodes", ...) naming the
+  /// first id that is not a complete episode of the split (a run's held-out episodes evaluated
+  /// on another dataset, say).
+  std::vector<EpisodeRef> CompleteInSplit(const std::string& split,
+                                          const std::vector<std::string>& only) const;
 
   /// Labels, calibration and extras of an episode, checked as the header says (episode.h
   /// ReadEpisode for AgiBot). Throws InputError.

@@ -154,7 +154,7 @@ WindowDataset WindowDataset::Load(const EpisodeSource& source, const std::string
                                   const WindowOptions& options,
                                   const std::function<void(int64_t, int64_t)>& progress) {
   options.Check();
-  const std::vector<EpisodeRef> refs = source.CompleteInSplit(split);
+  const std::vector<EpisodeRef> refs = source.CompleteInSplit(split, options.only_episodes);
   if (refs.empty()) {
     ThrowInputError(source.Root(), "episodes", "complete episodes of split '" + split + "'",
                     "none");

@@ -46,6 +46,9 @@ struct WindowOptions {
   /// an EpisodeSource reads with the source's own Options() instead.
   DatasetOptions dataset;
   std::string format;  ///< the DatasetFormat Load(root, ...) opens ("" = detect)
+  /// Only these episodes of the split ("task/episode"; empty = all): a run's held-out
+  /// validation episodes, say (EpisodeSource::CompleteInSplit(split, only)).
+  std::vector<std::string> only_episodes;
   AugmentOptions augment;
   /// Throws InputError naming the field when a value is out of range.
   void Check() const;

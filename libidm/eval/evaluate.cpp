@@ -16,6 +16,7 @@
 #include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "libidm/eval/eval_output.h"
+#include "libidm/eval/reference.h"
 #include "libidm/infer/predictor.h"
 #include "libidm/run.h"
 #include "libidm/run_robot.h"
@@ -57,9 +58,15 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
     wo.format = recorded.format;
   }
   wo.dataset.masks = o.masks;
-  const WindowDataset data = WindowDataset::Load(o.data, o.split, wo);
+  std::string split = o.split;
+  if (!o.holdout.empty()) {
+    const RunHoldout h = ReadRunHoldout(o.holdout);
+    split = h.split;
+    wo.only_episodes = h.validation;
+  }
+  const WindowDataset data = WindowDataset::Load(o.data, split, wo);
   if (data.episodes().empty()) {
-    ThrowInputError(o.data, "split", "episodes in split '" + o.split + "'", "none");
+    ThrowInputError(o.data, "split", "episodes in split '" + split + "'", "none");
   }
   const bool corrupted_masks = o.masks != "masks";
   // A run of one robot on another robot's data: said (and recorded in metrics.json).
@@ -71,7 +78,7 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
   p.model = c.model;
   p.run = o.run;
   p.dataset = o.data;
-  p.split = o.split;
+  p.split = o.holdout.empty() ? o.split : std::string(kHoldoutSplit);
   p.action_dim = c.action_dim;
   if (c.action_dim == kActionDim) p.action_names = ActionLayout::Labels();
   p.dfa_angles_deg = DfaAnglesDeg(c);
@@ -102,7 +109,8 @@ EvalResult Evaluate(const EvalOptions& o, const std::function<void(int64_t, int6
   j["step"] = run.step;
   j["run_complete"] = run.complete;
   j["data"] = o.data;
-  j["split"] = o.split;
+  j["split"] = p.split;
+  if (!o.holdout.empty()) j["holdout"] = o.holdout;
   j["masks"] = o.masks;
   j["episodes"] = r.episodes;
   j["frames_per_s"] = r.frames_per_s;

@@ -25,6 +25,9 @@ struct EvalOptions {
   std::string run;              ///< run folder of `idm train`
   std::string data;             ///< dataset root
   std::string split = "eval";   ///< "" = all episodes
+  /// A run folder (usually `run`): evaluate its held-out validation episodes instead of `split`
+  /// (ReadRunHoldout, libidm/eval/reference.h; recorded as split "validation" and "holdout").
+  std::string holdout;
   std::string masks = "masks";  ///< mask folder the model sees
   /// How `data` is opened. dataset_from_run (default): as the run's train.json records it
   /// (TrainOptions' format, gripper_raw_*, lerobot_*; the defaults for an older run), so a run

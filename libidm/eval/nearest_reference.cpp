@@ -16,6 +16,7 @@
 #include "datasets/training/window_dataset.h"
 #include "geometry/action_layout.h"
 #include "libidm/eval/eval_output.h"
+#include "libidm/eval/reference.h"
 #include "libidm/train/feature_store.h"
 
 namespace idm {
@@ -42,7 +43,8 @@ struct Split {
 };
 
 Split LoadSplit(const NearestReferenceOptions& o, const FeatureCacheSpec& base,
-                const std::string& split, const std::string& masks) {
+                const std::string& split, const std::vector<std::string>& only,
+                const std::string& masks) {
   WindowOptions wo;
   wo.window = 1;
   wo.width = base.width;
@@ -50,6 +52,7 @@ Split LoadSplit(const NearestReferenceOptions& o, const FeatureCacheSpec& base,
   wo.use_masks = true;
   wo.workers = o.workers;
   wo.dataset.masks = masks;
+  wo.only_episodes = only;
   Split s{WindowDataset::Load(o.data, split, wo), nullptr};
   FeatureCacheSpec spec = base;
   spec.masks = masks;
@@ -94,8 +97,16 @@ NearestReferenceResult EvaluateNearestReference(
   base.height = height;
   base.root = o.feature_cache;
 
-  const Split ref = LoadSplit(o, base, o.reference_split, o.reference_masks);
-  const Split eval = LoadSplit(o, base, o.split, o.masks);
+  std::string split = o.split, reference_split = o.reference_split;
+  std::vector<std::string> only, reference_only;
+  if (!o.holdout.empty()) {
+    const RunHoldout h = ReadRunHoldout(o.holdout);
+    split = reference_split = h.split;
+    only = h.validation;
+    reference_only = h.train;
+  }
+  const Split ref = LoadSplit(o, base, reference_split, reference_only, o.reference_masks);
+  const Split eval = LoadSplit(o, base, split, only, o.masks);
   const torch::Tensor r = AllGlobals(ref);  // [M,Cg]
   std::vector<float> ref_actions;
   for (const auto& e : ref.data.episodes()) {
@@ -109,7 +120,7 @@ NearestReferenceResult EvaluateNearestReference(
   p.model = "nearest";
   p.run = "nearest reference: " + o.encoder;
   p.dataset = o.data;
-  p.split = o.split;
+  p.split = o.holdout.empty() ? o.split : std::string(kHoldoutSplit);
   p.action_dim = kActionDim;
   p.action_names = ActionLayout::Labels();
   const bool corrupted_masks = o.masks != "masks";
@@ -153,10 +164,11 @@ NearestReferenceResult EvaluateNearestReference(
   j["reference"] = "nearest";
   j["distance"] = "L2 on the encoder's global feature";
   j["encoder"] = o.encoder;
-  j["reference_split"] = o.reference_split;
+  j["reference_split"] = reference_split;
+  if (!o.holdout.empty()) j["holdout"] = o.holdout;
   j["reference_frames"] = M;
   j["data"] = o.data;
-  j["split"] = o.split;
+  j["split"] = p.split;
   j["masks"] = o.masks;
   j["use_mask"] = o.use_mask;
   j["image_width"] = width;

@@ -21,6 +21,9 @@ struct NearestReferenceOptions {
   std::string split = "eval";             ///< the frames predicted ("" = all episodes)
   std::string masks = "masks";            ///< mask folder of the predicted frames
   std::string reference_masks = "masks";  ///< mask folder of the reference frames
+  /// A run folder: predict its held-out validation episodes, searching its training episodes
+  /// (ReadRunHoldout, libidm/eval/reference.h) instead of split / reference_split ("" = those).
+  std::string holdout;
   bool use_mask = true;                   ///< encode image * mask ("masked" variants) or raw images
   int image_width = 0, image_height = 0;  ///< 0: ENCODER.json's size, else 224 x 224
   std::string feature_cache;              ///< cache root ("" = <data>/.idm_cache/features)

@@ -23,10 +23,28 @@ struct CachedEpisode;
 /// The reference predictors `idm eval --reference` knows.
 inline constexpr const char* kConstantReference = "constant";
 
+/// The episodes a run held out for validation (`idm train`'s val_fraction), read from
+/// RUN/train.json: the split it trained on and the "task/episode" ids of its training and
+/// validation episodes. `idm eval --holdout RUN` evaluates `validation` (a model, the constant
+/// predictor over `train`, the nearest training frame among `train`): the split on which levers
+/// are measured without touching the eval split. Throws InputError naming train.json when it is
+/// missing, has no episode lists (a run of an older toolkit) or held out no episode.
+struct RunHoldout {
+  std::string run, split;
+  std::vector<std::string> train, validation;
+};
+RunHoldout ReadRunHoldout(const std::string& run_dir);
+/// The split name an evaluation of a run's held-out episodes records (predictions file and
+/// metrics.json "split"; metrics.json "holdout" names the run).
+inline constexpr const char* kHoldoutSplit = "validation";
+
 struct ReferenceOptions {
   std::string data;                   ///< dataset root
   std::string split = "eval";         ///< split evaluated ("" = all episodes)
   std::string train_split = "train";  ///< split whose mean action is the constant prediction
+  /// A run folder: evaluate its held-out validation episodes (ReadRunHoldout) instead of
+  /// `split`, predicting the mean of its training episodes ("" = split / train_split).
+  std::string holdout;
   std::string masks = "masks";        ///< mask folder (decides the severe-mask-failure subset and
                                       ///< the occupancy when the dataset stores none), as idm eval
   std::string out;                    ///< output folder (predictions.h5, metrics.json)
@@ -43,6 +61,10 @@ struct ReferenceOptions {
 /// Throws InputError(root, "split", ...) when the split has no frames.
 std::vector<float> MeanTrainingPose(const EpisodeSource& source, const std::string& split,
                                     int64_t* frames = nullptr, int* episodes = nullptr);
+/// The same over only the episodes `only` ("task/episode") of `split` (empty = all of it).
+std::vector<float> MeanTrainingPose(const EpisodeSource& source, const std::string& split,
+                                    const std::vector<std::string>& only, int64_t* frames,
+                                    int* episodes);
 /// MeanTrainingPose(*OpenDataset(root, options), ...).
 std::vector<float> MeanTrainingPose(const std::string& root, const std::string& split,
                                     const DatasetOptions& options = {}, int64_t* frames = nullptr,

@@ -16,6 +16,8 @@
 
 namespace idm {
 
+struct DfaConfig;  // libidm/models/model_config.h
+
 /// <x>_M: sum(x * m) / max(sum(m), 1) over the grid (the exact masked mean once the mask covers at
 /// least one cell). x [N,C,h,w], m [N,1,h,w] in [0,1] -> [N,C]. An empty mask gives 0 (no NaN).
 torch::Tensor MaskedAveragePool(const torch::Tensor& x, const torch::Tensor& mask);
@@ -120,20 +122,34 @@ struct DfaOutput {
   torch::Tensor weights;  ///< [N, A], rows sum to 1
 };
 
+/// How much of the mask's outline runs along each of A angles: m [N,1,h,w] in [0,1] -> [N,A],
+/// rows summing to 1 (uniform for a mask without edges). The mask's structure tensor
+/// J = sum_p grad m grad m^T (central differences, image axes x right, y down) projected on the
+/// normal of theta_k = k 180 / A (an edge along theta has its gradient across it):
+/// s_k = n_k^T J n_k / sum_j n_j^T J n_j, n_k = (sin theta_k, cos theta_k) in (x, y) pixels, the
+/// angle convention of the line extractor and of `idm orient` (counter-clockwise on screen).
+torch::Tensor MaskOrientationShares(const torch::Tensor& mask, int angles);
+
 class DfaImpl : public torch::nn::Module {
  public:
   /// pool_grid = 1: the paper's global masked pooling; > 1: RegionMaskedPool (coarse layout).
+  /// The "global" context (w_t from g_t alone).
   DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t per_direction,
           const std::string& extractor, int64_t kernel_size, double tau, int64_t pool_grid = 1);
+  /// Every setting of `config` (angles, extractor, pool_grid, context, ...).
+  DfaImpl(int64_t channels, int64_t global_channels, const DfaConfig& config);
   /// grid [N,C,h,w], global [N,Cg], mask [N,1,h,w].
   DfaOutput forward(const torch::Tensor& grid, const torch::Tensor& global,
                     const torch::Tensor& mask);
   int angles() const { return angles_; }
 
  private:
+  void Build(int64_t channels, int64_t global_channels, int64_t per_direction,
+             const std::string& extractor, int64_t kernel_size);
   int angles_ = 4;
   double tau_ = 1.0;
   int64_t pool_grid_ = 1;
+  bool directional_context_ = false;
   std::vector<std::shared_ptr<DirectionalExtractorImpl>> extractors_;
   std::vector<torch::nn::Linear> projections_;
   torch::nn::Linear context_{nullptr};  ///< U

@@ -1,6 +1,7 @@
 #include "libidm/models/model_config.h"
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
 #include <set>
 #include <tuple>
@@ -63,7 +64,8 @@ struct Fields<DfaConfig> {
   static constexpr auto kAll = std::make_tuple(
       F("angles", &S::angles), F("channels_per_direction", &S::channels_per_direction),
       F("extractor", &S::extractor), F("kernel_size", &S::kernel_size), F("tau", &S::tau),
-      F("pool_grid", &S::pool_grid));
+      F("pool_grid", &S::pool_grid), F("context", &S::context),
+      F("entropy_weight", &S::entropy_weight), F("balance_weight", &S::balance_weight));
 };
 template <>
 struct Fields<FusionConfig> {
@@ -352,6 +354,12 @@ void ModelConfig::Check(const std::string& source) const {
   Require(dfa.pool_grid >= 1 && dfa.pool_grid <= 16, source, "dfa.pool_grid", "1..16",
           ToString(dfa.pool_grid));
   Require(!dfa.extractor.empty(), source, "dfa.extractor", "a registered extractor name", "''");
+  Require(dfa.context == "global" || dfa.context == "directional", source, "dfa.context",
+          "global or directional", "'" + dfa.context + "'");
+  Require(dfa.entropy_weight >= 0 && std::isfinite(dfa.entropy_weight), source,
+          "dfa.entropy_weight", ">= 0", ToString(dfa.entropy_weight));
+  Require(dfa.balance_weight >= 0 && std::isfinite(dfa.balance_weight), source,
+          "dfa.balance_weight", ">= 0", ToString(dfa.balance_weight));
   Require(fusion.hidden >= 1, source, "fusion.hidden", ">= 1", ToString(fusion.hidden));
   Require(fusion.beta_init >= 0, source, "fusion.beta_init", ">= 0", ToString(fusion.beta_init));
   Require(!(fusion.beta_learnable && fusion.beta_init <= 0), source, "fusion.beta_init",

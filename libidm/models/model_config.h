@@ -51,6 +51,19 @@ struct DfaConfig {
   /// layout (where each arm part is). 1 = the paper's global <.>_M. Also used by the isotropic
   /// pooling of the no-DFA / no-refinement ablations, so they differ from StableIDM only in DFA.
   int pool_grid = 1;
+  /// What the direction weights w_t = softmax(U c_t / tau) see, c_t:
+  ///   "global":      g_t, the encoder's global feature (the paper's Eq.);
+  ///   "directional": [g_t, s_t, e_t]: s_t the share of the mask's structure-tensor energy across
+  ///                  each theta_k (A values: how much of the arm's outline runs along theta_k,
+  ///                  parameter-free, from the mask at grid resolution) and e_t the centred log
+  ///                  energy of each extractor's masked response (A values), so the weights can
+  ///                  follow the visible links' orientation (docs/MODELS.md, "DFA weights").
+  std::string context = "global";
+  /// Auxiliary losses on w_t (0 = off): entropy_weight * (1 - mean_t H(w_t) / log A) keeps the
+  /// weights of a frame from collapsing to one-hot; balance_weight * (A * sum_k wbar_k^2 - 1),
+  /// wbar the batch mean of w_t, keeps every angle in use across frames (0 when uniform).
+  double entropy_weight = 0;
+  double balance_weight = 0;
   bool operator==(const DfaConfig& o) const;
 };
 

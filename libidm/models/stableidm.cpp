@@ -389,13 +389,48 @@ torch::Tensor RotatePoolExtractorImpl::forward(const torch::Tensor& grid,
   return F::gelu(pointwise_->forward(torch::cat({grid, back}, 1)));
 }
 
+torch::Tensor MaskOrientationShares(const torch::Tensor& mask, int angles) {
+  // Central differences inside the grid (x right, y down).
+  const int64_t h = mask.size(2), w = mask.size(3);
+  const torch::Tensor m = F::pad(mask, F::PadFuncOptions({1, 1, 1, 1}).mode(torch::kReplicate));
+  const torch::Tensor gx = (m.slice(3, 2, w + 2) - m.slice(3, 0, w)).slice(2, 1, h + 1) * 0.5;
+  const torch::Tensor gy = (m.slice(2, 2, h + 2) - m.slice(2, 0, h)).slice(3, 1, w + 1) * 0.5;
+  const torch::Tensor jxx = (gx * gx).sum({1, 2, 3}), jyy = (gy * gy).sum({1, 2, 3});
+  const torch::Tensor jxy = (gx * gy).sum({1, 2, 3});
+  std::vector<torch::Tensor> e;
+  for (int k = 0; k < angles; ++k) {
+    const double t = M_PI * k / angles;
+    const double nx = std::sin(t), ny = std::cos(t);  // normal of (cos t, -sin t) in pixels
+    e.push_back(nx * nx * jxx + 2 * nx * ny * jxy + ny * ny * jyy);
+  }
+  const torch::Tensor energy = torch::stack(e, 1).clamp_min(0.0);  // [N,A]
+  const torch::Tensor total = energy.sum(1, true);
+  // No edge (empty or full mask): uniform.
+  return torch::where(total > 1e-12, energy / total.clamp_min(1e-12),
+                      torch::full_like(energy, 1.0 / angles));
+}
+
 DfaImpl::DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t per_direction,
                  const std::string& extractor, int64_t kernel_size, double tau, int64_t pool_grid)
     : angles_(angles), tau_(tau), pool_grid_(pool_grid) {
-  const int64_t pooled = pool_grid > 1 ? RegionPoolWidth(channels, pool_grid) : channels;
-  for (int k = 0; k < angles; ++k) {
+  Build(channels, global_channels, per_direction, extractor, kernel_size);
+}
+
+DfaImpl::DfaImpl(int64_t channels, int64_t global_channels, const DfaConfig& config)
+    : angles_(config.angles),
+      tau_(config.tau),
+      pool_grid_(config.pool_grid),
+      directional_context_(config.context == "directional") {
+  Build(channels, global_channels, config.channels_per_direction, config.extractor,
+        config.kernel_size);
+}
+
+void DfaImpl::Build(int64_t channels, int64_t global_channels, int64_t per_direction,
+                    const std::string& extractor, int64_t kernel_size) {
+  const int64_t pooled = pool_grid_ > 1 ? RegionPoolWidth(channels, pool_grid_) : channels;
+  for (int k = 0; k < angles_; ++k) {
     DirectionalExtractorOptions o;
-    o.angle_deg = 180.0 * k / angles;
+    o.angle_deg = 180.0 * k / angles_;
     o.channels = channels;
     o.kernel_size = kernel_size;
     extractors_.push_back(
@@ -403,18 +438,33 @@ DfaImpl::DfaImpl(int64_t channels, int64_t global_channels, int angles, int64_t 
     projections_.push_back(
         register_module("projection" + std::to_string(k), nn::Linear(pooled, per_direction)));
   }
-  context_ = register_module("context", nn::Linear(global_channels, angles));
+  const int64_t context_in = global_channels + (directional_context_ ? 2 * angles_ : 0);
+  context_ = register_module("context", nn::Linear(context_in, angles_));
 }
 
 DfaOutput DfaImpl::forward(const torch::Tensor& grid, const torch::Tensor& global,
                            const torch::Tensor& mask) {
   DfaOutput out;
-  out.weights = torch::softmax(context_->forward(global) / tau_, 1);  // w_t = softmax(U g_t / tau)
   const torch::Tensor masked = grid * mask;
+  std::vector<torch::Tensor> responses;
+  for (int k = 0; k < angles_; ++k) responses.push_back(extractors_[k]->forward(masked, mask));
+  torch::Tensor context = global;
+  if (directional_context_) {
+    // [g_t, s_t, e_t]: the mask's outline along each theta_k and the centred log energy of
+    // each extractor's masked response.
+    std::vector<torch::Tensor> energy;
+    for (const torch::Tensor& d : responses) {
+      energy.push_back(MaskedAveragePool(d.pow(2), mask).mean(1));  // [N]
+    }
+    torch::Tensor e = torch::log(torch::stack(energy, 1) + 1e-6);  // [N,A]
+    e = e - e.mean(1, true);
+    context = torch::cat({global, MaskOrientationShares(mask, angles_), e}, 1);
+  }
+  out.weights = torch::softmax(context_->forward(context) / tau_, 1);  // w_t = softmax(U c_t/tau)
   std::vector<torch::Tensor> parts;
   for (int k = 0; k < angles_; ++k) {
-    const torch::Tensor d = extractors_[k]->forward(masked, mask);  // D_theta_k
-    const torch::Tensor pooled =                                    // < . >_M
+    const torch::Tensor& d = responses[k];  // D_theta_k
+    const torch::Tensor pooled =            // < . >_M
         pool_grid_ > 1 ? RegionMaskedPool(d, mask, pool_grid_) : MaskedAveragePool(d, mask);
     const torch::Tensor p = projections_[k]->forward(pooled);  // -> P channels
     parts.push_back(out.weights.slice(1, k, k + 1) * p);       // w_{t,k} * ...
@@ -551,6 +601,23 @@ torch::Tensor CausalTcnImpl::forward(const torch::Tensor& z) {
 
 // ---- StableIDM ---------------------------------------------------------------------------------
 
+void AddDfaWeightLosses(const DfaConfig& config, const torch::Tensor& weights,
+                        std::map<std::string, torch::Tensor>* losses) {
+  const int64_t a = weights.size(-1);
+  if (a < 2) return;
+  const torch::Tensor w = weights.reshape({-1, a});
+  if (config.entropy_weight > 0) {
+    const torch::Tensor h = -(w * torch::log(w.clamp_min(1e-12))).sum(1);  // [N]
+    (*losses)["dfa_entropy"] =
+        config.entropy_weight * (1.0 - h.mean() / std::log(static_cast<double>(a)));
+  }
+  if (config.balance_weight > 0) {
+    const torch::Tensor mean = w.mean(0);  // [A]
+    (*losses)["dfa_balance"] =
+        config.balance_weight * (static_cast<double>(a) * mean.pow(2).sum() - 1.0);
+  }
+}
+
 StableIdmImpl::StableIdmImpl(const ModelConfig& config, const std::string& source)
     : IdmModelImpl(config) {
   encoder_ = register_module("encoder", MakeEncoder(config.encoder, source));
@@ -558,9 +625,7 @@ StableIdmImpl::StableIdmImpl(const ModelConfig& config, const std::string& sourc
   descriptor_ = static_cast<int64_t>(config.dfa.angles) * config.dfa.channels_per_direction;
   if (config.use_fusion) fusion_ = register_module("fusion", TemporalFusion(c, config.fusion));
   if (config.use_dfa) {
-    dfa_ = register_module("dfa", Dfa(c, cg, config.dfa.angles, config.dfa.channels_per_direction,
-                                      config.dfa.extractor, config.dfa.kernel_size, config.dfa.tau,
-                                      config.dfa.pool_grid));
+    dfa_ = register_module("dfa", Dfa(c, cg, config.dfa));
   } else {
     const int64_t pooled = config.dfa.pool_grid > 1 ? RegionPoolWidth(c, config.dfa.pool_grid) : c;
     isotropic_ = register_module("isotropic", nn::Linear(pooled, descriptor_));
@@ -632,6 +697,7 @@ ModelOutput StableIdmImpl::Head(const FrameFeatures& window) {
   ModelOutput out =
       Regress(Unflat(d.z, b, k), d.weights.defined() ? Unflat(d.weights, b, k) : d.weights);
   out.extras.insert(extras.begin(), extras.end());
+  if (d.weights.defined()) AddDfaWeightLosses(config().dfa, d.weights, &out.aux_losses);
   return out;
 }
 

@@ -2,7 +2,9 @@
 // TDR temporal regressor, and its ablations (switches in ModelConfig).
 #pragma once
 
+#include <map>
 #include <memory>
+#include <string>
 
 #include <torch/torch.h>
 
@@ -23,6 +25,11 @@ class NonNegativeScalarImpl : public torch::nn::Module {
   torch::Tensor value_;
 };
 TORCH_MODULE(NonNegativeScalar);
+
+/// DfaConfig's auxiliary losses on the direction weights [..., A] (entropy_weight,
+/// balance_weight) added to `losses` as "dfa_entropy" / "dfa_balance"; none when both are 0.
+void AddDfaWeightLosses(const DfaConfig& config, const torch::Tensor& weights,
+                        std::map<std::string, torch::Tensor>* losses);
 
 struct FusionOutput {
   torch::Tensor grid;     ///< G~ [B,K,C,h,w]

@@ -25,6 +25,12 @@ idm_add_test(NAME annotate_lerobot
   DEPS idm::libidm idm::parquet ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 target_compile_options(test_annotate_lerobot PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_annotate_lerobot REUSE_FROM test_libidm)
+# idm eval --holdout (a run's validation episodes, model and constant) and the DFA options that
+# keep its direction weights in use (issue 27).
+idm_add_test(NAME holdout SRCS holdout_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_holdout PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_holdout REUSE_FROM test_libidm)
 # The constant reference predictor (torch-free: links no libtorch).
 idm_add_test(NAME reference SRCS reference_test.cpp
   DEPS idm::eval_reference nlohmann_json::nlohmann_json ${OpenCV_LIBS})
