@@ -22,9 +22,9 @@
 namespace idm {
 
 struct EvalOptions {
-  std::string run;              ///< run folder of `idm train`
-  std::string data;             ///< dataset root
-  std::string split = "eval";   ///< "" = all episodes
+  std::string run;             ///< run folder of `idm train`
+  std::string data;            ///< dataset root
+  std::string split = "eval";  ///< "" = all episodes
   /// A run folder (usually `run`): evaluate its held-out validation episodes instead of `split`
   /// (ReadRunHoldout, libidm/eval/reference.h; recorded as split "validation" and "holdout").
   std::string holdout;

@@ -36,7 +36,8 @@ std::vector<float> MeanTrainingPose(const std::string& root, const std::string& 
 RunHoldout ReadRunHoldout(const std::string& run_dir) {
   const std::string path = (fs::path(run_dir) / "train.json").string();
   if (!fs::exists(path)) {
-    ThrowInputError(path, "train.json", "the training record of a run of idm train", "no such file");
+    ThrowInputError(path, "train.json", "the training record of a run of idm train",
+                    "no such file");
   }
   const nlohmann::json j = ReadJsonFile(path);
   RunHoldout h;

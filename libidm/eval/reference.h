@@ -45,12 +45,12 @@ struct ReferenceOptions {
   /// A run folder: evaluate its held-out validation episodes (ReadRunHoldout) instead of
   /// `split`, predicting the mean of its training episodes ("" = split / train_split).
   std::string holdout;
-  std::string masks = "masks";        ///< mask folder (decides the severe-mask-failure subset and
-                                      ///< the occupancy when the dataset stores none), as idm eval
-  std::string out;                    ///< output folder (predictions.h5, metrics.json)
-  std::string format;                 ///< the dataset's DatasetFormat ("" = detect)
-  DatasetOptions dataset;             ///< how it is opened (its masks ignored: `masks` above)
-  int workers = 2;                    ///< decode threads
+  std::string masks = "masks";  ///< mask folder (decides the severe-mask-failure subset and
+                                ///< the occupancy when the dataset stores none), as idm eval
+  std::string out;              ///< output folder (predictions.h5, metrics.json)
+  std::string format;           ///< the dataset's DatasetFormat ("" = detect)
+  DatasetOptions dataset;       ///< how it is opened (its masks ignored: `masks` above)
+  int workers = 2;              ///< decode threads
   MetricsOptions metrics;
   void Check() const;
 };

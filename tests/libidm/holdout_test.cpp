@@ -105,8 +105,8 @@ TEST_F(HoldoutTest, ModelAndConstantScoreOnlyTheHeldOutEpisodes) {
   EXPECT_EQ(EpisodesOf(ReadPredictions(rc.predictions_path)), EpisodesOf(p));
   // The constant is the mean of the three training episodes, not of all four.
   const std::unique_ptr<EpisodeSource> source = OpenDataset(Data());
-  const std::vector<float> train_pose = MeanTrainingPose(*source, "train", h.train, nullptr,
-                                                         nullptr);
+  const std::vector<float> train_pose =
+      MeanTrainingPose(*source, "train", h.train, nullptr, nullptr);
   const std::vector<float> all_pose = MeanTrainingPose(*source, "train");
   const nlohmann::json mc = ReadJsonFile(rc.metrics_path);
   ASSERT_EQ(mc["pose"].size(), train_pose.size());
@@ -184,7 +184,7 @@ TEST(DfaWeights, AuxiliaryLossesAreZeroAtUniformAndPositiveWhenCollapsed) {
   one_hot.select(1, 1).fill_(1.0);
   losses.clear();
   AddDfaWeightLosses(c, one_hot, &losses);
-  EXPECT_NEAR(losses["dfa_entropy"].item<double>(), 0.5, 1e-5);     // 0.5 * (1 - 0)
+  EXPECT_NEAR(losses["dfa_entropy"].item<double>(), 0.5, 1e-5);      // 0.5 * (1 - 0)
   EXPECT_NEAR(losses["dfa_balance"].item<double>(), 2.0 * 3, 1e-5);  // 2 * (4 * 1 - 1)
   // Per-frame one-hot but balanced across frames: entropy penalised, balance not.
   torch::Tensor spread = torch::zeros({4, 4});
