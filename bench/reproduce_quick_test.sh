@@ -13,6 +13,7 @@ expect() {  # expect "what" PATTERN: a line of RESULTS.md matches the extended r
 expect "Table 1" '^## Table 1'
 expect "Table 1 constant row" '^\| \*Constant \(mean training pose\)\* \| [0-9]'
 expect "Table 2" '^## Table 2'
+expect "DFA weights section" '^## DFA weights'
 expect "robustness section" '^## Robustness to generated-video artifacts'
 expect "robustness constant row" '^\| \*Constant \(mean training pose\)\* \| [0-9.]+ / [0-9.]+ \|'
 expect "replay section" '^## Task success in open-loop replay'

@@ -35,6 +35,7 @@
 #include "common/error.h"
 #include "common/io.h"
 #include "datasets/formats/predictions.h"
+#include "diagnostics/dfa_weight_stats.h"
 #include "diagnostics/metrics.h"
 #include "diagnostics/robustness.h"
 #include "libidm/models/model_registry.h"
@@ -123,6 +124,8 @@ struct Run {
   SubsetMetrics severe_light, severe_heavy;              // corrupted masks, severe frames
   SubsetMetrics clean_severe_light, clean_severe_heavy;  // clean masks, the same frames
   json geomerr, smooth;
+  /// The DFA weights of the clean-mask eval's predictions (dfa_weight_stats.h); none without.
+  std::optional<diagnostics::DfaWeightStats> dfa_weights;
   double final_loss = std::nan("");
   double val_loss = std::nan(""), best_val_loss = std::nan("");
   int steps = 0, best_val_step = 0;
@@ -142,11 +145,17 @@ EvalMetrics MetricsOfRows(Predictions p, const std::vector<uint8_t>& keep,
 }
 
 /// Table 2 splits the severe-mask-failure frames by truncation; the clean-mask eval of the same
-/// frames says how much of their error the corrupted masks cause.
+/// frames says how much of their error the corrupted masks cause. The clean-mask predictions'
+/// DFA weights, when they have some, give the run's row of the "DFA weights" section.
 void LoadSevere(Run* rp, const fs::path& clean_dir, const fs::path& bad_dir) {
   Run& r = *rp;
   const Predictions bad = ReadPredictions((bad_dir / "predictions.h5").string());
   const Predictions good = ReadPredictions((clean_dir / "predictions.h5").string());
+  if (good.NumAngles() > 0) {
+    r.dfa_weights = diagnostics::ComputeDfaWeightStats(good, diagnostics::FrameSubset::kAll,
+                                                       r.clean.options.heavy_threshold,
+                                                       (clean_dir / "predictions.h5").string());
+  }
   if (bad.frame != good.frame || bad.episode != good.episode) {
     ThrowInputError((bad_dir / "predictions.h5").string(), "frame",
                     "the same frames as " + (clean_dir / "predictions.h5").string(),
@@ -225,6 +234,59 @@ double SmoothMean(const json& smooth, const std::string& source, const std::stri
     }
   }
   return n > 0 ? s / n : std::nan("");
+}
+
+/// RESULTS.md's "DFA weights" section: a row per run (of the models in `order`, every seed) whose
+/// clean-mask eval predictions carry DFA weights: the normalised entropy H(w_t) / log A (mean,
+/// median), the share of one-hot frames and the share of frames per dominant angle (a column
+/// per angle of any run; – for a run without it). "" when no run has DFA weights.
+std::string DfaWeightsSection(const std::map<std::string, std::vector<Run>>& runs,
+                              const std::vector<std::string>& order) {
+  std::vector<double> angles;
+  for (const std::string& m : order) {
+    for (const Run& r : runs.at(m)) {
+      if (!r.dfa_weights) continue;
+      for (double a : r.dfa_weights->angles_deg) {
+        if (std::find(angles.begin(), angles.end(), a) == angles.end()) angles.push_back(a);
+      }
+    }
+  }
+  if (angles.empty()) return "";
+  std::sort(angles.begin(), angles.end());
+  std::ostringstream md;
+  md << "\n## DFA weights (eval split, clean masks)\n\n"
+     << "Does the DFA use its direction weights w_t? Per run with DFA, over its eval frames: the "
+        "normalised entropy H(w_t) / log A (1: uniform over the A angles, 0: one-hot), the share "
+        "of one-hot frames (max w > "
+     << Num(diagnostics::kOneHotWeight, 2)
+     << "), and per DFA angle the share of frames whose largest weight is on it "
+        "(diagnostics/dfa_weight_stats.h; `idm orient` compares the same argmax with the links' "
+        "orientation).\n\n| Model | seed | frames | entropy mean | entropy median | one-hot share";
+  for (double a : angles) {
+    std::ostringstream deg;
+    deg << a;
+    md << " | " << deg.str() << "°";
+  }
+  md << " |\n|---|---:|---:|---:|---:|---:";
+  for (size_t k = 0; k < angles.size(); ++k) md << "|---:";
+  md << "|\n";
+  for (const std::string& m : order) {
+    for (const Run& r : runs.at(m)) {
+      if (!r.dfa_weights) continue;
+      const diagnostics::DfaWeightStats& w = *r.dfa_weights;
+      md << "| " << Label(m) << " | " << r.seed << " | " << w.frames << " | " << Num(w.entropy_mean)
+         << " | " << Num(w.entropy_median) << " | " << Num(w.one_hot_share);
+      for (double a : angles) {
+        double share = std::nan("");
+        for (size_t k = 0; k < w.angles_deg.size(); ++k) {
+          if (w.angles_deg[k] == a) share = w.dominant_shares[k];
+        }
+        md << " | " << Num(share);
+      }
+      md << " |\n";
+    }
+  }
+  return md.str();
 }
 
 std::string MachineLine() {
@@ -658,6 +720,16 @@ int main(int argc, char** argv) {
       md << "| " << Label(m) << " | " << Num(SmoothMean(s, "pred", "sparc"), 2) << " | "
          << Num(SmoothMean(s, "pred", "ldlj"), 2) << " | "
          << Num(SmoothMean(s, "pred", "jitter"), 4) << " |\n";
+    }
+
+    // --- DFA weights -------------------------------------------------------------------------
+    {
+      std::vector<std::string> all_models = kMethods;
+      for (const std::string& m : kAblations) {
+        if (std::find(all_models.begin(), all_models.end(), m) == all_models.end())
+          all_models.push_back(m);
+      }
+      md << DfaWeightsSection(runs, all_models);
     }
 
     // --- Training ----------------------------------------------------------------------------

@@ -24,6 +24,7 @@ idm_add_library(NAME diagnostics
     smoothness_report.cpp
     geomerr.cpp
     orient_report.cpp
+    dfa_weight_stats.cpp
     kinematic_masks.cpp
     robot_over_frame.cpp
   PUBLIC_DEPS idm::formats idm::viz idm::geometry ${OpenCV_LIBS}

@@ -12,6 +12,7 @@
 
 #include "common/error.h"
 #include "datasets/formats/episode_source.h"
+#include "diagnostics/dfa_weight_stats.h"
 #include "geometry/builtin_robot.h"
 #include "geometry/mesh_compare.h"
 
@@ -24,11 +25,13 @@ nlohmann::json NumberOrNull(double v) {
 
 // Statistics of one subset of frames for one estimate (mask or kinematics).
 struct EstimateStats {
-  explicit EstimateStats(int a) : table(a, std::vector<double>(a, 0.0)), dominant_counts(a, 0) {}
+  explicit EstimateStats(int a)
+      : table(a, std::vector<double>(a, 0.0)), dominant_counts(a, 0), weight_counts(a, 0) {}
   int64_t with_estimate = 0, agree = 0;
   std::vector<double> dominant_angle, weight_angle;
   std::vector<std::vector<double>> table;  // sum of w given dominant bin
   std::vector<int64_t> dominant_counts;
+  std::vector<int64_t> weight_counts;  // argmax w_t over the same frames
 
   void Add(const BinnedOrientation& o, const OrientFrame& f) {
     if (o.dominant_bin < 0 || f.weight_argmax < 0) return;
@@ -37,6 +40,7 @@ struct EstimateStats {
     dominant_angle.push_back(o.mean.angle_deg);
     weight_angle.push_back(f.weight_mean.angle_deg);
     ++dominant_counts[o.dominant_bin];
+    ++weight_counts[f.weight_argmax];
     for (size_t k = 0; k < f.weights.size(); ++k) table[o.dominant_bin][k] += f.weights[k];
   }
   nlohmann::json ToJson() const {
@@ -49,23 +53,33 @@ struct EstimateStats {
       }
       t.push_back(row);
     }
-    return {
-        {"frames_with_estimate", with_estimate},
-        {"agreement", with_estimate > 0 ? nlohmann::json(static_cast<double>(agree) / with_estimate)
-                                        : nlohmann::json(nullptr)},
-        {"circular_correlation",
-         NumberOrNull(AxialCircularCorrelation(dominant_angle, weight_angle))},
-        {"dominant_counts", dominant_counts},
-        {"mean_weight_given_dominant", t}};
+    const ChanceAgreement c = ChanceCorrected(agree, dominant_counts, weight_counts);
+    return {{"frames_with_estimate", with_estimate},
+            {"agreement", NumberOrNull(c.agreement)},
+            {"chance_agreement", NumberOrNull(c.chance)},
+            {"agreement_over_chance", NumberOrNull(c.over_chance)},
+            {"kappa", NumberOrNull(c.kappa)},
+            {"w_argmax_counts", weight_counts},
+            {"circular_correlation",
+             NumberOrNull(AxialCircularCorrelation(dominant_angle, weight_angle))},
+            {"dominant_counts", dominant_counts},
+            {"mean_weight_given_dominant", t}};
   }
 };
 
 struct SubsetStats {
-  explicit SubsetStats(int a) : mask(a), kinematics(a) {}
+  explicit SubsetStats(const std::vector<double>& angles)
+      : mask(static_cast<int>(angles.size())),
+        kinematics(static_cast<int>(angles.size())),
+        weights(angles) {}
   int64_t frames = 0, both = 0, mask_kin_agree = 0;
   EstimateStats mask, kinematics;
+  diagnostics::DfaWeightAccumulator weights;
   void Add(const OrientFrame& f) {
+    IDM_ASSERT(static_cast<int>(f.weights.size()) == weights.NumAngles(),
+               "frame weights " << f.weights.size() << ", angles " << weights.NumAngles());
     ++frames;
+    weights.Add(f.weights.data());
     mask.Add(f.mask, f);
     kinematics.Add(f.kinematics, f);
     if (f.mask.dominant_bin >= 0 && f.kinematics.dominant_bin >= 0) {
@@ -79,7 +93,8 @@ struct SubsetStats {
             {"kinematics", kinematics.ToJson()},
             {"mask_vs_kinematics_agreement",
              both > 0 ? nlohmann::json(static_cast<double>(mask_kin_agree) / both)
-                      : nlohmann::json(nullptr)}};
+                      : nlohmann::json(nullptr)},
+            {"dfa_weights", weights.Result().ToJson()}};
   }
 };
 
@@ -351,14 +366,39 @@ OrientReport RunOrient(const Predictions& predictions, const std::string& pred_p
   return report;
 }
 
+ChanceAgreement ChanceCorrected(int64_t agree, const std::vector<int64_t>& counts_a,
+                                const std::vector<int64_t>& counts_b) {
+  IDM_ASSERT(counts_a.size() == counts_b.size(),
+             "label counts " << counts_a.size() << " vs " << counts_b.size());
+  int64_t n = 0, n_b = 0;
+  for (int64_t c : counts_a) n += c;
+  for (int64_t c : counts_b) n_b += c;
+  IDM_ASSERT(n == n_b && agree >= 0 && agree <= n,
+             "frames " << n << " vs " << n_b << ", agree " << agree);
+  ChanceAgreement c;
+  if (n == 0) {
+    c.agreement = c.chance = c.over_chance = c.kappa = std::numeric_limits<double>::quiet_NaN();
+    return c;
+  }
+  const double dn = static_cast<double>(n);
+  c.agreement = static_cast<double>(agree) / dn;
+  c.chance = 0;
+  for (size_t k = 0; k < counts_a.size(); ++k)
+    c.chance += (static_cast<double>(counts_a[k]) / dn) * (static_cast<double>(counts_b[k]) / dn);
+  c.over_chance = c.agreement - c.chance;
+  c.kappa = c.chance < 1 - 1e-12 ? c.over_chance / (1 - c.chance)
+                                 : std::numeric_limits<double>::quiet_NaN();
+  return c;
+}
+
 nlohmann::json SummarizeOrient(const std::vector<OrientFrame>& frames,
                                const std::vector<double>& angles_deg,
                                const OrientOptions& options) {
-  const int A = static_cast<int>(angles_deg.size());
-  SubsetStats all(A), light(A), heavy(A);
+  IDM_ASSERT(!angles_deg.empty(), "orient summary without DFA angles");
+  SubsetStats all(angles_deg), light(angles_deg), heavy(angles_deg);
   std::map<std::string, SubsetStats> by_border;
-  by_border.emplace("none", SubsetStats(A));
-  for (int b = 0; b < kNumBorders; ++b) by_border.emplace(BorderName(b), SubsetStats(A));
+  by_border.emplace("none", SubsetStats(angles_deg));
+  for (int b = 0; b < kNumBorders; ++b) by_border.emplace(BorderName(b), SubsetStats(angles_deg));
   for (const OrientFrame& f : frames) {
     all.Add(f);
     (f.heavy ? heavy : light).Add(f);

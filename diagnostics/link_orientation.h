@@ -136,9 +136,24 @@ OrientReport RunOrient(const Predictions& predictions, const std::string& pred_p
                        const OrientOptions& options,
                        const std::function<void(int64_t, int64_t)>& progress = {});
 
-/// Summary over frames: agreement rates (mask / kinematics dominant bin vs argmax w_t, and mask
-/// vs kinematics), axial circular correlations, the A x A tables of mean w_t given the dominant
-/// bin; overall, light / heavy and per touched border.
+/// Agreement of two labellings of the same n frames with A labels (an estimate's dominant bin
+/// and argmax w_t), against the agreement their marginals give by chance.
+struct ChanceAgreement {
+  double agreement = 0;    ///< agree / n
+  double chance = 0;       ///< Σ_k p_a(k) p_b(k), p_a(k) = counts_a[k] / n (likewise b)
+  double over_chance = 0;  ///< agreement - chance
+  double kappa = 0;  ///< Cohen's κ = (agreement - chance) / (1 - chance); NaN when chance = 1
+};
+/// `agree`: frames whose two labels are equal; `counts_a`, `counts_b`: frames per label (the same
+/// A entries, each summing to the same n, IDM_ASSERT). n = 0: every field NaN.
+ChanceAgreement ChanceCorrected(int64_t agree, const std::vector<int64_t>& counts_a,
+                                const std::vector<int64_t>& counts_b);
+
+/// Summary over frames: agreement rates (mask / kinematics dominant bin vs argmax w_t, with their
+/// chance agreement and Cohen's kappa (ChanceCorrected), and mask vs kinematics), axial circular
+/// correlations, the A x A tables of mean w_t given the dominant bin, and the statistics of w_t
+/// alone (diagnostics/dfa_weight_stats.h, "dfa_weights"); overall, light / heavy and per touched
+/// border. `angles_deg`: A >= 1 entries; every frame's weights A entries (IDM_ASSERT).
 nlohmann::json SummarizeOrient(const std::vector<OrientFrame>& frames,
                                const std::vector<double>& angles_deg, const OrientOptions& options);
 

@@ -28,9 +28,22 @@ void PrintSummary(std::ostream& os, const std::string& out, const OrientReport& 
   const nlohmann::json& all = report.summary["all"];
   os << "orient: " << report.frames.size() << " frames, DFA angles";
   for (double a : report.angles_deg) os << " " << a;
-  PrintRate(os,
-            "\n  argmax w_t agrees with the dominant mask orientation: ", all["mask"]["agreement"]);
-  PrintRate(os, ", with the kinematic one: ", all["kinematics"]["agreement"]);
+  // Agreement of argmax w_t with each estimate's dominant bin, and what the marginals give.
+  for (const char* estimate : {"mask", "kinematics"}) {
+    const nlohmann::json& e = all[estimate];
+    os << "\n  argmax w_t vs the dominant " << estimate << " bin:";
+    PrintRate(os, " agreement ", e["agreement"]);
+    PrintRate(os, " vs chance ", e["chance_agreement"]);
+    PrintRate(os, ", kappa ", e["kappa"]);
+  }
+  const nlohmann::json& w = all["dfa_weights"];
+  PrintRate(os, "\n  w_t normalised entropy: mean ", w["w_entropy_mean"]);
+  PrintRate(os, ", median ", w["w_entropy_median"]);
+  PrintRate(os, "; one-hot (max w > 0.99) share ", w["w_one_hot_share"]);
+  os << std::defaultfloat << std::setprecision(6) << "\n  frames per argmax w_t:";
+  const nlohmann::json& counts = w["w_dominant_counts"];
+  for (size_t k = 0; k < counts.size() && k < report.angles_deg.size(); ++k)
+    os << " " << report.angles_deg[k] << " deg: " << counts[k].get<int64_t>();
   PrintRate(os, "\n  circular correlation (mask): ", all["mask"]["circular_correlation"]);
   PrintRate(os, ", (kinematics): ", all["kinematics"]["circular_correlation"]);
   PrintRate(os, "\n  mask vs kinematics dominant bin: ", all["mask_vs_kinematics_agreement"]);

@@ -20,6 +20,7 @@
 #include "common/output_lock.h"
 #include "datasets/formats/episode_source.h"
 #include "datasets/formats/predictions.h"
+#include "diagnostics/dfa_weight_stats.h"
 #include "diagnostics/link_orientation.h"
 #include "diagnostics/metrics.h"
 #include "diagnostics/overlay_pipeline.h"
@@ -205,7 +206,8 @@ std::vector<Method> LoadMethods(const ReportOptions& o, std::vector<std::string>
   return methods;
 }
 
-/// The report's header: title, action names, DFA angles, the metrics table per method, notes.
+/// The report's header: title, action names, DFA angles, the metrics table and the DFA weights'
+/// statistics (dfa_weight_stats.h) per method, notes.
 viz::ReportInput ReportHeader(const ReportOptions& o, const std::vector<Method>& methods,
                               const std::vector<std::string>& notes) {
   viz::ReportInput input;
@@ -239,6 +241,12 @@ viz::ReportInput ReportHeader(const ReportOptions& o, const std::vector<Method>&
                   Subset("heavy_visible", m.metrics.heavy_visible, arms),
                   Subset("absent", m.metrics.absent, arms),
                   Subset("severe", m.metrics.severe)};
+    if (m.preds.NumAngles() > 0) {
+      const DfaWeightStats w = ComputeDfaWeightStats(
+          m.preds, FrameSubset::kAll, m.metrics.options.heavy_threshold, m.pred_path);
+      rm.dfa_weights = viz::ReportDfaWeights{w.angles_deg,     w.frames,        w.entropy_mean,
+                                             w.entropy_median, w.one_hot_share, w.dominant_shares};
+    }
     input.methods.push_back(rm);
     if (m.metrics.options.heavy_threshold != input.heavy_threshold) {
       input.notes.push_back(m.name + ": heavy threshold " +

@@ -471,6 +471,65 @@ std::string ReplayTableHtml(const std::vector<ReportReplay>& replays) {
   return h.str();
 }
 
+// A share or entropy cell: 3 decimals shown, data-v 6; "n/a" (data-v -1) when not finite.
+std::string RateCell(double v) {
+  if (!std::isfinite(v)) return "<td class=\"num\" data-v=\"-1\">n/a</td>";
+  return "<td class=\"num\" data-v=\"" + HtmlEscape(Fixed(v, 6)) + "\">" + HtmlEscape(Fixed(v, 3)) +
+         "</td>";
+}
+
+// index.html's "DFA weights" table: a row per method with DFA weights, a share column per
+// angle of any of them (n/a for a method without that angle). Empty without such a method.
+std::string DfaWeightsTableHtml(const std::vector<ReportMethod>& methods) {
+  std::vector<double> angles;
+  for (const ReportMethod& m : methods) {
+    if (!m.dfa_weights) continue;
+    for (double a : m.dfa_weights->angles_deg) {
+      if (std::find(angles.begin(), angles.end(), a) == angles.end()) angles.push_back(a);
+    }
+  }
+  bool any = false;
+  for (const ReportMethod& m : methods) any = any || m.dfa_weights.has_value();
+  if (!any) return "";
+  std::sort(angles.begin(), angles.end());
+  std::ostringstream h;
+  h << "<h2>DFA weights</h2>\n<p class=\"note\">How each method with DFA uses its direction "
+       "weights w_t over all its predicted frames: entropy H(w_t) / log A (1: uniform over the A "
+       "angles, 0: one-hot), the share of one-hot frames (max w &gt; 0.99), and per DFA angle the "
+       "share of frames whose largest weight is on it (docs/DIAGNOSTICS.md, idm orient).</p>\n"
+       "<div class=\"table-wrap\"><table class=\"sortable-table\" id=\"dfa-weights-table\">\n"
+       "<thead><tr><th rowspan=\"2\" data-col=\"0\">method</th><th rowspan=\"2\" "
+       "data-col=\"1\">frames</th><th rowspan=\"2\" data-col=\"2\">entropy mean</th><th "
+       "rowspan=\"2\" data-col=\"3\">entropy median</th><th rowspan=\"2\" "
+       "data-col=\"4\">one-hot share</th><th colspan=\""
+    << angles.size() << "\">share of frames per dominant angle</th></tr>\n<tr>";
+  int col = 5;
+  for (double a : angles) {
+    std::ostringstream deg;
+    deg << a;
+    h << "<th data-col=\"" << col++ << "\">" << HtmlEscape(deg.str()) << "&deg;</th>";
+  }
+  h << "</tr></thead>\n<tbody>\n";
+  for (const ReportMethod& m : methods) {
+    if (!m.dfa_weights) continue;
+    const ReportDfaWeights& w = *m.dfa_weights;
+    h << "<tr class=\"dfa-weights-row\"><td title=\"" << HtmlEscape(m.source) << "\">"
+      << HtmlEscape(m.name) << "</td><td class=\"num\" data-v=\"" << w.frames << "\">" << w.frames
+      << "</td>" << RateCell(w.entropy_mean) << RateCell(w.entropy_median)
+      << RateCell(w.one_hot_share);
+    for (double a : angles) {
+      double share = std::nan("");
+      for (size_t k = 0; k < w.angles_deg.size() && k < w.dominant_shares.size(); ++k) {
+        if (w.angles_deg[k] == a) share = w.dominant_shares[k];
+      }
+      h << RateCell(share);
+    }
+    h << "</tr>\n";
+  }
+  h << "</tbody></table></div>\n";
+  return h.str();
+}
+
 std::string IndexHtml(const ReportInput& in) {
   std::ostringstream h;
   h << PageHead(in.title + " - summary", in.episodes);
@@ -523,6 +582,7 @@ std::string IndexHtml(const ReportInput& in) {
     h << "</tr>\n";
   }
   h << "</tbody></table></div>\n";
+  h << DfaWeightsTableHtml(in.methods);
   if (!in.replays.empty()) h << ReplayTableHtml(in.replays);
   if (in.episodes) {
     h << "<p>Every evaluated episode has a page with the overlay video, trajectories, occupancy, "

@@ -1,8 +1,9 @@
 // The static HTML failure-case browser written by `idm report` (docs/REPORT.md): index.html (the
-// metrics table per method and the figures), cases.html (the worst windows with their images,
-// per-dimension errors, DFA weights vs mask-derived link orientation and a trajectory snippet,
-// filters and sortable columns), and the report's own small report.css / report.js. It opens
-// from file:// with no network: nothing is loaded from outside the folder.
+// metrics table per method, the DFA weights' statistics of the methods with DFA, and the figures),
+// cases.html (the worst windows with their images, per-dimension errors, DFA weights vs
+// mask-derived link orientation and a trajectory snippet, filters and sortable columns), and the
+// report's own small report.css / report.js. It opens from file:// with no network: nothing is
+// loaded from outside the folder.
 //
 // Safety. Every string written into HTML by this code goes through HtmlEscape. The cases are
 // embedded once, as JSON inside <script type="application/json">, escaped by ScriptSafeJson so
@@ -16,6 +17,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -41,11 +43,24 @@ struct ReportSubset {
 /// The metrics table's subsets in column order: (name, heading).
 const std::vector<std::pair<std::string, std::string>>& ReportSubsetColumns();
 
+/// How one method uses its DFA direction weights w_t over all its predicted frames
+/// (diagnostics/dfa_weight_stats.h): index.html's "DFA weights" table.
+struct ReportDfaWeights {
+  std::vector<double> angles_deg;  ///< θ_k (A)
+  int64_t frames = 0;
+  double entropy_mean = std::nan("");    ///< mean H(w_t) / log A (1 uniform, 0 one-hot)
+  double entropy_median = std::nan("");  ///< its median
+  double one_hot_share = std::nan("");   ///< share of frames with max w > 0.99
+  std::vector<double> dominant_shares;   ///< A: share of frames whose argmax w_t is θ_k
+};
+
 /// One evaluated method (one --eval folder).
 struct ReportMethod {
   std::string name;    ///< shown in tables and the method filter
   std::string source;  ///< the eval folder
   std::vector<ReportSubset> subsets;
+  /// Its DFA weights' statistics; none for predictions without DFA weights (no row).
+  std::optional<ReportDfaWeights> dfa_weights;
 };
 
 /// A figure of `idm figures` (FIGDIR/index.json), its PNG copied into the report folder.

@@ -22,3 +22,10 @@ idm_add_test(NAME kinematic_masks SRCS kinematic_masks_test.cpp DEPS idm::diagno
   TORCH_FREE)
 # ReadReplaySummary (idm report --replay) on summary.json files with fields of another type.
 idm_add_test(NAME replay_summary SRCS replay_summary_test.cpp DEPS idm::diagnostics TORCH_FREE)
+# The statistics of the DFA weights alone (dfa_weight_stats.h) on hand-made predictions, and
+# idm orient's chance agreement / kappa (link_orientation.h) on constructed frames.
+idm_add_test(NAME dfa_weight_stats SRCS dfa_weight_stats_test.cpp orient_chance_test.cpp
+  DEPS idm::diagnostics TORCH_FREE)
+# idm report's "DFA weights" table on index.html (MakeReport in-process on the small synth eval).
+idm_add_test(NAME report_dfa_weights SRCS report_dfa_weights_test.cpp
+  DEPS idm::diagnostics idm::synth TORCH_FREE)
