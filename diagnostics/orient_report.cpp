@@ -43,7 +43,7 @@ void PrintSummary(std::ostream& os, const std::string& out, const OrientReport& 
   os << std::defaultfloat << std::setprecision(6) << "\n  frames per argmax w_t:";
   const nlohmann::json& counts = w["w_dominant_counts"];
   for (size_t k = 0; k < counts.size() && k < report.angles_deg.size(); ++k)
-    os << " " << report.angles_deg[k] << " deg: " << counts[k].get<int64_t>();
+    os << (k ? ", " : " ") << report.angles_deg[k] << " deg " << counts[k].get<int64_t>();
   PrintRate(os, "\n  circular correlation (mask): ", all["mask"]["circular_correlation"]);
   PrintRate(os, ", (kinematics): ", all["kinematics"]["circular_correlation"]);
   PrintRate(os, "\n  mask vs kinematics dominant bin: ", all["mask_vs_kinematics_agreement"]);
