@@ -88,6 +88,19 @@ class StrictObject {
       *out = r;
     }
   }
+  void Get(const std::string& key, std::vector<double>* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_array()) ThrowInputError(source_, Field(key), "an array of numbers", TypeName(*v));
+      std::vector<double> r;
+      for (const json& e : *v) {
+        if (!e.is_number())
+          ThrowInputError(source_, Field(key), "an array of numbers",
+                          "an element that is " + TypeName(e));
+        r.push_back(e.get<double>());
+      }
+      *out = r;
+    }
+  }
   StrictObject Sub(const std::string& key, bool* present) {
     const json* v = Find(key);
     *present = v != nullptr;

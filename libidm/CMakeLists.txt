@@ -26,6 +26,8 @@ idm_add_library(NAME libidm
        train/checkpoint.cpp
        train/train_options.cpp
        train/trainer.cpp
+       train/action_loss.cpp
+       train/fk_loss.cpp
        pretrain/pretrain_net.cpp
        pretrain/pretrain.cpp
        train/feature_cache.cpp

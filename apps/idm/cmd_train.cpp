@@ -69,6 +69,26 @@ int RunTrain(int argc, char** argv) {
       app.add_option("--batch-size", o.batch_size, "clips per step")->capture_default_str();
   auto* lr = app.add_option("--lr", o.lr, "peak learning rate (AdamW)")->capture_default_str();
   auto* warmup = app.add_option("--warmup", o.warmup_steps, "warmup steps")->capture_default_str();
+  auto* loss_scale =
+      app.add_option("--loss-scale", o.loss_scale,
+                     "action loss on: normalized (z-scored errors) or tolerance (error / the "
+                     "metric's tolerance, 0.1 rad joints, 0.5 grippers)")
+          ->check(CLI::IsMember({"normalized", "tolerance"}))
+          ->capture_default_str();
+  auto* beta = app.add_option("--smooth-l1-beta", o.smooth_l1_beta,
+                              "Smooth-L1 beta, in the units of --loss-scale")
+                   ->capture_default_str();
+  auto* weights =
+      app.add_option("--loss-weights", o.loss_weights,
+                     "per-dimension weights of the action loss, action_dim numbers (default 1)")
+          ->delimiter(',');
+  auto* fk_weight = app.add_option("--fk-loss-weight", o.fk_loss_weight,
+                                   "weight of the forward-kinematics position loss (0 = off; "
+                                   "needs a dataset whose robot is known)")
+                        ->capture_default_str();
+  auto* fk_scale = app.add_option("--fk-loss-scale-m", o.fk_loss_scale_m,
+                                  "position error [m] that counts as 1 in the FK loss")
+                       ->capture_default_str();
   auto* seed = app.add_option("--seed", o.seed, "seed (weights, data order, augmentation)")
                    ->capture_default_str();
   auto* split =
@@ -105,6 +125,11 @@ int RunTrain(int argc, char** argv) {
       take(lr, &o.lr, flags.lr);
       take(warmup, &o.warmup_steps, flags.warmup_steps);
       take(seed, &o.seed, flags.seed);
+      take(loss_scale, &o.loss_scale, flags.loss_scale);
+      take(beta, &o.smooth_l1_beta, flags.smooth_l1_beta);
+      take(weights, &o.loss_weights, flags.loss_weights);
+      take(fk_weight, &o.fk_loss_weight, flags.fk_loss_weight);
+      take(fk_scale, &o.fk_loss_scale_m, flags.fk_loss_scale_m);
       take(split, &o.split, flags.split);
       take(masks, &o.masks, flags.masks);
       take(ckpt, &o.checkpoint_every, flags.checkpoint_every);

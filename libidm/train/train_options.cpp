@@ -38,6 +38,22 @@ void TrainOptions::Check() const {
   Require(warmup_steps >= 0, "warmup_steps", ">= 0", warmup_steps);
   Require(min_lr_ratio >= 0 && min_lr_ratio <= 1, "min_lr_ratio", "in [0,1]", min_lr_ratio);
   Require(smooth_l1_beta > 0, "smooth_l1_beta", "> 0", smooth_l1_beta);
+  if (loss_scale != "normalized" && loss_scale != "tolerance") {
+    ThrowInputError("train options", "loss_scale", "\"normalized\" or \"tolerance\"",
+                    "\"" + loss_scale + "\"");
+  }
+  double weight_sum = 0;
+  for (size_t i = 0; i < loss_weights.size(); ++i) {
+    Require(std::isfinite(loss_weights[i]) && loss_weights[i] >= 0,
+            "loss_weights[" + std::to_string(i) + "]", "a finite weight >= 0", loss_weights[i]);
+    weight_sum += loss_weights[i];
+  }
+  Require(loss_weights.empty() || weight_sum > 0, "loss_weights",
+          "empty (all 1) or weights with a sum > 0", weight_sum);
+  Require(fk_loss_weight >= 0 && std::isfinite(fk_loss_weight), "fk_loss_weight", ">= 0 (0 = off)",
+          fk_loss_weight);
+  Require(fk_loss_scale_m > 0 && std::isfinite(fk_loss_scale_m), "fk_loss_scale_m", "> 0 [m]",
+          fk_loss_scale_m);
   Require(grad_clip >= 0, "grad_clip", ">= 0 (0 = off)", grad_clip);
   Require(window_stride >= 1, "window_stride", ">= 1", window_stride);
   Require(checkpoint_every >= 1, "checkpoint_every", ">= 1", checkpoint_every);
@@ -67,6 +83,10 @@ json TrainOptionsToJson(const TrainOptions& o) {
           {"warmup_steps", o.warmup_steps},
           {"min_lr_ratio", o.min_lr_ratio},
           {"smooth_l1_beta", o.smooth_l1_beta},
+          {"loss_scale", o.loss_scale},
+          {"loss_weights", o.loss_weights},
+          {"fk_loss_weight", o.fk_loss_weight},
+          {"fk_loss_scale_m", o.fk_loss_scale_m},
           {"grad_clip", o.grad_clip},
           {"window_stride", o.window_stride},
           {"augment", o.augment},
@@ -101,6 +121,10 @@ TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
   s.Get("warmup_steps", &o.warmup_steps);
   s.Get("min_lr_ratio", &o.min_lr_ratio);
   s.Get("smooth_l1_beta", &o.smooth_l1_beta);
+  s.Get("loss_scale", &o.loss_scale);
+  s.Get("loss_weights", &o.loss_weights);
+  s.Get("fk_loss_weight", &o.fk_loss_weight);
+  s.Get("fk_loss_scale_m", &o.fk_loss_scale_m);
   s.Get("grad_clip", &o.grad_clip);
   s.Get("window_stride", &o.window_stride);
   s.Get("augment", &o.augment);

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -34,10 +35,26 @@ struct TrainOptions {
   double weight_decay = 0.01;  ///< AdamW decoupled decay (weights of rank >= 2 only)
   int warmup_steps = 100;      ///< linear warmup from 0, then cosine to min_lr_ratio * lr
   double min_lr_ratio = 0.05;
-  double smooth_l1_beta = 1.0;  ///< Smooth-L1 on normalised actions
-  double grad_clip = 1.0;       ///< global gradient-norm clip (0 = off)
-  int window_stride = 1;        ///< frames between consecutive training window ends
-  bool augment = true;          ///< the data pipeline's view + colour augmentations
+  /// Smooth-L1's beta: the error (in the units loss_scale sets) below which the loss is quadratic.
+  double smooth_l1_beta = 1.0;
+  /// What the action loss measures each dimension's error in, before Smooth-L1:
+  /// "normalized" (the default, as before): the z-scored action (error / train std);
+  /// "tolerance": the error in control units divided by that dimension's metric tolerance
+  /// (MetricsOptions' joint_tol_rad for joints, gripper_tol for grippers), so with beta 1 the
+  /// loss is quadratic exactly inside the band that acc counts as right. Validation uses the same.
+  std::string loss_scale = "normalized";
+  /// Per-dimension weights of the action loss (action_dim numbers >= 0, sum > 0; empty = all 1):
+  /// the per-position loss is sum_d w_d l_d / sum_d w_d. The length is checked against the model's
+  /// action_dim by Train.
+  std::vector<double> loss_weights;
+  /// Weight of the auxiliary forward-kinematics loss (libidm/train/fk_loss.h; 0 = off): the mean
+  /// over the arms' link origins and end-effectors of Smooth-L1(|p_pred - p_gt| / fk_loss_scale_m)
+  /// (beta 1), positions from the dataset's robot. Needs a dataset whose robot is known.
+  double fk_loss_weight = 0;
+  double fk_loss_scale_m = 0.01;  ///< [m] the position error that counts as 1 in the FK loss
+  double grad_clip = 1.0;         ///< global gradient-norm clip (0 = off)
+  int window_stride = 1;          ///< frames between consecutive training window ends
+  bool augment = true;            ///< the data pipeline's view + colour augmentations
   uint64_t seed = 0;
   int checkpoint_every = 200;  ///< steps between checkpoints (and at the end)
   int log_every = 10;          ///< steps between log lines

@@ -30,6 +30,7 @@
 #include "libidm/run.h"
 #include "libidm/run_robot.h"
 #include "libidm/torch_runtime.h"
+#include "libidm/train/action_loss.h"
 #include "libidm/train/checkpoint.h"
 #include "libidm/train/feature_store.h"
 #include "libidm/train/optimizer.h"
@@ -50,13 +51,13 @@ json ComparableOptions(const TrainOptions& o) {
   return j;
 }
 
-json LogToJson(const TrainLogEntry& e) {
-  return {{"step", e.step},
-          {"loss", e.loss},
-          {"action_loss", e.action_loss},
-          {"lr", e.lr},
-          {"targets_per_s", e.targets_per_s},
-          {"seconds", e.seconds}};
+json LogToJson(const TrainLogEntry& e, bool fk) {
+  json j = {{"step", e.step}, {"loss", e.loss}, {"action_loss", e.action_loss}};
+  if (fk) j["fk_loss"] = e.fk_loss;  // absent without the FK loss: log.jsonl as before
+  j["lr"] = e.lr;
+  j["targets_per_s"] = e.targets_per_s;
+  j["seconds"] = e.seconds;
+  return j;
 }
 
 uint64_t Mix(uint64_t x) {
@@ -165,6 +166,15 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                   const std::string& run_dir, bool resume, const TrainCallbacks& cb) {
   options.Check();
   model_config.Check();
+  if (!options.loss_weights.empty() &&
+      static_cast<int>(options.loss_weights.size()) != model_config.action_dim) {
+    ThrowInputError("train options", "loss_weights",
+                    std::to_string(model_config.action_dim) + " weights (the model's action_dim)",
+                    std::to_string(options.loss_weights.size()) + " weights");
+  }
+  // The robot of the FK loss, before anything is decoded or written.
+  std::optional<TorchForwardKinematics> fk;
+  if (options.fk_loss_weight > 0) fk = DatasetForwardKinematics(options.data, "fk_loss_weight");
   const fs::path root(run_dir);
   const std::string model_path = (root / "model.json").string();
   const std::string train_path = (root / "train.json").string();
@@ -318,6 +328,17 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     ThrowInputError(norm_path, "mean", std::to_string(model_config.action_dim) + " dimensions",
                     std::to_string(normalizer.dim()));
   }
+  // The loss of the steps and of the validation (libidm/train/action_loss.h).
+  const ActionLoss loss_of(options, normalizer, device, fk);
+  spdlog::info("train: loss Smooth-L1 (beta {}) on {} errors{}{}; val_loss is the same action loss",
+               options.smooth_l1_beta,
+               options.loss_scale == "tolerance" ? "tolerance-scaled (error / metric tolerance)"
+                                                 : "normalised (z-scored)",
+               options.loss_weights.empty() ? "" : ", weighted per dimension",
+               fk ? ", + " + std::to_string(options.fk_loss_weight) + " x FK position loss over " +
+                        std::to_string(fk->num_points()) + " points (scale " +
+                        std::to_string(options.fk_loss_scale_m) + " m)"
+                  : std::string());
   if (!has_run) {
     fs::create_directories(root);
     WriteJsonFile(norm_path, normalizer.ToJson());
@@ -381,8 +402,6 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     }
   }
 
-  const torch::Tensor mean = torch::tensor(normalizer.mean).view({1, 1, -1}).to(device);
-  const torch::Tensor stdev = torch::tensor(normalizer.std).view({1, 1, -1}).to(device);
   const int64_t K = model_config.window;
 
   // The inputs of step s: a pure function of (seed, s).
@@ -411,11 +430,13 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     f.mask = f.mask.to(device);
     return module.Head(ToWindow(f, in.actions.size(0), K));
   };
-  // Validation: mean Smooth-L1 action loss over the valid positions of every validation window.
+  // Validation: the action loss (and the FK term, when on) over the valid positions of every
+  // validation window.
+  double val_fk = 0;
   const auto validate = [&]() -> double {
     torch::NoGradGuard no_grad;
     module.eval();
-    double sum = 0, n = 0;
+    double sum = 0, n = 0, fk_sum = 0;
     for (size_t b0 = 0; b0 < val_windows.size(); b0 += static_cast<size_t>(options.batch_size)) {
       std::vector<size_t> idx;
       for (size_t i = b0; i < std::min(val_windows.size(), b0 + options.batch_size); ++i) {
@@ -425,15 +446,16 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                                 ? CachedInputs(val_data, val_windows, *cache, val_to_cache, idx, K)
                                 : EndToEndInputs(val_data, idx, 0);
       const ModelOutput out = run_model(in);
-      const torch::Tensor target = (in.actions.to(device) - mean) / stdev;
       const torch::Tensor valid = in.valid.to(device).to(torch::kFloat32);
-      const torch::Tensor per =
-          torch::smooth_l1_loss(out.actions, target, at::Reduction::None, options.smooth_l1_beta)
-              .mean(-1);
-      sum += (per * valid).sum().item<double>();
-      n += valid.sum().item<double>();
+      const ActionLossTerms t = loss_of(out.actions, in.actions.to(device), valid);
+      const double nv = valid.sum().item<double>();
+      // The terms are means over the batch's valid positions: weighted back into sums.
+      sum += t.action.item<double>() * nv;
+      if (t.fk.defined()) fk_sum += t.fk.item<double>() * nv;
+      n += nv;
     }
     module.train();
+    val_fk = fk_sum / std::max(n, 1.0);
     return sum / std::max(n, 1.0);
   };
 
@@ -445,7 +467,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
   check_log();
   const auto t0 = std::chrono::steady_clock::now();
   auto t_last = t0;
-  double loss_sum = 0, action_sum = 0;
+  double loss_sum = 0, action_sum = 0, fk_sum = 0;
   int64_t targets = 0;
   int logged_steps = 0;
   std::future<StepInputs> next = inputs_of(start);
@@ -464,15 +486,13 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       in.features.global = in.features.global +
                            options.feature_jitter * torch::randn(in.features.global.sizes(), gen);
     }
-    const torch::Tensor target = (in.actions.to(device) - mean) / stdev;
     const torch::Tensor valid = in.valid.to(device).to(torch::kFloat32);
 
     ModelOutput out = run_model(in);
-    const torch::Tensor per_elem = torch::smooth_l1_loss(out.actions, target, at::Reduction::None,
-                                                         options.smooth_l1_beta);  // [B,K,D]
-    const torch::Tensor n_valid = valid.sum().clamp_min(1.0);
-    const torch::Tensor action_loss = (per_elem.mean(-1) * valid).sum() / n_valid;
+    const ActionLossTerms terms = loss_of(out.actions, in.actions.to(device), valid);
+    const torch::Tensor& action_loss = terms.action;
     torch::Tensor loss = action_loss;
+    if (terms.fk.defined()) loss = loss + terms.fk;
     for (const auto& [name, term] : out.aux_losses) loss = loss + term;
     optimizer.zero_grad();
     loss.backward();
@@ -489,6 +509,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     }
     loss_sum += loss_v;
     action_sum += action_loss.item<double>();
+    if (terms.fk.defined()) fk_sum += terms.fk.item<double>();
     targets += static_cast<int64_t>(valid.sum().item<double>());
     ++logged_steps;
     const int done = s + 1;
@@ -499,15 +520,16 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       e.step = done;
       e.loss = loss_sum / logged_steps;
       e.action_loss = action_sum / logged_steps;
+      e.fk_loss = fk_sum / logged_steps;
       e.lr = lr;
       e.targets_per_s =
           targets / std::max(1e-9, std::chrono::duration<double>(now - t_last).count());
       e.seconds = std::chrono::duration<double>(now - t0).count();
-      log << LogToJson(e).dump() << "\n" << std::flush;
+      log << LogToJson(e, loss_of.has_fk()).dump() << "\n" << std::flush;
       check_log();
       result.log.push_back(e);
       result.final_loss = e.loss;
-      loss_sum = action_sum = 0;
+      loss_sum = action_sum = fk_sum = 0;
       targets = 0;
       logged_steps = 0;
       t_last = now;
@@ -518,7 +540,12 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       const double v = validate();
       note_val(v, done);
       const double epoch = std::round(1000.0 * done / steps_per_epoch) / 1000.0;
-      log << json({{"step", done}, {"epoch", epoch}, {"val_loss", v}}).dump() << "\n" << std::flush;
+      json line = {{"step", done}, {"epoch", epoch}, {"val_loss", v}};
+      // val_loss is the training's action loss (loss_scale, loss_weights): said when not the
+      // default; the FK term separately.
+      if (options.loss_scale != "normalized") line["val_loss_scale"] = options.loss_scale;
+      if (loss_of.has_fk()) line["val_fk_loss"] = val_fk;
+      log << line.dump() << "\n" << std::flush;
       check_log();
     }
     if (done % options.checkpoint_every == 0 || done == opt.steps) {

@@ -13,7 +13,10 @@
 //                           a kill never leaves a partial checkpoint that is taken for a whole one
 //   RUN/log.jsonl           one JSON object per logged step: step, loss, lr, targets_per_s, ...;
 //                           and one per validation: step, epoch, val_loss (every epoch and at the
-//                           end, on the episodes carved from the split by options.val_fraction)
+//                           end, on the episodes carved from the split by options.val_fraction;
+//                           val_loss is the training's action loss, loss_scale and loss_weights
+//                           included, "val_loss_scale" says which when not "normalized"; with
+//                           the FK loss, "fk_loss" in the step lines and "val_fk_loss")
 //   RUN/COMPLETE            written last, when the final checkpoint is in place
 //
 // Determinism and resume: the batch of optimiser step s is a pure function of (seed, s): epoch
@@ -48,7 +51,8 @@ inline constexpr int kCheckpointFormatVersion = 1;
 struct TrainLogEntry {
   int step = 0;              ///< optimiser steps done
   double loss = 0;           ///< total loss of the step (Smooth-L1 + auxiliary terms)
-  double action_loss = 0;    ///< Smooth-L1 part
+  double action_loss = 0;    ///< Smooth-L1 part (libidm/train/action_loss.h)
+  double fk_loss = 0;        ///< forward-kinematics part, weight included (0 when off)
   double lr = 0;             ///< learning rate used by the step
   double targets_per_s = 0;  ///< supervised (valid) frame targets per second, since the last entry
   double seconds = 0;        ///< wall time since the start of this process
@@ -60,7 +64,7 @@ struct TrainResult {
   double final_loss = 0;  ///< mean loss of the last log_every steps
   int train_episodes = 0, val_episodes = 0;
   size_t train_windows = 0, val_windows = 0;
-  /// Validation action loss (Smooth-L1 on normalised actions over valid positions), NaN without a
+  /// Validation action loss (the training's action loss over valid positions), NaN without a
   /// validation split: the last one computed and the best, with its step (whole run, also across
   /// a resume).
   double last_val_loss = 0, best_val_loss = 0;

@@ -79,3 +79,11 @@ target_compile_definitions(test_plugin_clash PRIVATE
   IDM_TEST_PLUGIN="$<TARGET_FILE:idm_test_plugin>"
   IDM_TEST_HOSTILE_PLUGIN="$<TARGET_FILE:idm_test_hostile_plugin>")
 add_dependencies(test_plugin_clash idm_test_plugin idm_test_hostile_plugin)
+
+# The training loss options (issue 27): torch forward kinematics against geometry's FK and finite
+# differences, the tolerance scale and weights of the action loss, a tiny run with the FK loss.
+idm_add_test(NAME fk_loss
+  SRCS fk_loss_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_fk_loss PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_fk_loss REUSE_FROM test_libidm)
