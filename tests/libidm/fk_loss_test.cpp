@@ -278,7 +278,7 @@ TEST(TrainWithFkLoss, RunsLogsTheTermAndItDecreases) {
 
   TrainOptions o;
   o.data = so.out;
-  o.steps = 40;
+  o.steps = 80;
   o.batch_size = 4;
   o.lr = 3e-3;
   o.warmup_steps = 4;
@@ -289,12 +289,12 @@ TEST(TrainWithFkLoss, RunsLogsTheTermAndItDecreases) {
   o.device = "cpu";
   o.augment = false;
   o.val_fraction = 0.34;  // one episode held out
-  o.fk_loss_weight = 0.1;
+  o.fk_loss_weight = 1;
   o.loss_scale = "tolerance";
   const std::string run = dir.path() + "/run";
   const TrainResult r = Train(testing_util::TinyConfig("stableidm"), o, run, false);
-  EXPECT_EQ(r.steps_done, 40);
-  ASSERT_GE(r.log.size(), 8u);
+  EXPECT_EQ(r.steps_done, 80);
+  ASSERT_GE(r.log.size(), 16u);
   for (const TrainLogEntry& e : r.log) {
     EXPECT_NEAR(e.loss, e.action_loss + e.fk_loss, 1e-4 * (1 + e.loss));  // no aux term here
   }
@@ -314,10 +314,10 @@ TEST(TrainWithFkLoss, RunsLogsTheTermAndItDecreases) {
       EXPECT_GT(j["fk_loss"].get<double>(), 0);
     }
   }
-  EXPECT_EQ(steps, 8);
+  EXPECT_EQ(steps, 16);
   EXPECT_GE(vals, 1);
   const nlohmann::json recorded = ReadJsonFile(run + "/train.json");
-  EXPECT_EQ(recorded["options"]["fk_loss_weight"], 0.1);
+  EXPECT_EQ(recorded["options"]["fk_loss_weight"], 1.0);
   EXPECT_EQ(recorded["options"]["loss_scale"], "tolerance");
 }
 
