@@ -25,6 +25,7 @@ idm_add_library(NAME diagnostics
     geomerr.cpp
     orient_report.cpp
     kinematic_masks.cpp
+    joint_sensitivity.cpp
     robot_over_frame.cpp
   PUBLIC_DEPS idm::formats idm::viz idm::geometry ${OpenCV_LIBS}
   PRIVATE_DEPS spdlog::spdlog)

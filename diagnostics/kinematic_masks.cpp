@@ -145,17 +145,6 @@ GivenCamera LoadGivenCamera(const KinematicMaskOptions& o, const RobotModel& mod
   return g;
 }
 
-// The intrinsics at the mask size.
-PinholeIntrinsics Sized(PinholeIntrinsics k, int width, int height) {
-  if (k.width <= 0 || k.height <= 0) {
-    // Unknown image size: AgiBot's head camera is 640x480 (episode.h ReadEpisode).
-    k.width = 640;
-    k.height = 480;
-  }
-  if (k.width != width || k.height != height) k = k.Scaled(width, height);
-  return k;
-}
-
 nlohmann::json RobotSettings(const RobotModel& model) {
   return {{"name", model.name()},
           {"source", model.source()},
@@ -183,6 +172,16 @@ std::string Fixed(double v, int digits = 6) {
 }
 
 }  // namespace
+
+PinholeIntrinsics SizedIntrinsics(PinholeIntrinsics k, int width, int height) {
+  if (k.width <= 0 || k.height <= 0) {
+    // Unknown image size: AgiBot's head camera is 640x480 (episode.h ReadEpisode).
+    k.width = 640;
+    k.height = 480;
+  }
+  if (k.width != width || k.height != height) k = k.Scaled(width, height);
+  return k;
+}
 
 void BodyJointMapping::Check(const RobotModel& model) const {
   QIndices(model, head, "head joints");
@@ -530,7 +529,7 @@ KinematicMaskResult RenderKinematicMasks(const KinematicMaskOptions& o) {
         } else {
           camera = calibration->CameraAt(t);
         }
-        camera.intrinsics = Sized(camera.intrinsics, width, height);
+        camera.intrinsics = SizedIntrinsics(camera.intrinsics, width, height);
         cv::Mat mask;
         if (base_link >= 0 && camera.mount_link.empty()) {
           // camera_from_root = camera_from_base * (root_from_base)^-1, base posed at q.

@@ -88,6 +88,10 @@ class MaskPoser {
 /// width x height. Throws InputError when the robot has neither link.
 Camera MaskHeadCamera(const RobotModel& model, int width, int height);
 
+/// The intrinsics at a mask size: scaled per axis (PinholeIntrinsics::Scaled); a calibration
+/// without an image size is taken as AgiBot's 640x480 head camera first.
+PinholeIntrinsics SizedIntrinsics(PinholeIntrinsics intrinsics, int width, int height);
+
 /// Links whose visual is a mesh the model holds without geometry (loaded with
 /// allow_missing_meshes, e.g. the G1's chassis base_link here): they appear in no mask.
 std::vector<std::string> LinksWithoutGeometry(const RobotModel& model);

@@ -5,7 +5,7 @@ idm_add_library(NAME cli
     cmd_perturb.cpp
     cmd_render.cpp
     cmd_occupancy.cpp cmd_smooth.cpp
-    cmd_masks.cpp
+    cmd_masks.cpp cmd_sensitivity.cpp
     cmd_orient.cpp cmd_geomerr.cpp
     cmd_train.cpp cmd_pretrain.cpp cmd_eval.cpp cmd_annotate.cpp
     cmd_figures.cpp cmd_curves.cpp

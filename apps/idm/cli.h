@@ -71,6 +71,7 @@ int RunDatasetShow(int argc, char** argv);
 int RunRender(int argc, char** argv);
 int RunOccupancy(int argc, char** argv);
 int RunMasks(int argc, char** argv);
+int RunSensitivity(int argc, char** argv);
 int RunSmooth(int argc, char** argv);
 int RunCurves(int argc, char** argv);
 int RunOrient(int argc, char** argv);

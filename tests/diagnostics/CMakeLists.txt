@@ -22,3 +22,7 @@ idm_add_test(NAME kinematic_masks SRCS kinematic_masks_test.cpp DEPS idm::diagno
   TORCH_FREE)
 # ReadReplaySummary (idm report --replay) on summary.json files with fields of another type.
 idm_add_test(NAME replay_summary SRCS replay_summary_test.cpp DEPS idm::diagnostics TORCH_FREE)
+# idm sensitivity (AnalyzeSensitivity) in-process on a tiny synth dataset: changed mask pixels per
+# joint step and size, zero step, pixel-size scaling, bad input, determinism.
+idm_add_test(NAME joint_sensitivity SRCS joint_sensitivity_test.cpp DEPS idm::diagnostics
+  idm::synth TORCH_FREE)
