@@ -26,6 +26,7 @@ idm_add_library(NAME diagnostics
     orient_report.cpp
     dfa_weight_stats.cpp
     kinematic_masks.cpp
+    joint_sensitivity.cpp
     robot_over_frame.cpp
   PUBLIC_DEPS idm::formats idm::viz idm::geometry ${OpenCV_LIBS}
   PRIVATE_DEPS spdlog::spdlog)

@@ -29,3 +29,7 @@ idm_add_test(NAME dfa_weight_stats SRCS dfa_weight_stats_test.cpp orient_chance_
 # idm report's "DFA weights" table on index.html (MakeReport in-process on the small synth eval).
 idm_add_test(NAME report_dfa_weights SRCS report_dfa_weights_test.cpp
   DEPS idm::diagnostics idm::synth TORCH_FREE)
+# idm sensitivity (AnalyzeSensitivity) in-process on a tiny synth dataset: changed mask pixels per
+# joint step and size, zero step, pixel-size scaling, bad input, determinism.
+idm_add_test(NAME joint_sensitivity SRCS joint_sensitivity_test.cpp DEPS idm::diagnostics
+  idm::synth TORCH_FREE)
