@@ -13,7 +13,9 @@
 # variant is trained once per seed into DIR/runs/NAME/seedS and evaluated on the held-out
 # episodes with the clean masks and with masks_corrupted (when the dataset has them); the
 # constant predictor (mean of the base run's training episodes) is the floor row. Writes
-# DIR/levers.md (mean ± sample std over seeds) and DIR/levers.tsv (one row per run). Every step
+# DIR/levers.md (mean ± sample std over seeds) and DIR/levers.tsv (one row per run), with the
+# DFA weights' use from `idm orient` (normalised entropy of w_t, of the dominant angle across
+# frames, and Cohen's kappa of the dominant angle against the mask's; n/a without DFA). Every step
 # resumes: a finished run or eval is not redone, a killed one is resumed or redone.
 set -euo pipefail
 
@@ -68,7 +70,7 @@ eval_once "$out/constant" --reference constant --data "$data" --holdout "$base_r
 
 IFS=',' read -r -a seed_list <<< "$seeds"
 rows="$out/levers.tsv"
-printf 'variant\tseed\tlight_acc\tlight_acc_per_dim\tlight_l1\thv_acc\thv_acc_per_dim\thv_l1\theavy_l1\tcorrupted_heavy_l1\tsevere_l1\ttrain_min\n' > "$rows.tmp"
+printf 'variant\tseed\tlight_acc\tlight_acc_per_dim\tlight_l1\thv_acc\thv_acc_per_dim\thv_l1\theavy_l1\tcorrupted_heavy_l1\tsevere_l1\ttrain_min\tw_entropy\tdominant_entropy\tkappa_mask\n' > "$rows.tmp"
 names=()
 while IFS=$'\t' read -r name model_filter train_filter eval_masks || [[ -n "$name" ]]; do
   [[ -z "$name" || "$name" == \#* ]] && continue
@@ -98,18 +100,25 @@ while IFS=$'\t' read -r name model_filter train_filter eval_masks || [[ -n "$nam
     [[ $has_corrupted == 1 ]] &&
       eval_once "$run.eval_corrupted" --run "$run" --data "$data" --holdout "$base_run" \
         --masks masks_corrupted
+    # Are the DFA weights used? idm orient on the clean-mask eval (models without DFA: n/a).
+    if [[ ! -f "$run.orient/summary.json" ]]; then
+      "$idm" orient --data "$data" --pred "$run.eval/predictions.h5" --out "$run.orient" \
+        --mask-segments arms > "$run.orient.log" 2>&1 || rm -rf "$run.orient"
+    fi
+    o="$run.orient/summary.json"
     m="$run.eval/metrics.json"
     mc="$run.eval_corrupted/metrics.json"
     get() { jq -r "$2 // \"nan\"" "$1" 2>/dev/null || echo nan; }
     minutes=$(awk -v s="$(cat "$run.seconds" 2>/dev/null || echo nan)" 'BEGIN{printf "%.2f", s/60}')
-    printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$seed" \
+    printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$seed" \
       "$(get "$m" .subsets.light.acc)" "$(get "$m" .subsets.light.acc_per_dim)" \
       "$(get "$m" .subsets.light.l1)" "$(get "$m" .subsets.heavy_visible.acc)" \
       "$(get "$m" .subsets.heavy_visible.acc_per_dim)" "$(get "$m" .subsets.heavy_visible.l1)" \
       "$(get "$m" .subsets.heavy.l1)" \
       "$( [[ -f "$mc" ]] && get "$mc" .subsets.heavy.l1 || echo nan)" \
       "$( [[ -f "$mc" ]] && get "$mc" .subsets.severe_mask_failure.l1 || echo nan)" \
-      "$minutes" >> "$rows.tmp"
+      "$minutes" "$(get "$o" .all.dfa_weights.w_entropy_mean)" \
+      "$(get "$o" .all.dfa_weights.dominant_entropy)" "$(get "$o" .all.mask.kappa)" >> "$rows.tmp"
   done
 done < "$variants"
 mv "$rows.tmp" "$rows"
@@ -122,9 +131,9 @@ cc="$out/constant_corrupted/metrics.json"
   echo "seeds ${seeds}; written by \`bench/levers.sh --base-run $base_run --out $out --variants $variants --seeds $seeds${epochs:+ --epochs $epochs}\`."
   echo "× constant: distance over the constant predictor's in the same subset. Corrupted: evaluated with \`masks_corrupted\`."
   echo
-  echo "| Variant | light acc ↑ | light acc-per-dim ↑ | light distance ↓ | heavy-visible acc ↑ | heavy-visible acc-per-dim ↑ | heavy-visible distance ↓ | heavy distance, clean masks ↓ | heavy distance, corrupted masks ↓ | severe frames, corrupted ↓ | train min |"
-  echo "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
-  printf '| *Constant (mean training pose)* | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %s | %s | |\n' \
+  echo "| Variant | light acc ↑ | light acc-per-dim ↑ | light distance ↓ | heavy-visible acc ↑ | heavy-visible acc-per-dim ↑ | heavy-visible distance ↓ | heavy distance, clean masks ↓ | heavy distance, corrupted masks ↓ | severe frames, corrupted ↓ | train min | DFA weight entropy | dominant-angle entropy | κ vs mask orientation |"
+  echo "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+  printf '| *Constant (mean training pose)* | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %s | %s | | | | |\n' \
     "$(jq .subsets.light.acc "$c")" "$(jq .subsets.light.acc_per_dim "$c")" "$(jq .subsets.light.l1 "$c")" \
     "$(jq .subsets.heavy_visible.acc "$c")" "$(jq .subsets.heavy_visible.acc_per_dim "$c")" \
     "$(jq .subsets.heavy_visible.l1 "$c")" "$(jq .subsets.heavy.l1 "$c")" \
@@ -133,6 +142,7 @@ cc="$out/constant_corrupted/metrics.json"
   for name in "${names[@]}"; do
     awk -F'\t' -v n="$name" -v cl="$(jq .subsets.light.l1 "$c")" -v ch="$(jq .subsets.heavy_visible.l1 "$c")" '
       function cell(i, ratio,   m, s, k, d) {
+        for (k = 1; k <= cnt; ++k) if (v[k, i] == "nan" || v[k, i] == "null" || v[k, i] == "") return "n/a"
         m = 0; for (k = 1; k <= cnt; ++k) m += v[k, i]; m /= cnt
         s = 0; for (k = 1; k <= cnt; ++k) { d = v[k, i] - m; s += d * d }
         out = sprintf("%.3f", m)
@@ -140,11 +150,12 @@ cc="$out/constant_corrupted/metrics.json"
         if (ratio > 0) out = out sprintf(" (%.2f×)", m / ratio)
         return out
       }
-      NR > 1 && $1 == n { ++cnt; for (i = 3; i <= 12; ++i) v[cnt, i] = $i }
+      NR > 1 && $1 == n { ++cnt; for (i = 3; i <= 15; ++i) v[cnt, i] = $i }
       END {
         if (cnt == 0) exit
-        printf "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n", n, cell(3, 0), cell(4, 0),
-          cell(5, cl), cell(6, 0), cell(7, 0), cell(8, ch), cell(9, 0), cell(10, 0), cell(11, 0), cell(12, 0)
+        printf "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n", n, cell(3, 0), cell(4, 0),
+          cell(5, cl), cell(6, 0), cell(7, 0), cell(8, ch), cell(9, 0), cell(10, 0), cell(11, 0), cell(12, 0),
+          cell(13, 0), cell(14, 0), cell(15, 0)
       }' "$rows"
   done
 } > "$out/levers.md.tmp"
