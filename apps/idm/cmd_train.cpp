@@ -37,7 +37,7 @@ ModelConfig ResolveModelConfig(const std::string& model, const std::string& pres
 int RunTrain(int argc, char** argv) {
   CLI::App app("Train an IDM (StableIDM, an ablation or a baseline) on a dataset", argv[0]);
   std::string model = "stableidm", preset = "cpu", run, options_file, encoder;
-  bool resume = false, no_augment = false, no_cache = false;
+  bool resume = false, no_augment = false, no_cache = false, no_mask_augment = false;
   std::vector<std::string> plugins;
   AddPluginFlag(app, &plugins);
   TrainOptions o;
@@ -65,6 +65,12 @@ int RunTrain(int argc, char** argv) {
                                    "feature cache folder (default <data>/.idm_cache/features)");
   auto* jitter = app.add_option("--feature-jitter", o.feature_jitter,
                                 "std of the noise added to cached features (0 = off)");
+  auto* views = app.add_option("--cache-views", o.cache_views,
+                               "cached views of every training frame: 1 = clean only; V > 1 adds "
+                               "V - 1 augmented views (image and mask; docs/MODELS.md)")
+                    ->capture_default_str();
+  app.add_flag("--no-mask-augment", no_mask_augment,
+               "augmented cache views keep the clean mask (only the image is augmented)");
   auto* batch =
       app.add_option("--batch-size", o.batch_size, "clips per step")->capture_default_str();
   auto* lr = app.add_option("--lr", o.lr, "peak learning rate (AdamW)")->capture_default_str();
@@ -101,6 +107,7 @@ int RunTrain(int argc, char** argv) {
       take(val_fraction, &o.val_fraction, flags.val_fraction);
       take(cache_dir, &o.feature_cache, flags.feature_cache);
       take(jitter, &o.feature_jitter, flags.feature_jitter);
+      take(views, &o.cache_views, flags.cache_views);
       take(batch, &o.batch_size, flags.batch_size);
       take(lr, &o.lr, flags.lr);
       take(warmup, &o.warmup_steps, flags.warmup_steps);
@@ -123,6 +130,7 @@ int RunTrain(int argc, char** argv) {
     }
     if (no_augment) o.augment = false;
     if (no_cache) o.use_feature_cache = false;
+    if (no_mask_augment) o.mask_augment = false;
     if (o.epochs <= 0) o.warmup_steps = std::min(o.warmup_steps, o.steps / 2);
     ModelConfig config = ResolveModelConfig(model, preset);
     if (!encoder.empty()) UseFrozenEncoder(&config, encoder);

@@ -4,6 +4,7 @@ idm_add_library(NAME synth
   SRCS
     trajectory.cpp
     mask_corruption.cpp
+    mask_augment.cpp
     synth_scene.cpp
     synth_tasks.cpp
     synth.cpp

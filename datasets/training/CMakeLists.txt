@@ -3,5 +3,6 @@
 idm_add_library(NAME training
   SRCS
     window_dataset.cpp
+    view_augment.cpp
   PUBLIC_DEPS idm::formats
   PRIVATE_DEPS spdlog::spdlog ${OpenCV_LIBS} Threads::Threads)

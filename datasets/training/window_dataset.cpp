@@ -14,6 +14,7 @@
 
 #include "common/error.h"
 #include "common/parallel_for.h"
+#include "datasets/training/view_augment.h"
 
 namespace idm {
 namespace {
@@ -245,21 +246,11 @@ WindowBatch WindowDataset::MakeBatch(const std::vector<size_t>& indices, int epo
     b.episode_index.push_back(w.episode);
     b.end_frame.push_back(w.end);
 
-    cv::Mat affine;
-    double bright = 1, contrast = 1, saturation = 1;
+    ViewAugmentation view;
     if (aug.enabled) {
-      Rng rng(
+      view = DrawViewAugmentation(
+          aug, W, H,
           Mix(options_.seed ^ Mix(static_cast<uint64_t>(epoch) * 0x100000001b3ull + indices[i])));
-      const double angle = rng.Uniform(-aug.max_rotation_deg, aug.max_rotation_deg);
-      const double scale = rng.Uniform(1 - aug.max_scale, 1 + aug.max_scale);
-      const double dx = rng.Uniform(-aug.max_shift, aug.max_shift) * W;
-      const double dy = rng.Uniform(-aug.max_shift, aug.max_shift) * H;
-      affine = cv::getRotationMatrix2D(cv::Point2f(0.5f * (W - 1), 0.5f * (H - 1)), angle, scale);
-      affine.at<double>(0, 2) += dx;
-      affine.at<double>(1, 2) += dy;
-      bright = rng.Uniform(1 - aug.brightness, 1 + aug.brightness);
-      contrast = rng.Uniform(1 - aug.contrast, 1 + aug.contrast);
-      saturation = rng.Uniform(1 - aug.saturation, 1 + aug.saturation);
     }
     for (int k = 0; k < K; ++k) {
       const int t_raw = w.end - (K - 1) + k;
@@ -278,22 +269,7 @@ WindowBatch WindowDataset::MakeBatch(const std::vector<size_t>& indices, int epo
         std::copy_n(mask_in, px, mask_out);
         continue;
       }
-      const cv::Mat src(H, W, CV_8UC3, const_cast<uint8_t*>(rgb_in));
-      const cv::Mat msrc(H, W, CV_8UC1, const_cast<uint8_t*>(mask_in));
-      cv::Mat dst(H, W, CV_8UC3, rgb_out), mdst(H, W, CV_8UC1, mask_out);
-      cv::warpAffine(src, dst, affine, dst.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-      cv::warpAffine(msrc, mdst, affine, mdst.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-      // Colour jitter: brightness, then contrast about the mean, then saturation about grey.
-      cv::Mat f;
-      dst.convertTo(f, CV_32FC3, bright);
-      const cv::Scalar mean = cv::mean(f);
-      const float m = static_cast<float>((mean[0] + mean[1] + mean[2]) / 3.0);
-      f = (f - cv::Scalar(m, m, m)) * contrast + cv::Scalar(m, m, m);
-      cv::Mat grey, grey3;
-      cv::cvtColor(f, grey, cv::COLOR_RGB2GRAY);
-      cv::cvtColor(grey, grey3, cv::COLOR_GRAY2RGB);
-      f = grey3 + (f - grey3) * saturation;
-      f.convertTo(dst, CV_8UC3);  // saturating cast
+      ApplyViewAugmentation(view, W, H, rgb_in, mask_in, rgb_out, mask_out);
     }
   }
   return b;

@@ -19,11 +19,14 @@
 #include <spdlog/spdlog.h>
 #include <torch/script.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 
 #include "common/error.h"
 #include "common/file_hash.h"
 #include "common/io.h"
 #include "common/io_error.h"
+#include "datasets/synth/mask_augment.h"
+#include "datasets/training/view_augment.h"
 #include "libidm/models/baselines.h"
 #include "libidm/models/encoders.h"
 #include "libidm/torch_runtime.h"
@@ -43,17 +46,50 @@ std::string Absolute(const std::string& p) {
   return ec ? fs::absolute(p).lexically_normal().string() : c.string();
 }
 
+// What a view >= 1 adds to the key (every setting its frames depend on); nothing for view 0, so
+// the clean cache keeps the key it had before views existed.
+void AddViewInputs(const FeatureCacheSpec& s, json* inputs) {
+  if (s.view == 0) return;
+  const AugmentOptions a;
+  (*inputs)["view"] = s.view;
+  (*inputs)["view_augment"] = {{"version", 1},
+                               {"seed", s.view_seed},
+                               {"mask_augment", s.mask_augment},
+                               {"max_shift", a.max_shift},
+                               {"max_scale", a.max_scale},
+                               {"max_rotation_deg", a.max_rotation_deg},
+                               {"brightness", a.brightness},
+                               {"contrast", a.contrast},
+                               {"saturation", a.saturation},
+                               {"max_blur", kCacheViewMaxBlur}};
+}
+
+uint64_t HashMix(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+uint64_t HashText(const std::string& s) {
+  Checksum64 h(0x76696577ull);  // "view"
+  h.Add(s.data(), s.size());
+  return h.Value();
+}
+
 json KeyInputs(const FeatureCacheSpec& s, const std::vector<const CachedEpisode*>& episodes) {
   json eps = json::array();
   for (const CachedEpisode* e : episodes) eps.push_back({e->task, e->episode, e->frames});
-  return {{"format", kFeatureCacheFormatVersion},
-          {"encoder_hash", HashFile(s.encoder_path, "encoder.path")},
-          {"data", Absolute(s.data)},
-          {"masks", s.masks},
-          {"variant", s.variant},
-          {"image_width", s.width},
-          {"image_height", s.height},
-          {"episodes", eps}};
+  json inputs = {{"format", kFeatureCacheFormatVersion},
+                 {"encoder_hash", HashFile(s.encoder_path, "encoder.path")},
+                 {"data", Absolute(s.data)},
+                 {"masks", s.masks},
+                 {"variant", s.variant},
+                 {"image_width", s.width},
+                 {"image_height", s.height},
+                 {"episodes", eps}};
+  AddViewInputs(s, &inputs);
+  return inputs;
 }
 
 std::string EntryName(size_t e) {
@@ -179,6 +215,35 @@ FeatureCacheSpec FeatureCacheSpecFor(const ModelConfig& c, const std::string& da
   s.height = c.image_height;
   s.root = root;
   return s;
+}
+
+void CacheViewFrame(const CachedEpisode& e, int t, const FeatureCacheSpec& spec, uint8_t* rgb,
+                    uint8_t* mask) {
+  IDM_ASSERT(t >= 0 && t < e.frames, "frame " << t << " of " << e.frames);
+  const int W = e.width, H = e.height;
+  const size_t px = static_cast<size_t>(W) * H;
+  const uint8_t* rgb_in = e.rgb.data() + static_cast<size_t>(t) * px * 3;
+  const uint8_t* mask_in = e.mask.data() + static_cast<size_t>(t) * px;
+  if (spec.view == 0) {
+    std::copy_n(rgb_in, px * 3, rgb);
+    std::copy_n(mask_in, px, mask);
+    return;
+  }
+  // One camera perturbation per (seed, episode, view); the mask's failures per frame.
+  const uint64_t episode = HashText(e.task + "/" + e.episode);
+  const uint64_t view_seed =
+      HashMix(HashMix(spec.view_seed ^ episode) + static_cast<uint64_t>(spec.view));
+  const ViewAugmentation a =
+      DrawViewAugmentation(AugmentOptions(), W, H, view_seed, kCacheViewMaxBlur);
+  std::vector<uint8_t> source_mask(mask_in, mask_in + px);
+  if (spec.mask_augment) {
+    const cv::Mat in(H, W, CV_8UC1, const_cast<uint8_t*>(mask_in));
+    const cv::Mat out =
+        AugmentTrainingMask(in, HashMix(view_seed ^ HashMix(static_cast<uint64_t>(t) + 1)));
+    IDM_ASSERT(out.isContinuous() && out.rows == H && out.cols == W, "augmented mask size");
+    std::copy_n(out.ptr<uint8_t>(0), px, source_mask.data());
+  }
+  ApplyViewAugmentation(a, W, H, rgb_in, source_mask.data(), rgb, mask);
 }
 
 EncoderInfo DescribeTorchScriptEncoder(const std::string& path, int width, int height) {
@@ -710,11 +775,23 @@ FeatureCache FeatureCache::Ensure(const FeatureCacheSpec& spec,
     const int64_t H = ep.height, W = ep.width;
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<FrameFeatures> parts;
+    std::vector<uint8_t> view_rgb, view_mask;
     for (int64_t f0 = 0; f0 < ep.frames; f0 += std::max(spec.batch, 1)) {
       const int64_t n = std::min<int64_t>(std::max(spec.batch, 1), ep.frames - f0);
-      parts.push_back(EncodeForCache(*encoder, masked,
-                                     ImagesFromBytes(ep.rgb.data() + f0 * H * W * 3, n, H, W),
-                                     MasksFromBytes(ep.mask.data() + f0 * H * W, n, H, W)));
+      const uint8_t* rgb = ep.rgb.data() + f0 * H * W * 3;
+      const uint8_t* mask = ep.mask.data() + f0 * H * W;
+      if (spec.view > 0) {  // augmented view: the frames as CacheViewFrame makes them
+        view_rgb.resize(static_cast<size_t>(n * H * W * 3));
+        view_mask.resize(static_cast<size_t>(n * H * W));
+        for (int64_t k = 0; k < n; ++k) {
+          CacheViewFrame(ep, static_cast<int>(f0 + k), spec, view_rgb.data() + k * H * W * 3,
+                         view_mask.data() + k * H * W);
+        }
+        rgb = view_rgb.data();
+        mask = view_mask.data();
+      }
+      parts.push_back(EncodeForCache(*encoder, masked, ImagesFromBytes(rgb, n, H, W),
+                                     MasksFromBytes(mask, n, H, W)));
       done += n;
       if (progress) progress(done, total);
     }
@@ -769,8 +846,9 @@ FeatureCache FeatureCache::Ensure(const FeatureCacheSpec& spec,
   cache->stats_.encode_seconds = seconds;
   cache->stats_.frames_per_s = seconds > 0 ? encoded / seconds : 0.0;
   cache->stats_.rejected = rejected;
-  spdlog::info("feature cache {}: {} frames encoded in {:.2f} s ({:.1f} frames/s), variant {}",
-               dir.string(), encoded, seconds, cache->stats_.frames_per_s, spec.variant);
+  spdlog::info(
+      "feature cache {}: {} frames encoded in {:.2f} s ({:.1f} frames/s), variant {}, view {}",
+      dir.string(), encoded, seconds, cache->stats_.frames_per_s, spec.variant, spec.view);
   return std::move(*cache);
 }
 
@@ -793,6 +871,43 @@ FrameFeatures FeatureCache::Gather(const std::vector<std::pair<int, int>>& frame
     std::memcpy(m + i * cells, x.mask + t * cells, sizeof(float) * cells);
   }
   return f;
+}
+
+int WindowView(uint64_t seed, int epoch, size_t window, int views) {
+  if (views <= 1) return 0;
+  const uint64_t h = HashMix(seed ^ HashMix(static_cast<uint64_t>(epoch) * 0x100000001b3ull +
+                                            window + 0x7669657773ull));  // "views"
+  return static_cast<int>(h % static_cast<uint64_t>(views));
+}
+
+FrameFeatures GatherWindows(const std::vector<const FeatureCache*>& views,
+                            const std::vector<std::pair<int, int>>& frames,
+                            const std::vector<int>& view_of_window, int64_t K) {
+  IDM_ASSERT(static_cast<int64_t>(frames.size()) == static_cast<int64_t>(view_of_window.size()) * K,
+             "" << frames.size() << " frames for " << view_of_window.size() << " windows of " << K);
+  const bool one_view = std::all_of(view_of_window.begin(), view_of_window.end(),
+                                    [&](int v) { return v == view_of_window.front(); });
+  if (view_of_window.empty() || one_view) {
+    const int v = view_of_window.empty() ? 0 : view_of_window.front();
+    IDM_ASSERT(v >= 0 && static_cast<size_t>(v) < views.size(), "view " << v);
+    return views[static_cast<size_t>(v)]->Gather(frames);
+  }
+  std::vector<torch::Tensor> g, gl, m;
+  for (size_t i = 0; i < view_of_window.size(); ++i) {
+    const int v = view_of_window[i];
+    IDM_ASSERT(v >= 0 && static_cast<size_t>(v) < views.size(), "view " << v);
+    const FrameFeatures f =
+        views[static_cast<size_t>(v)]->Gather({frames.begin() + static_cast<int64_t>(i) * K,
+                                               frames.begin() + static_cast<int64_t>(i + 1) * K});
+    g.push_back(f.grid);
+    gl.push_back(f.global);
+    m.push_back(f.mask);
+  }
+  FrameFeatures out;
+  out.grid = torch::cat(g);
+  out.global = torch::cat(gl);
+  out.mask = torch::cat(m);
+  return out;
 }
 
 FrameFeatures FeatureCache::Episode(size_t e) const {

@@ -24,6 +24,18 @@
 // change of those makes a new cache; a killed build leaves only whole entries, and the next run
 // encodes the missing ones.
 //
+// Augmented views (docs/MODELS.md, "Augmented views"; `idm train --cache-views V`): a cache of
+// view v >= 1 (FeatureCacheSpec::view) holds the features of every frame after a deterministic
+// augmentation, made before the encoder sees it: the image gets the window pipeline's view and
+// colour augmentation (datasets/training/view_augment.h, default AugmentOptions) plus a Gaussian
+// blur of std up to kCacheViewMaxBlur px, drawn once per (seed, episode, view) so that every
+// frame of an episode's view is seen from the same perturbed camera; the mask (with mask_augment)
+// gets datasets/synth/mask_augment.h AugmentTrainingMask, seeded by (seed, episode, view, frame).
+// The augmented mask is the one the encoder input is multiplied by and the one pooled to the
+// grid, as EncodeFrame does with a mask. View 0 is the clean cache, whose key is the one it had
+// before views existed; a view's key adds "view" and "view_augment" (the seed, mask_augment and
+// every augmentation parameter), so caches of other views or settings are never read as it.
+//
 // Integrity: an entry is used only when its header matches the episode (frames, the content hash
 // of the episode's decoded frames and masks, the encoder's C and Cg), its size matches the header,
 // and its payload matches its checksum (verified once per file per process, at memory speed); the
@@ -42,7 +54,11 @@
 
 namespace idm {
 
+struct CachedEpisode;  // datasets/training/window_dataset.h
+
 inline constexpr int kFeatureCacheFormatVersion = 2;
+/// Views >= 1: the largest std of their Gaussian blur, px (drawn uniform in [0, this]).
+inline constexpr double kCacheViewMaxBlur = 1.0;
 
 /// The feature cache's checksum: a 64-bit hash of the bytes in four lanes of 8-byte words
 /// (xxHash64's round and avalanche; not cryptographic: it tells a damaged or edited file from the
@@ -101,7 +117,16 @@ struct FeatureCacheSpec {
   int width = 0, height = 0;    ///< image size the frames are encoded at
   std::string root;             ///< cache root ("" = DefaultFeatureCacheRoot(data))
   int batch = 32;               ///< frames per encoder call while building
+  /// 0: the frames as decoded; v >= 1: augmented view v ("Augmented views" above).
+  int view = 0;
+  bool mask_augment = true;  ///< view >= 1: augment the mask too
+  uint64_t view_seed = 0;    ///< view >= 1: seed of the augmentations (the run's seed)
 };
+
+/// Frame t of `episode` as view spec.view of the cache encodes it ("Augmented views" above):
+/// rgb H x W x 3 and mask H x W bytes at the episode's size (view 0: a copy of the frame).
+void CacheViewFrame(const CachedEpisode& episode, int t, const FeatureCacheSpec& spec, uint8_t* rgb,
+                    uint8_t* mask);
 
 /// The spec of `config`'s cache over `data` with mask folder `masks` (config must have a frozen
 /// encoder).

@@ -16,6 +16,8 @@
 
 namespace idm {
 
+class FeatureCache;
+
 /// The cached (grid, global, grid mask) of one frame batch, as the frozen encoder gives them:
 /// grid = E(x).grid, global = E(x).global with x = image * mask (masked variants) or the image,
 /// mask = adaptive_avg_pool2d(mask, grid size). `images` [N,3,H,W] normalised, `masks` [N,1,H,W].
@@ -25,6 +27,17 @@ FrameFeatures EncodeForCache(EncoderImpl& encoder, bool masked, const torch::Ten
 /// The FrameFeatures `config`'s EncodeFrame returns, made from cached ones (the StableIDM family
 /// without mask sees an all-ones grid mask; every other model the cached mask).
 FrameFeatures CachedToModel(const ModelConfig& config, FrameFeatures cached);
+
+/// The view of the cache that training window `window` reads in `epoch` (all K frames of it):
+/// 0 when views == 1, else a hash of (seed, epoch, window) modulo views.
+int WindowView(uint64_t seed, int epoch, size_t window, int views);
+
+/// Features [B*K,...] of B windows of K frames: `frames` lists each window's K (episode, frame)
+/// pairs in order, as indices into the cache of its view, views[view_of_window[i]] (episode
+/// indices may differ between views: each view's cache has its own episode list).
+FrameFeatures GatherWindows(const std::vector<const FeatureCache*>& views,
+                            const std::vector<std::pair<int, int>>& frames,
+                            const std::vector<int>& view_of_window, int64_t K);
 
 /// An entry file: 8 bytes of magic "IDMFEAT2", then these int64 words (frames, C, h, w, Cg, dtype,
 /// content hash, payload checksum), then the float32 payload.

@@ -32,6 +32,8 @@ void TrainOptions::Check() const {
   Require(val_fraction >= 0 && val_fraction < 1, "val_fraction", "in [0,1)", val_fraction);
   Require(feature_jitter >= 0 && std::isfinite(feature_jitter), "feature_jitter", ">= 0",
           feature_jitter);
+  Require(cache_views >= 1 && cache_views <= 64, "cache_views", "1..64 (1 = the clean frames only)",
+          cache_views);
   Require(batch_size >= 1, "batch_size", ">= 1", batch_size);
   Require(lr > 0 && std::isfinite(lr), "lr", "> 0", lr);
   Require(weight_decay >= 0, "weight_decay", ">= 0", weight_decay);
@@ -78,7 +80,9 @@ json TrainOptionsToJson(const TrainOptions& o) {
           {"device", o.device},
           {"use_feature_cache", o.use_feature_cache},
           {"feature_cache", o.feature_cache},
-          {"feature_jitter", o.feature_jitter}};
+          {"feature_jitter", o.feature_jitter},
+          {"cache_views", o.cache_views},
+          {"mask_augment", o.mask_augment}};
 }
 
 TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
@@ -113,6 +117,8 @@ TrainOptions TrainOptionsFromJson(const json& j, const std::string& source) {
   s.Get("use_feature_cache", &o.use_feature_cache);
   s.Get("feature_cache", &o.feature_cache);
   s.Get("feature_jitter", &o.feature_jitter);
+  s.Get("cache_views", &o.cache_views);  // absent in the train.json of older runs: 1
+  s.Get("mask_augment", &o.mask_augment);
   s.Finish();
   return o;
 }

@@ -54,6 +54,15 @@ struct TrainOptions {
   /// every training batch (seeded by (seed, step)); 0 = off. The image augmentations cannot apply
   /// to cached features.
   double feature_jitter = 0;
+  /// Cached training only: views of every training frame in the cache (feature_cache.h,
+  /// "Augmented views"). 1 = the clean frames only (the cache as before); V > 1 adds V - 1
+  /// augmented views (image view / colour / blur, and the mask with mask_augment), seeded by
+  /// (seed, episode, view, frame); each training window reads one view per epoch, drawn from
+  /// (seed, epoch, window), all its K frames from it; validation windows read view 0.
+  int cache_views = 1;
+  /// cache_views > 1: the augmented views' masks are augmented too (shifts, dilation / erosion,
+  /// missing parts, leaks; datasets/synth/mask_augment.h). false: only the image is.
+  bool mask_augment = true;
   /// Throws InputError("train options", field, ...) for an out-of-range value.
   void Check() const;
 };

@@ -114,31 +114,39 @@ StepInputs EndToEndInputs(const WindowDataset& d, const std::vector<size_t>& idx
   return {t.images, t.masks, t.actions, t.valid, {}};
 }
 
-// The windows `idx` of `d` from the cache; to_cache maps d's episodes to the cache's.
+// The windows `idx` of `d` from the cached views: window i reads view view_of(i) (all K frames),
+// to_cache[v] maps d's episodes to those of views[v].
 StepInputs CachedInputs(const WindowDataset& d, const std::vector<WindowEnd>& windows,
-                        const FeatureCache& cache, const std::vector<int>& to_cache,
-                        const std::vector<size_t>& idx, int64_t K) {
+                        const std::vector<const FeatureCache*>& views,
+                        const std::vector<std::vector<int>>& to_cache,
+                        const std::vector<size_t>& idx, int64_t K,
+                        const std::function<int(size_t)>& view_of) {
   const int64_t B = static_cast<int64_t>(idx.size());
   std::vector<std::pair<int, int>> frames;
   frames.reserve(static_cast<size_t>(B * K));
+  std::vector<int> view_of_window;
   StepInputs in;
   in.actions = torch::empty({B, K, kActionDim});
   in.valid = torch::empty({B, K}, torch::kBool);
   float* a = in.actions.data_ptr<float>();
   bool* v = in.valid.data_ptr<bool>();
   for (int64_t i = 0; i < B; ++i) {
-    const WindowEnd& w = windows.at(idx[static_cast<size_t>(i)]);
+    const size_t window = idx[static_cast<size_t>(i)];
+    const WindowEnd& w = windows.at(window);
     const CachedEpisode& e = d.episodes()[static_cast<size_t>(w.episode)];
+    const int view = view_of(window);
+    view_of_window.push_back(view);
     for (int64_t k = 0; k < K; ++k) {
       const int64_t t_raw = w.end - (K - 1) + k;
       const int t = static_cast<int>(std::max<int64_t>(0, t_raw));
-      frames.emplace_back(to_cache[static_cast<size_t>(w.episode)], t);
+      frames.emplace_back(to_cache.at(static_cast<size_t>(view))[static_cast<size_t>(w.episode)],
+                          t);
       std::copy_n(e.actions.begin() + static_cast<size_t>(t) * kActionDim, kActionDim,
                   a + (i * K + k) * kActionDim);
       v[i * K + k] = t_raw >= 0;
     }
   }
-  in.features = cache.Gather(frames);
+  in.features = GatherWindows(views, frames, view_of_window, K);
   return in;
 }
 
@@ -251,35 +259,68 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     });
   }
 
-  // Frozen encoder: every frame of the split encoded once (train and validation episodes).
-  std::unique_ptr<FeatureCache> cache;
+  // Frozen encoder: every frame of the split encoded once (train and validation episodes) as
+  // view 0; views 1 .. cache_views - 1 (augmented) of the training episodes only.
+  std::vector<FeatureCache> caches;
+  std::vector<std::vector<int>> train_to_views(1);  // [view][training episode] -> cache episode
   if (cached) {
-    std::vector<const CachedEpisode*> ptrs;
-    for (const auto& e : decoded) ptrs.push_back(&e);
-    const FeatureCacheSpec spec =
+    std::vector<const CachedEpisode*> ptrs, train_ptrs;
+    for (size_t i = 0; i < decoded.size(); ++i) {
+      ptrs.push_back(&decoded[i]);
+      if (!is_val[i]) train_ptrs.push_back(&decoded[i]);
+    }
+    FeatureCacheSpec spec =
         FeatureCacheSpecFor(model_config, options.data, options.masks, options.feature_cache);
-    cache = std::make_unique<FeatureCache>(FeatureCache::Ensure(spec, ptrs, cb.on_cache));
+    int64_t all_frames = 0, train_frames = 0, offset = 0;
+    for (size_t i = 0; i < decoded.size(); ++i) {
+      all_frames += decoded[i].frames;
+      if (!is_val[i]) train_frames += decoded[i].frames;
+    }
+    const int64_t total = all_frames + (options.cache_views - 1) * train_frames;
+    const auto progress = [&](int64_t done, int64_t) {
+      if (cb.on_cache) cb.on_cache(offset + done, total);
+    };
+    for (int view = 0; view < options.cache_views; ++view) {
+      spec.view = view;
+      spec.mask_augment = options.mask_augment;
+      spec.view_seed = options.seed;
+      caches.push_back(FeatureCache::Ensure(spec, view == 0 ? ptrs : train_ptrs, progress));
+      offset += view == 0 ? all_frames : train_frames;
+      if (view > 0) {
+        train_to_views.emplace_back();
+        for (size_t j = 0; j < train_ptrs.size(); ++j)
+          train_to_views.back().push_back(static_cast<int>(j));
+      }
+      const double rate = caches.back().stats().frames_per_s;
+      if (rate > 0 && result.cache_frames_per_s == 0) result.cache_frames_per_s = rate;
+      spdlog::info("train: head from the feature cache {} ({} frames, variant {}, view {} of {})",
+                   caches.back().stats().dir, caches.back().stats().frames, spec.variant, view,
+                   options.cache_views);
+    }
     result.used_feature_cache = true;
-    result.cache_frames_per_s = cache->stats().frames_per_s;
-    spdlog::info("train: head from the feature cache {} ({} frames, variant {})",
-                 cache->stats().dir, cache->stats().frames, spec.variant);
-    if (options.augment) {
+    if (options.augment && options.cache_views == 1) {
       spdlog::warn(
-          "train: the image augmentations do not apply to cached features (augment ignored); "
-          "feature_jitter = {}",
+          "train: the image augmentations do not apply to cached features (augment ignored; "
+          "--cache-views V > 1 caches augmented views); feature_jitter = {}",
           options.feature_jitter);
     }
     for (auto& e : decoded) {  // the pixels are not needed any more
       std::vector<uint8_t>().swap(e.rgb);
       std::vector<uint8_t>().swap(e.mask);
     }
+  } else if (options.cache_views > 1) {
+    spdlog::warn("train: cache_views = {} applies to cached features only (ignored)",
+                 options.cache_views);
   }
+  std::vector<const FeatureCache*> views;
+  for (const FeatureCache& c : caches) views.push_back(&c);
+  const bool cache = !views.empty();
   std::vector<CachedEpisode> train_eps, val_eps;
-  std::vector<int> train_to_cache, val_to_cache;
+  std::vector<int> val_to_cache;
   json train_ids = json::array(), val_ids = json::array();
   for (size_t i = 0; i < decoded.size(); ++i) {
     (is_val[i] ? val_ids : train_ids).push_back(decoded[i].task + "/" + decoded[i].episode);
-    (is_val[i] ? val_to_cache : train_to_cache).push_back(static_cast<int>(i));
+    (is_val[i] ? val_to_cache : train_to_views[0]).push_back(static_cast<int>(i));
     (is_val[i] ? val_eps : train_eps).push_back(std::move(decoded[i]));
   }
   const WindowDataset data = WindowDataset::FromEpisodes(std::move(train_eps), wo);
@@ -332,7 +373,12 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                        {"steps_per_epoch", steps_per_epoch},
                        // Which robot the data is of (run_robot.h): eval warns on another's.
                        {"robot", RobotRecordToJson(DatasetRobot(options.data))}};
-    if (cache) train_json["feature_cache"] = cache->stats().dir;
+    if (cache) train_json["feature_cache"] = caches[0].stats().dir;
+    if (caches.size() > 1) {  // the augmented views' caches (absent for one view, as before)
+      json dirs = json::array();
+      for (size_t v = 1; v < caches.size(); ++v) dirs.push_back(caches[v].stats().dir);
+      train_json["feature_cache_views"] = dirs;
+    }
     // The plugins this process loaded (libidm/models/plugins.h): eval / annotate of the run
     // without them name the file. Absent for a run without plugins (train.json as before).
     const std::vector<PluginRecord> plugins = LoadedPlugins();
@@ -398,7 +444,11 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
     std::vector<size_t> idx(order.begin() + static_cast<size_t>(pos) * options.batch_size,
                             order.begin() + static_cast<size_t>(pos + 1) * options.batch_size);
     return std::async(std::launch::async, [&, idx, epoch] {
-      return cache ? CachedInputs(data, windows, *cache, train_to_cache, idx, K)
+      return cache ? CachedInputs(data, windows, views, train_to_views, idx, K,
+                                  [&, epoch](size_t w) {
+                                    return WindowView(options.seed, epoch, w,
+                                                      static_cast<int>(views.size()));
+                                  })
                    : EndToEndInputs(data, idx, epoch);
     });
   };
@@ -421,9 +471,10 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
       for (size_t i = b0; i < std::min(val_windows.size(), b0 + options.batch_size); ++i) {
         idx.push_back(i);
       }
-      const StepInputs in = cache
-                                ? CachedInputs(val_data, val_windows, *cache, val_to_cache, idx, K)
-                                : EndToEndInputs(val_data, idx, 0);
+      // Validation windows always read view 0 (the clean frames).
+      const StepInputs in = cache ? CachedInputs(val_data, val_windows, {views[0]}, {val_to_cache},
+                                                 idx, K, [](size_t) { return 0; })
+                                  : EndToEndInputs(val_data, idx, 0);
       const ModelOutput out = run_model(in);
       const torch::Tensor target = (in.actions.to(device) - mean) / stdev;
       const torch::Tensor valid = in.valid.to(device).to(torch::kFloat32);

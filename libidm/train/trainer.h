@@ -26,7 +26,9 @@
 // frame of the split is encoded once into the feature cache (libidm/train/feature_cache.h) and
 // each step gathers its windows' FrameFeatures [B,K,...] from it and runs only the model's Head:
 // the same numbers as Forward on the same batch (tested), without the image augmentations (they
-// cannot apply to cached features; options.feature_jitter adds seeded feature noise instead).
+// cannot apply to cached features; options.feature_jitter adds seeded feature noise instead, and
+// options.cache_views > 1 caches augmented views of the training frames: each window reads one
+// view per epoch, WindowView(seed, epoch, window), validation reads view 0).
 #pragma once
 
 #include <cstdint>

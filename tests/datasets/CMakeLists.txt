@@ -11,6 +11,10 @@ idm_add_test(NAME synth SRCS synth_test.cpp trajectory_test.cpp mask_corruption_
   DEPS idm::synth TORCH_FREE)
 # idm perturb: each kind's amount, masks following warps and drops, determinism, resume, bad input.
 idm_add_test(NAME perturb SRCS perturb_test.cpp DEPS idm::perturb ${OpenCV_LIBS} TORCH_FREE)
+# The feature cache's augmented views: the training mask augmentation and the per-frame view,
+# colour and blur augmentation (issue 27).
+idm_add_test(NAME augment_views SRCS augment_views_test.cpp
+  DEPS idm::synth idm::training ${OpenCV_LIBS} TORCH_FREE)
 idm_add_test(NAME windows SRCS window_dataset_test.cpp DEPS idm::training ${OpenCV_LIBS} TORCH_FREE)
 # The dataset interface: OpenDataset, its errors, and a format the test registers (read by the
 # window pipeline: the recipe of docs/EXTENDING.md).

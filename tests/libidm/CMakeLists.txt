@@ -14,6 +14,13 @@ target_compile_options(test_train PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_train REUSE_FROM test_libidm)
 # The feature cache's integrity checks (issue 32): checksums, NaNs, manifest against the episodes,
 # corrupt encoder files.
+# Augmented views in the feature cache (issue 27): one view as before, views deterministic and
+# other than view 0, one view per window, training and resume with two views.
+idm_add_test(NAME cache_views
+  SRCS cache_views_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_cache_views PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_cache_views REUSE_FROM test_libidm)
 idm_add_test(NAME feature_cache_integrity LABELS reliability
   SRCS feature_cache_integrity_test.cpp
   DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
