@@ -13,6 +13,7 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
+#include "common/error.h"
 #include "common/file_hash.h"
 #include "common/io.h"
 #include "datasets/training/window_dataset.h"
