@@ -28,6 +28,7 @@ idm_add_library(NAME libidm
        train/trainer.cpp
        pretrain/pretrain_net.cpp
        pretrain/pretrain.cpp
+       pretrain/geometric_targets.cpp
        train/feature_cache.cpp
        infer/predictor.cpp
        eval/evaluate.cpp

@@ -43,6 +43,17 @@ int RunPretrain(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--parts", o.parts_per_arm, "classes per arm: 8 (per joint), 4, 2 or 1")
       ->capture_default_str();
+  app.add_option("--class-balance", o.class_balance,
+                 "pixel loss class weights: median (median frequency), sqrt or none")
+      ->capture_default_str();
+  app.add_option("--dice-weight", o.dice_weight, "weight of the soft Dice term (0 = off)")
+      ->capture_default_str();
+  app.add_option("--depth-weight", o.depth_weight,
+                 "weight of a depth head on rendered robot depth (0 = off; needs EGL)")
+      ->capture_default_str();
+  app.add_option("--keypoint-weight", o.keypoint_weight,
+                 "weight of a heatmap head on the projected arm joints (0 = off)")
+      ->capture_default_str();
   app.add_option("--split", o.split, "training split (never eval)")->capture_default_str();
   app.add_option("--masks", o.masks, "mask folder name")->capture_default_str();
   app.add_option("--robot", o.robot, "builtin or a URDF (default: the dataset's synth robot)");
@@ -80,6 +91,12 @@ int RunPretrain(int argc, char** argv) {
       std::cout << "  " << std::left << std::setw(16) << r.classes[k] << std::right
                 << std::setprecision(3) << r.val_iou[k] << "\n";
     }
+    std::cout << "validation: " << r.verdict;
+    if (std::isfinite(r.depth_mae_mm)) std::cout << "; depth error " << r.depth_mae_mm << " mm";
+    if (std::isfinite(r.keypoint_error_px)) {
+      std::cout << "; keypoint error " << r.keypoint_error_px << " px";
+    }
+    std::cout << "\n";
     std::cout << "encoder: " << r.encoder_path << " (" << r.json_path << ", " << r.figure_path
               << ")\nuse: \"encoder\": {\"type\": \"torchscript\", \"path\": \"" << r.encoder_path
               << "\", \"channels\": " << r.channels

@@ -33,6 +33,7 @@
 #include "datasets/training/window_dataset.h"
 #include "geometry/builtin_robot.h"
 #include "libidm/models/idm_model.h"
+#include "libidm/pretrain/geometric_targets.h"
 #include "libidm/pretrain/pretrain_net.h"
 #include "libidm/train/checkpoint.h"
 
@@ -80,13 +81,16 @@ std::string Hex(uint64_t v) {
 
 struct FrameSet {
   int64_t n = 0;
-  std::vector<uint8_t> rgb;     ///< n x H x W x 3
-  std::vector<uint8_t> mask;    ///< n x H x W, 0/1 robot
-  std::vector<uint8_t> labels;  ///< n x H x W, class
+  std::vector<uint8_t> rgb;        ///< n x H x W x 3
+  std::vector<uint8_t> mask;       ///< n x H x W, 0/1 robot
+  std::vector<uint8_t> labels;     ///< n x H x W, class
+  std::vector<uint16_t> depth_mm;  ///< n x H x W, 0 = no target (only with depth_weight)
+  std::vector<float> keypoints;    ///< n x P x 3 (only with a geometric target)
 };
 
 struct DecodedEpisode {
   std::string task, episode;
+  Episode labels;  ///< proprioception and calibration (the geometric targets' input)
   int frames = 0;
   FrameSet set;
   std::array<int64_t, 256> histogram{};  ///< raw mask values over the episode
@@ -117,6 +121,7 @@ DecodedEpisode DecodeLinkEpisode(const EpisodeSource& source, const EpisodeRef& 
   DecodedEpisode d;
   d.task = e.task;
   d.episode = e.episode;
+  d.labels = e;
   d.frames = T;
   const size_t px = static_cast<size_t>(width) * height;
   d.set.n = T;
@@ -151,6 +156,8 @@ void Append(FrameSet* to, const FrameSet& from) {
   to->rgb.insert(to->rgb.end(), from.rgb.begin(), from.rgb.end());
   to->mask.insert(to->mask.end(), from.mask.begin(), from.mask.end());
   to->labels.insert(to->labels.end(), from.labels.begin(), from.labels.end());
+  to->depth_mm.insert(to->depth_mm.end(), from.depth_mm.begin(), from.depth_mm.end());
+  to->keypoints.insert(to->keypoints.end(), from.keypoints.begin(), from.keypoints.end());
 }
 
 // ---------------------------------------------------------------- options and files
@@ -173,6 +180,11 @@ json OptionsToJson(const PretrainOptions& o) {
             {"masked_fraction", o.masked_fraction},
             {"jitter", o.jitter},
             {"grid_loss_weight", o.grid_loss_weight},
+            {"class_balance", o.class_balance},
+            {"dice_weight", o.dice_weight},
+            {"depth_weight", o.depth_weight},
+            {"keypoint_weight", o.keypoint_weight},
+            {"keypoint_sigma", o.keypoint_sigma},
             {"seed", o.seed},
             {"figure_frames", o.figure_frames},
             {"threads", o.threads},
@@ -187,9 +199,17 @@ json OptionsToJson(const PretrainOptions& o) {
   return j;
 }
 
-// Fields whose change does not alter the result.
+// Fields whose change does not alter the result; a work folder written before a field existed
+// ran with the value that reproduces that behaviour.
 json Comparable(json j) {
   for (const char* k : {"threads", "workers", "checkpoint_every", "log_every", "data"}) j.erase(k);
+  const json legacy = {{"class_balance", "sqrt"},
+                       {"dice_weight", 0.0},
+                       {"depth_weight", 0.0},
+                       {"keypoint_weight", 0.0},
+                       {"keypoint_sigma", 1.5}};
+  for (const auto& [k, v] : legacy.items())
+    if (!j.contains(k)) j[k] = v;
   return j;
 }
 
@@ -227,9 +247,11 @@ const torch::Tensor& Std() {
 }
 
 struct Tensors {
-  torch::Tensor rgb;     ///< [N,H,W,3] uint8
-  torch::Tensor mask;    ///< [N,1,H,W] uint8 0/1
-  torch::Tensor labels;  ///< [N,H,W] uint8 class
+  torch::Tensor rgb;        ///< [N,H,W,3] uint8
+  torch::Tensor mask;       ///< [N,1,H,W] uint8 0/1
+  torch::Tensor labels;     ///< [N,H,W] uint8 class
+  torch::Tensor depth;      ///< [N,H,W] int16 mm, 0 = no target (undefined without depth)
+  torch::Tensor keypoints;  ///< [N,P,3] float u, v, in_view (undefined without keypoints)
   /// Frames `idx`: masks [B,1,H,W] float, labels [B,H,W] int64.
   torch::Tensor Mask(const torch::Tensor& idx) const {
     return mask.index_select(0, idx).to(torch::kFloat32);
@@ -253,6 +275,19 @@ Tensors ToTensors(const FrameSet& s, int height, int width) {
   t.labels =
       torch::from_blob(const_cast<uint8_t*>(s.labels.data()), {s.n, height, width}, torch::kUInt8)
           .clone();
+  if (!s.depth_mm.empty()) {
+    std::vector<int16_t> d(s.depth_mm.size());
+    for (size_t i = 0; i < d.size(); ++i) {
+      d[i] = static_cast<int16_t>(std::min<uint16_t>(s.depth_mm[i], 32767));
+    }
+    t.depth = torch::from_blob(d.data(), {s.n, height, width}, torch::kInt16).clone();
+  }
+  if (!s.keypoints.empty()) {
+    const int64_t p = static_cast<int64_t>(s.keypoints.size()) / (3 * s.n);
+    t.keypoints =
+        torch::from_blob(const_cast<float*>(s.keypoints.data()), {s.n, p, 3}, torch::kFloat32)
+            .clone();
+  }
   return t;
 }
 
@@ -302,6 +337,52 @@ torch::Tensor CellShares(const torch::Tensor& labels, int64_t classes) {
   const torch::Tensor onehot =
       torch::one_hot(labels, classes).permute({0, 3, 1, 2}).to(torch::kFloat32);
   return torch::avg_pool2d(onehot, kStride, kStride);
+}
+
+/// Soft Dice loss: 1 - 2 sum(p t) / (sum p + sum t) per class over the batch, averaged over the
+/// classes k >= 1 present in the truth (0 when none is).
+torch::Tensor DiceLoss(const torch::Tensor& logits, const torch::Tensor& labels, int64_t classes) {
+  const torch::Tensor p = torch::softmax(logits, 1);
+  const torch::Tensor t = torch::one_hot(labels, classes).permute({0, 3, 1, 2}).to(torch::kFloat32);
+  const torch::Tensor inter = (p * t).sum({0, 2, 3}), tsum = t.sum({0, 2, 3});
+  const torch::Tensor dice = 1 - 2 * inter / (p.sum({0, 2, 3}) + tsum + 1e-6);
+  const torch::Tensor present = (tsum > 0).to(torch::kFloat32).slice(0, 1);
+  return (dice.slice(0, 1) * present).sum() / present.sum().clamp_min(1);
+}
+
+/// Normalised Gaussian heatmaps [B, P, H*W] of keypoints [B, P, 3] (u, v, in_view).
+torch::Tensor KeypointHeatmaps(const torch::Tensor& kp, int64_t h, int64_t w, double sigma) {
+  const torch::Tensor xs = torch::arange(w, torch::kFloat32).view({1, 1, 1, w});
+  const torch::Tensor ys = torch::arange(h, torch::kFloat32).view({1, 1, h, 1});
+  const torch::Tensor u = kp.select(2, 0).unsqueeze(-1).unsqueeze(-1);
+  const torch::Tensor v = kp.select(2, 1).unsqueeze(-1).unsqueeze(-1);
+  const torch::Tensor g =
+      torch::exp(-((xs - u).pow(2) + (ys - v).pow(2)) / (2 * sigma * sigma)).flatten(2);
+  return g / g.sum(-1, true).clamp_min(1e-12);
+}
+
+/// Heatmap cross-entropy over the in-view keypoints (0 when none is in view).
+torch::Tensor KeypointLoss(const torch::Tensor& logits, const torch::Tensor& kp, double sigma) {
+  const torch::Tensor target = KeypointHeatmaps(kp, logits.size(2), logits.size(3), sigma);
+  const torch::Tensor ce = -(target * torch::log_softmax(logits.flatten(2), -1)).sum(-1);
+  const torch::Tensor in_view = kp.select(2, 2);
+  return (ce * in_view).sum() / in_view.sum().clamp_min(1);
+}
+
+/// Pixel distance of each heatmap's argmax to its keypoint [B, P].
+torch::Tensor KeypointDistances(const torch::Tensor& logits, const torch::Tensor& kp) {
+  const int64_t w = logits.size(3);
+  const torch::Tensor arg = logits.flatten(2).argmax(-1);
+  const torch::Tensor x = (arg % w).to(torch::kFloat32),
+                      y = arg.div(w, "floor").to(torch::kFloat32);
+  return ((x - kp.select(2, 0)).pow(2) + (y - kp.select(2, 1)).pow(2)).sqrt();
+}
+
+/// Depth L1 in units of 10 cm over the pixels with a target (0 when none).
+torch::Tensor DepthLoss(const torch::Tensor& pred, const torch::Tensor& depth_mm) {
+  const torch::Tensor has = (depth_mm > 0).to(torch::kFloat32);
+  const torch::Tensor target = depth_mm.to(torch::kFloat32) / 1000.0;
+  return ((pred.squeeze(1) - target).abs() * has).sum() / has.sum().clamp_min(1) * 10.0;
 }
 
 /// Confusion matrix [K, K] (true row, predicted column), int64.
@@ -482,6 +563,44 @@ SegmentationClasses MakeSegmentationClasses(const RobotModel& model, const Actio
   return c;
 }
 
+std::vector<double> ClassBalanceWeights(const std::vector<double>& pixels,
+                                        const std::string& balance) {
+  constexpr double kMaxMedianRatio = 10;
+  double total = 0;
+  std::vector<double> present;
+  for (double c : pixels) {
+    if (c < 0 || !std::isfinite(c)) {
+      ThrowInputError("pretrain", "class pixel counts", "finite counts >= 0", ToString(c));
+    }
+    total += c;
+    if (c > 0) present.push_back(c);
+  }
+  std::vector<double> w(pixels.size(), 0.0);
+  if (total <= 0) return w;
+  std::sort(present.begin(), present.end());
+  const size_t m = present.size();
+  const double median_share =
+      (m % 2 == 1 ? present[m / 2] : 0.5 * (present[m / 2 - 1] + present[m / 2])) / total;
+  double norm = 0;
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    if (pixels[k] <= 0) continue;
+    const double s = pixels[k] / total;
+    if (balance == "none") {
+      w[k] = 1.0;
+    } else if (balance == "sqrt") {
+      w[k] = 1.0 / std::sqrt(s);
+    } else if (balance == "median") {
+      w[k] = std::clamp(median_share / s, 1.0 / kMaxMedianRatio, kMaxMedianRatio);
+    } else {
+      ThrowInputError("pretrain options", "--class-balance", "median, sqrt or none",
+                      "'" + balance + "'");
+    }
+    norm += w[k] * s;
+  }
+  for (double& v : w) v /= norm;
+  return w;
+}
+
 // ---------------------------------------------------------------- options
 
 void PretrainOptions::Check() const {
@@ -514,6 +633,13 @@ void PretrainOptions::Check() const {
   range("masked_fraction", masked_fraction, 0, 1);
   range("jitter", jitter, 0, 0.9);
   range("grid_loss_weight", grid_loss_weight, 0, 100);
+  if (class_balance != "median" && class_balance != "sqrt" && class_balance != "none") {
+    ThrowInputError(src, "--class-balance", "median, sqrt or none", "'" + class_balance + "'");
+  }
+  range("--dice-weight", dice_weight, 0, 100);
+  range("--depth-weight", depth_weight, 0, 100);
+  range("--keypoint-weight", keypoint_weight, 0, 100);
+  range("keypoint_sigma", keypoint_sigma, 0.25, 64);
   range("--threads", threads, 0, 1024);
   range("workers", workers, 1, 256);
   range("checkpoint_every", checkpoint_every, 1, 1e9);
@@ -679,6 +805,29 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
                     "link-ID masks (value = link index + 1, several links)",
                     distinct == 0 ? "no robot pixels" : "one value only (binary masks)");
   }
+  // Geometric targets (one renderer, episode after episode).
+  const bool geometric = o.depth_weight > 0 || o.keypoint_weight > 0;
+  std::vector<std::string> keypoint_names;
+  if (geometric) {
+    UrdfLoadOptions mo;
+    mo.allow_missing_meshes = allow_missing;
+    const RobotModel posed = LoadRobot(robot_spec, mo);
+    GeometricTargets targets(posed, DetectActionLayout(posed), o.depth_weight > 0, o.width,
+                             o.height);
+    keypoint_names = targets.keypoint_names();
+    double agreement = 0;
+    for (size_t i = 0; i < decoded.size(); ++i) {
+      EpisodeGeometry g =
+          targets.Make(*source, refs[i], decoded[i].labels, decoded[i].set.mask.data());
+      decoded[i].set.depth_mm = std::move(g.depth_mm);
+      decoded[i].set.keypoints = std::move(g.keypoints);
+      agreement += g.agreement;
+    }
+    result.geometry_agreement = agreement / static_cast<double>(decoded.size());
+    spdlog::info("pretrain: geometric targets of {} episodes, silhouette IoU {:.3f}",
+                 decoded.size(), result.geometry_agreement);
+  }
+  result.keypoint_names = keypoint_names;
   FrameSet train_set, val_set;
   for (size_t i = 0; i < decoded.size(); ++i) {
     if (is_val[i]) {
@@ -706,8 +855,8 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   result.total_steps = total;
   if (cb.on_loaded) cb.on_loaded(train.n, val.n, steps_per_epoch);
 
-  // Class weights: inverse square root of the training pixel shares, normalised so that the
-  // weighted mean over pixels is 1; classes absent from training get 0.
+  // Class weights (PretrainOptions::class_balance) from the training pixel shares, normalised so
+  // that the weighted mean over pixels is 1; classes absent from training get 0.
   std::vector<double> class_pixels(static_cast<size_t>(K), 0.0);
   {
     const uint8_t* lab = train.labels.data_ptr<uint8_t>();
@@ -717,9 +866,10 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   }
   const torch::Tensor counts = torch::tensor(class_pixels, torch::kDouble);
   const torch::Tensor share = counts / counts.sum();
-  torch::Tensor weights =
-      torch::where(share > 0, share.clamp_min(1e-12).rsqrt(), torch::zeros_like(share));
-  weights = (weights / (weights * share).sum()).to(torch::kFloat32);
+  const torch::Tensor weights =
+      torch::tensor(ClassBalanceWeights(class_pixels, o.class_balance), torch::kDouble)
+          .to(torch::kFloat32);
+  result.class_pixel_share.assign(share.data_ptr<double>(), share.data_ptr<double>() + K);
 
   if (!has_work) {
     fs::create_directories(work);
@@ -739,6 +889,8 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   no.stem_width = o.stem_width;
   no.channels = o.channels;
   no.classes = K;
+  no.depth_head = o.depth_weight > 0;
+  no.keypoints = o.keypoint_weight > 0 ? static_cast<int64_t>(keypoint_names.size()) : 0;
   PretrainNet net(no);
   net->train();
   std::vector<torch::Tensor> decay, no_decay;
@@ -803,6 +955,15 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
       const torch::Tensor grid_loss = -(w * p * logq).sum(1).mean() / (w * p).sum(1).mean();
       loss = loss + o.grid_loss_weight * grid_loss;
     }
+    if (o.dice_weight > 0) loss = loss + o.dice_weight * DiceLoss(out.logits, y, K);
+    if (o.depth_weight > 0) {
+      loss = loss + o.depth_weight * DepthLoss(out.depth, train.depth.index_select(0, idx));
+    }
+    if (o.keypoint_weight > 0) {
+      loss = loss + o.keypoint_weight * KeypointLoss(out.keypoint_logits,
+                                                     train.keypoints.index_select(0, idx),
+                                                     o.keypoint_sigma);
+    }
     optimizer.zero_grad();
     loss.backward();
     torch::nn::utils::clip_grad_norm_(net->parameters(), 1.0);
@@ -856,11 +1017,31 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   torch::Tensor cm_raw = torch::zeros({K, K}, torch::kLong), cm_masked = cm_raw.clone(),
                 cm_grid = cm_raw.clone();
   const int64_t eval_batch = 64;
+  const int64_t P = static_cast<int64_t>(keypoint_names.size());
+  double depth_err = 0;
+  int64_t depth_px = 0;
+  torch::Tensor kp_err = torch::zeros({P}, torch::kDouble), kp_n = kp_err.clone();
   for (int64_t b0 = 0; b0 < val.n; b0 += eval_batch) {
     const torch::Tensor idx = torch::arange(b0, std::min(val.n, b0 + eval_batch), torch::kLong);
     const torch::Tensor y = val.Labels(idx);
     const PretrainNetOutput raw = net->Forward(EvalImages(val, idx, false));
     cm_raw += Confusion(y, raw.logits.argmax(1), K);
+    if (raw.depth.defined()) {
+      const torch::Tensor d = val.depth.index_select(0, idx);
+      const torch::Tensor has = d > 0;
+      depth_err += (raw.depth.squeeze(1) * 1000.0 - d.to(torch::kFloat32))
+                       .abs()
+                       .masked_select(has)
+                       .sum()
+                       .item<double>();
+      depth_px += has.sum().item<int64_t>();
+    }
+    if (raw.keypoint_logits.defined()) {
+      const torch::Tensor kp = val.keypoints.index_select(0, idx);
+      const torch::Tensor in_view = kp.select(2, 2).to(torch::kDouble);
+      kp_err += (KeypointDistances(raw.keypoint_logits, kp).to(torch::kDouble) * in_view).sum(0);
+      kp_n += in_view.sum(0);
+    }
     cm_grid += Confusion(CellShares(y, K).argmax(1), raw.grid_logits.argmax(1), K);
     const PretrainNetOutput masked = net->Forward(EvalImages(val, idx, true));
     cm_masked += Confusion(y, masked.logits.argmax(1), K);
@@ -868,6 +1049,31 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
   result.val_iou = IoU(cm_raw, &result.mean_iou);
   result.val_iou_masked = IoU(cm_masked, &result.mean_iou_masked);
   IoU(cm_grid, &result.grid_mean_iou);
+  result.val_pixels.assign(static_cast<size_t>(K), 0);
+  {
+    const torch::Tensor rows = cm_raw.sum(1);
+    for (int64_t k = 0; k < K; ++k) result.val_pixels[k] = rows[k].item<int64_t>();
+  }
+  for (int64_t k = 2; k < K; ++k) {
+    if (result.val_pixels[k] == 0) continue;
+    ++result.links_in_view;
+    if (result.val_iou[k] > 0.5) ++result.links_above_half;
+  }
+  result.verdict = std::to_string(result.links_above_half) + " of " +
+                   std::to_string(result.links_in_view) +
+                   " in-view arm parts above 0.5 IoU (raw input)";
+  if (depth_px > 0) result.depth_mae_mm = depth_err / static_cast<double>(depth_px);
+  if (P > 0 && o.keypoint_weight > 0) {
+    result.keypoint_errors_px.assign(static_cast<size_t>(P), NAN);
+    double sum = 0, n = 0;
+    for (int64_t p = 0; p < P; ++p) {
+      const double c = kp_n[p].item<double>();
+      if (c > 0) result.keypoint_errors_px[p] = kp_err[p].item<double>() / c;
+      sum += kp_err[p].item<double>();
+      n += c;
+    }
+    if (n > 0) result.keypoint_error_px = sum / n;
+  }
 
   // Figure: evenly spaced frames among those showing arm parts (validation, else training).
   {
@@ -948,12 +1154,21 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
 
   const std::vector<cv::Vec3b> palette = Palette(classes);
   json class_colors = json::array(), iou = json::object(), iou_m = json::object(),
-       class_weights = json::array();
+       class_weights = json::array(), per_part = json::object();
   for (int64_t k = 0; k < K; ++k) {
     class_colors.push_back({palette[k][2], palette[k][1], palette[k][0]});
     iou[classes.names[k]] = NumberOrNull(result.val_iou[k]);
     iou_m[classes.names[k]] = NumberOrNull(result.val_iou_masked[k]);
     class_weights.push_back(weights[k].item<double>());
+    per_part[classes.names[k]] = {{"iou", NumberOrNull(result.val_iou[k])},
+                                  {"iou_masked", NumberOrNull(result.val_iou_masked[k])},
+                                  {"in_view", result.val_pixels[k] > 0},
+                                  {"val_pixels", result.val_pixels[k]},
+                                  {"train_pixel_share", result.class_pixel_share[k]}};
+  }
+  json keypoint_errors = json::object();
+  for (size_t p = 0; p < result.keypoint_errors_px.size(); ++p) {
+    keypoint_errors[keypoint_names[p]] = NumberOrNull(result.keypoint_errors_px[p]);
   }
   std::error_code ec;
   const std::string abs_out = fs::weakly_canonical(fs::absolute(o.out), ec).string();
@@ -1002,6 +1217,13 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
         {"masked_fraction", o.masked_fraction},
         {"jitter", o.jitter},
         {"grid_loss_weight", o.grid_loss_weight},
+        {"class_balance", o.class_balance},
+        {"dice_weight", o.dice_weight},
+        {"depth_weight", o.depth_weight},
+        {"keypoint_weight", o.keypoint_weight},
+        {"keypoint_sigma", o.keypoint_sigma},
+        {"keypoints", keypoint_names},
+        {"geometry_silhouette_iou", NumberOrNull(result.geometry_agreement)},
         {"class_weights", class_weights},
         {"final_loss", result.final_loss},
         {"resumed_from", start}}},
@@ -1011,7 +1233,14 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
         {"mean_iou", NumberOrNull(result.mean_iou)},
         {"iou_masked", iou_m},
         {"mean_iou_masked", NumberOrNull(result.mean_iou_masked)},
-        {"grid_mean_iou", NumberOrNull(result.grid_mean_iou)}}},
+        {"grid_mean_iou", NumberOrNull(result.grid_mean_iou)},
+        {"per_part", per_part},
+        {"parts_in_view", result.links_in_view},
+        {"parts_above_0_5", result.links_above_half},
+        {"verdict", result.verdict},
+        {"depth_abs_error_mm", NumberOrNull(result.depth_mae_mm)},
+        {"keypoint_error_px", NumberOrNull(result.keypoint_error_px)},
+        {"keypoint_errors_px", keypoint_errors}}},
       {"speed",
        {{"train_frames_per_s", result.train_frames_per_s},
         {"train_frames_per_cpu_s", result.train_frames_per_cpu_s},

@@ -54,6 +54,16 @@ struct SegmentationClasses {
 SegmentationClasses MakeSegmentationClasses(const RobotModel& model, const ActionLayout& layout,
                                             int parts_per_arm = 8);
 
+/// Loss weight per class from its training pixel count (PretrainOptions::class_balance: "median"
+/// w_k = median share / share_k clamped to [0.1, 10], the median over the classes with pixels (of
+/// an even count the mean of the two middle ones; the clamp keeps a part of a few pixels in all
+/// the training frames from outweighing the rest a thousandfold); "sqrt" w_k = 1 / sqrt(share_k);
+/// "none" 1), normalised so that
+/// sum_k w_k share_k = 1; 0 for a class without pixels (all 0 when there are none). Throws
+/// InputError for an unknown balance or a negative / non-finite count.
+std::vector<double> ClassBalanceWeights(const std::vector<double>& pixels,
+                                        const std::string& balance);
+
 struct PretrainOptions {
   std::string data;             ///< dataset root (AgiBot World layout, link-ID masks)
   std::string out;              ///< the TorchScript file to write (ENCODER.pt)
@@ -76,6 +86,21 @@ struct PretrainOptions {
   double masked_fraction = 0.5;   ///< share of frames fed masked (image * robot mask)
   double jitter = 0.15;           ///< brightness / contrast / saturation factor in [1 -j, 1 + j]
   double grid_loss_weight = 0.5;  ///< weight of the linear per-cell head on the grid
+  /// Per-class weights of the pixel cross-entropy, from the training pixel shares s_k (classes
+  /// absent from training get 0; normalised so that the weighted mean over pixels is 1):
+  ///   "median": median frequency balancing, w_k = median(s over present classes) / s_k,
+  ///             clamped to [0.1, 10] (ClassBalanceWeights);
+  ///   "sqrt": w_k = 1 / sqrt(s_k) (the weighting before issue 27);  "none": w_k = 1.
+  std::string class_balance = "median";
+  /// Weight of a soft Dice term (1 - 2 sum(p t) / (sum p + sum t), averaged over the classes
+  /// present in the batch's truth, background excluded): every part counts alike whatever its
+  /// size. 0 = cross-entropy only.
+  double dice_weight = 1.0;
+  /// Geometric targets (libidm/pretrain/geometric_targets.h; rendered from the joint state and
+  /// the calibration, never the action labels); each a head dropped at export. 0 = off.
+  double depth_weight = 0.0;     ///< L1 of the robot pixels' depth, in units of 10 cm
+  double keypoint_weight = 0.0;  ///< heatmap cross-entropy of the 14 arm-joint origins
+  double keypoint_sigma = 1.5;   ///< Gaussian of a keypoint's target heatmap [px at --size]
   uint64_t seed = 0;
   int threads = 0;             ///< torch intra-op threads (0 = libtorch default)
   int workers = 2;             ///< decoding threads
@@ -99,8 +124,18 @@ struct PretrainResult {
   std::vector<double> val_iou_masked;  ///< per class, masked input
   double mean_iou = 0;                 ///< over classes present in validation, raw input
   double mean_iou_masked = 0;
-  double grid_mean_iou = 0;           ///< linear head on the stride-8 grid, raw input
-  double train_frames_per_s = 0;      ///< training (forward + backward), this process
+  double grid_mean_iou = 0;               ///< linear head on the stride-8 grid, raw input
+  std::vector<double> class_pixel_share;  ///< per class, share of the training pixels
+  std::vector<int64_t> val_pixels;        ///< per class, validation pixels (truth)
+  int links_in_view = 0;                  ///< arm-part classes with validation pixels
+  int links_above_half = 0;               ///< of those, with raw-input IoU > 0.5
+  std::string verdict;                    ///< "N of M in-view arm parts above 0.5 IoU (raw input)"
+  double depth_mae_mm = NAN;       ///< validation, robot pixels with a depth target, raw input
+  double keypoint_error_px = NAN;  ///< validation, in-view keypoints, raw input
+  std::vector<std::string> keypoint_names;
+  std::vector<double> keypoint_errors_px;  ///< per keypoint (NaN: never in view)
+  double geometry_agreement = NAN;         ///< silhouette IoU of the target renders vs the masks
+  double train_frames_per_s = 0;           ///< training (forward + backward), this process
   double train_frames_per_cpu_s = 0;  ///< the same per second of process CPU time (all threads)
   double encode_frames_per_s = 0;     ///< exported encoder forward, batch 32, no grad
   double final_loss = 0;

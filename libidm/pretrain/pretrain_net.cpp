@@ -57,6 +57,10 @@ PretrainNetImpl::PretrainNetImpl(const PretrainNetOptions& o) : options_(o) {
   };
   linear("cls", d / 2, o.classes, &cls_weight_, &cls_bias_);
   linear("grid_head", c + 2, o.classes, &grid_head_weight_, &grid_head_bias_);
+  if (o.depth_head) linear("depth_head", d / 2, 1, &depth_weight_, &depth_bias_);
+  if (o.keypoints > 0) {
+    linear("keypoint_head", d / 2, o.keypoints, &keypoint_weight_, &keypoint_bias_);
+  }
 }
 
 PretrainNetImpl::ConvGn& PretrainNetImpl::AddConvGn(const std::string& name, int64_t in,
@@ -100,6 +104,11 @@ PretrainNetOutput PretrainNetImpl::Forward(const torch::Tensor& images, bool dec
   d = Apply(decoder_[2], torch::cat({Upsample(d, stem), stem}, 1));
   out.logits = Upsample(torch::conv2d(d, cls_weight_, cls_bias_), images);
   out.grid_logits = torch::conv2d(out.grid, grid_head_weight_, grid_head_bias_);
+  if (options_.depth_head)
+    out.depth = Upsample(torch::conv2d(d, depth_weight_, depth_bias_), images);
+  if (options_.keypoints > 0) {
+    out.keypoint_logits = Upsample(torch::conv2d(d, keypoint_weight_, keypoint_bias_), images);
+  }
   return out;
 }
 

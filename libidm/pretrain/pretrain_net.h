@@ -12,6 +12,10 @@
 //   bilinear x2, concat stem, 1x1 -> D/2 (stride 2), 1x1 -> classes, bilinear to H x W.
 // Grid head (pretraining only): 1x1 (C+2 -> classes) on the grid, trained against the class
 //   shares of each cell, so the grid itself linearly carries the arm parts.
+// Geometric heads (pretraining only, when asked): 1x1 on the decoder's last (stride 2) features
+//   -> 1 depth channel [m] and -> one heatmap logit per keypoint, each bilinear to H x W. They are
+//   created after every other parameter (same seed, same weights of the rest) and, like the
+//   decoder, never exported: the TorchScript interface does not depend on them.
 #pragma once
 
 #include <string>
@@ -27,13 +31,17 @@ struct PretrainNetOptions {
   int64_t channels = 64;
   int64_t decoder_width = 32;
   int64_t classes = 18;
+  bool depth_head = false;  ///< PretrainNetOutput::depth
+  int64_t keypoints = 0;    ///< PretrainNetOutput::keypoint_logits channels (0 = none)
 };
 
 struct PretrainNetOutput {
-  torch::Tensor grid;         ///< [N, C+2, H/8, W/8]
-  torch::Tensor global;       ///< [N, 2(C+2)]
-  torch::Tensor logits;       ///< [N, classes, H, W] (decoder; undefined when not asked)
-  torch::Tensor grid_logits;  ///< [N, classes, H/8, W/8] (undefined when not asked)
+  torch::Tensor grid;             ///< [N, C+2, H/8, W/8]
+  torch::Tensor global;           ///< [N, 2(C+2)]
+  torch::Tensor logits;           ///< [N, classes, H, W] (decoder; undefined when not asked)
+  torch::Tensor grid_logits;      ///< [N, classes, H/8, W/8] (undefined when not asked)
+  torch::Tensor depth;            ///< [N, 1, H, W] [m] (depth_head and decode only)
+  torch::Tensor keypoint_logits;  ///< [N, keypoints, H, W] (keypoints > 0 and decode only)
 };
 
 class PretrainNetImpl : public torch::nn::Module {
@@ -67,6 +75,7 @@ class PretrainNetImpl : public torch::nn::Module {
   std::vector<ConvGn> encoder_;  ///< stem, s4a, s4b, s8a, s8b, ctx1, ctx2
   std::vector<ConvGn> decoder_;  ///< dec_in, dec_s4, dec_s2
   torch::Tensor cls_weight_, cls_bias_, grid_head_weight_, grid_head_bias_;
+  torch::Tensor depth_weight_, depth_bias_, keypoint_weight_, keypoint_bias_;
 };
 TORCH_MODULE(PretrainNet);
 

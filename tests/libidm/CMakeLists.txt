@@ -36,6 +36,13 @@ idm_add_test(NAME pretrain
 target_compile_options(test_pretrain PRIVATE ${TORCH_CXX_FLAGS})
 target_precompile_headers(test_pretrain REUSE_FROM test_libidm)
 
+# idm pretrain, issue 27: class-balanced weights, Dice, depth and keypoint heads on tiny synth data.
+idm_add_test(NAME pretrain_geometry
+  SRCS pretrain_geometry_test.cpp
+  DEPS idm::libidm ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+target_compile_options(test_pretrain_geometry PRIVATE ${TORCH_CXX_FLAGS})
+target_precompile_headers(test_pretrain_geometry REUSE_FROM test_libidm)
+
 # The learning test: synth -> pretrain -> cached-feature heads -> eval beats the constant predictor
 # (fixed steps and seed; about a minute of CPU). Label "learning".
 idm_add_test(NAME learning TIMEOUT 900
