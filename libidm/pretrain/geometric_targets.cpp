@@ -112,7 +112,9 @@ EpisodeGeometry GeometricTargets::Make(const EpisodeSource& source, const Episod
       }
     }
   }
-  g.agreement = uni > 0 ? static_cast<double>(inter) / static_cast<double>(uni) : 1.0;
+  g.agreement = !s.depth  ? std::nan("")
+                : uni > 0 ? static_cast<double>(inter) / static_cast<double>(uni)
+                          : 1.0;
   return g;
 }
 

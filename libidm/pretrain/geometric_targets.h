@@ -17,7 +17,7 @@
 //       (left j1..j7, then right j1..j7; an absent arm has none), in_view = 1 when it projects
 //       inside the W x H image in front of the camera.
 // agreement = IoU of the rendered robot silhouette with the dataset's robot mask over the
-// episode: how well the calibration explains the frames (1 = exact).
+// episode: how well the calibration explains the frames (1 = exact; only where depth renders).
 #pragma once
 
 #include <cstdint>
@@ -35,7 +35,7 @@ namespace idm {
 struct EpisodeGeometry {
   std::vector<uint16_t> depth_mm;  ///< T x H x W (empty when depth was not asked)
   std::vector<float> keypoints;    ///< T x P x 3: u, v [px at W x H], in_view 0/1
-  double agreement = 0;            ///< silhouette IoU, render vs dataset mask
+  double agreement = 0;  ///< silhouette IoU, render vs dataset mask (NaN: depth not rendered)
 };
 
 /// Renders the targets of one episode at a time. Holds references to `model` (loaded with its

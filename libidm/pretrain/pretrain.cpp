@@ -823,7 +823,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
       decoded[i].set.keypoints = std::move(g.keypoints);
       agreement += g.agreement;
     }
-    result.geometry_agreement = agreement / static_cast<double>(decoded.size());
+    result.geometry_agreement = agreement / static_cast<double>(decoded.size());  // NaN: no depth
     spdlog::info("pretrain: geometric targets of {} episodes, silhouette IoU {:.3f}",
                  decoded.size(), result.geometry_agreement);
   }
@@ -1054,14 +1054,19 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
     const torch::Tensor rows = cm_raw.sum(1);
     for (int64_t k = 0; k < K; ++k) result.val_pixels[k] = rows[k].item<int64_t>();
   }
+  // In view: at least one pixel per validation frame on average (a part seen on a handful of
+  // pixels in the whole validation set has no meaningful IoU).
+  const auto in_view = [&](int64_t k) { return val.n > 0 && result.val_pixels[k] >= val.n; };
   for (int64_t k = 2; k < K; ++k) {
-    if (result.val_pixels[k] == 0) continue;
+    if (!in_view(k)) continue;
     ++result.links_in_view;
     if (result.val_iou[k] > 0.5) ++result.links_above_half;
+    if (result.val_iou_masked[k] > 0.5) ++result.links_above_half_masked;
   }
   result.verdict = std::to_string(result.links_above_half) + " of " +
                    std::to_string(result.links_in_view) +
-                   " in-view arm parts above 0.5 IoU (raw input)";
+                   " in-view arm parts above 0.5 IoU with raw input, " +
+                   std::to_string(result.links_above_half_masked) + " with masked input";
   if (depth_px > 0) result.depth_mae_mm = depth_err / static_cast<double>(depth_px);
   if (P > 0 && o.keypoint_weight > 0) {
     result.keypoint_errors_px.assign(static_cast<size_t>(P), NAN);
@@ -1162,7 +1167,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
     class_weights.push_back(weights[k].item<double>());
     per_part[classes.names[k]] = {{"iou", NumberOrNull(result.val_iou[k])},
                                   {"iou_masked", NumberOrNull(result.val_iou_masked[k])},
-                                  {"in_view", result.val_pixels[k] > 0},
+                                  {"in_view", k >= 2 && val.n > 0 && result.val_pixels[k] >= val.n},
                                   {"val_pixels", result.val_pixels[k]},
                                   {"train_pixel_share", result.class_pixel_share[k]}};
   }
@@ -1237,6 +1242,7 @@ PretrainResult Pretrain(const PretrainOptions& options, const PretrainCallbacks&
         {"per_part", per_part},
         {"parts_in_view", result.links_in_view},
         {"parts_above_0_5", result.links_above_half},
+        {"parts_above_0_5_masked", result.links_above_half_masked},
         {"verdict", result.verdict},
         {"depth_abs_error_mm", NumberOrNull(result.depth_mae_mm)},
         {"keypoint_error_px", NumberOrNull(result.keypoint_error_px)},

@@ -127,10 +127,12 @@ struct PretrainResult {
   double grid_mean_iou = 0;               ///< linear head on the stride-8 grid, raw input
   std::vector<double> class_pixel_share;  ///< per class, share of the training pixels
   std::vector<int64_t> val_pixels;        ///< per class, validation pixels (truth)
-  int links_in_view = 0;                  ///< arm-part classes with validation pixels
-  int links_above_half = 0;               ///< of those, with raw-input IoU > 0.5
-  std::string verdict;                    ///< "N of M in-view arm parts above 0.5 IoU (raw input)"
-  double depth_mae_mm = NAN;       ///< validation, robot pixels with a depth target, raw input
+  /// Arm-part classes in view: at least one validation pixel per validation frame on average.
+  int links_in_view = 0;
+  int links_above_half = 0;         ///< of those, with raw-input IoU > 0.5
+  int links_above_half_masked = 0;  ///< of those, with masked-input IoU > 0.5
+  std::string verdict;        ///< "N of M in-view arm parts above 0.5 IoU with raw input, L masked"
+  double depth_mae_mm = NAN;  ///< validation, robot pixels with a depth target, raw input
   double keypoint_error_px = NAN;  ///< validation, in-view keypoints, raw input
   std::vector<std::string> keypoint_names;
   std::vector<double> keypoint_errors_px;  ///< per keypoint (NaN: never in view)

@@ -134,11 +134,13 @@ TEST_F(PretrainGeometry, GeometricHeadsWriteTheirValidationAndLeaveTheExportAsIt
   EXPECT_LT(r.keypoint_error_px, 32.0 * std::sqrt(2.0));
   EXPECT_GT(r.links_in_view, 0);
   EXPECT_LE(r.links_above_half, r.links_in_view);
+  EXPECT_LE(r.links_above_half_masked, r.links_in_view);
 
   const nlohmann::json j = ReadJsonFile(r.json_path);
   const nlohmann::json& v = j.at("validation");
-  for (const char* key : {"per_part", "parts_in_view", "parts_above_0_5", "verdict",
-                          "depth_abs_error_mm", "keypoint_error_px", "keypoint_errors_px"}) {
+  for (const char* key :
+       {"per_part", "parts_in_view", "parts_above_0_5", "parts_above_0_5_masked", "verdict",
+        "depth_abs_error_mm", "keypoint_error_px", "keypoint_errors_px"}) {
     EXPECT_TRUE(v.contains(key)) << key;
   }
   EXPECT_EQ(v.at("verdict").get<std::string>(), r.verdict);
@@ -150,7 +152,7 @@ TEST_F(PretrainGeometry, GeometricHeadsWriteTheirValidationAndLeaveTheExportAsIt
   for (size_t k = 2; k < r.classes.size(); ++k) {
     const nlohmann::json& p = v.at("per_part").at(r.classes[k]);
     in_view += p.at("in_view").get<bool>();
-    EXPECT_EQ(p.at("in_view").get<bool>(), p.at("val_pixels").get<int64_t>() > 0);
+    EXPECT_EQ(p.at("in_view").get<bool>(), p.at("val_pixels").get<int64_t>() >= r.val_frames);
   }
   EXPECT_EQ(in_view, r.links_in_view);
   EXPECT_EQ(v.at("keypoint_errors_px").size(), 14u);
@@ -185,6 +187,7 @@ TEST_F(PretrainGeometry, SameSeedSameValidationNumbersAndBytes) {
   EXPECT_EQ(testing::FileBytes(ra.encoder_path), testing::FileBytes(rb.encoder_path));
   EXPECT_TRUE(ja.at("validation").at("depth_abs_error_mm").is_null());  // no depth head
   EXPECT_TRUE(ja.at("validation").at("keypoint_error_px").is_number());
+  EXPECT_TRUE(ja.at("training").at("geometry_silhouette_iou").is_null());  // nothing rendered
 }
 
 TEST(PretrainGeometryOptions, BadValuesAreInputErrors) {
