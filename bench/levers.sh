@@ -72,7 +72,10 @@ IFS=',' read -r -a seed_list <<< "$seeds"
 rows="$out/levers.tsv"
 printf 'variant\tseed\tlight_acc\tlight_acc_per_dim\tlight_l1\thv_acc\thv_acc_per_dim\thv_l1\theavy_l1\tcorrupted_heavy_l1\tsevere_l1\ttrain_min\tw_entropy\tdominant_entropy\tkappa_mask\n' > "$rows.tmp"
 names=()
-while IFS=$'\t' read -r name model_filter train_filter eval_masks || [[ -n "$name" ]]; do
+# The variants are read once, before anything runs: the file may be edited meanwhile.
+mapfile -t variant_lines < "$variants"
+for line in "${variant_lines[@]}"; do
+  IFS=$'\t' read -r name model_filter train_filter eval_masks <<< "$line"
   [[ -z "$name" || "$name" == \#* ]] && continue
   if [[ -n "$only" && ",$only," != *",$name,"* ]]; then continue; fi
   names+=("$name")
@@ -120,7 +123,7 @@ while IFS=$'\t' read -r name model_filter train_filter eval_masks || [[ -n "$nam
       "$minutes" "$(get "$o" .all.dfa_weights.w_entropy_mean)" \
       "$(get "$o" .all.dfa_weights.dominant_entropy)" "$(get "$o" .all.mask.kappa)" >> "$rows.tmp"
   done
-done < "$variants"
+done
 mv "$rows.tmp" "$rows"
 
 # The table: mean ± sample std over seeds per variant, the constant first.
