@@ -34,4 +34,10 @@ if(IDM_BUILD_TESTS)
             ${CMAKE_CURRENT_BINARY_DIR}/reproduce_quick $<TARGET_FILE:idm>
             $<TARGET_FILE:reproduce_results>)
   set_tests_properties(reproduce_tables_quick PROPERTIES LABELS bench TIMEOUT 900)
+  # The levers table (issue 27) end to end on tiny data: floor row, seed spread, DFA columns,
+  # a rerun that redoes nothing (bench/levers_quick_test.sh).
+  add_test(NAME levers_quick
+    COMMAND bash ${PROJECT_SOURCE_DIR}/bench/levers_quick_test.sh
+            ${CMAKE_CURRENT_BINARY_DIR}/levers_quick $<TARGET_FILE:idm>)
+  set_tests_properties(levers_quick PROPERTIES LABELS bench TIMEOUT 600)
 endif()

@@ -49,6 +49,14 @@ thread_flags=()
 [[ -n "$threads" ]] && thread_flags=(--threads "$threads")
 
 log() { echo "[levers $(date +%H:%M:%S)] $*"; }
+# The severe-mask-failure distance, null when the held-out episodes have no such frame.
+severe='.subsets.severe_mask_failure | if (.frames // 0) > 0 then .l1 else null end'
+# fmt FILE FILTER: a number with 3 decimals, n/a for null or a missing file.
+fmt() {
+  local v
+  v=$([[ -f "$1" ]] && jq -r "($2) // \"null\"" "$1" || echo null)
+  if [[ $v == null ]]; then echo n/a; else printf '%.3f' "$v"; fi
+}
 
 # eval_once EVAL_DIR ARGS...: idm eval unless EVAL_DIR/metrics.json exists.
 eval_once() {
@@ -119,7 +127,7 @@ for line in "${variant_lines[@]}"; do
       "$(get "$m" .subsets.heavy_visible.acc_per_dim)" "$(get "$m" .subsets.heavy_visible.l1)" \
       "$(get "$m" .subsets.heavy.l1)" \
       "$( [[ -f "$mc" ]] && get "$mc" .subsets.heavy.l1 || echo nan)" \
-      "$( [[ -f "$mc" ]] && get "$mc" .subsets.severe_mask_failure.l1 || echo nan)" \
+      "$( [[ -f "$mc" ]] && get "$mc" "$severe" || echo nan)" \
       "$minutes" "$(get "$o" .all.dfa_weights.w_entropy_mean)" \
       "$(get "$o" .all.dfa_weights.dominant_entropy)" "$(get "$o" .all.mask.kappa)" >> "$rows.tmp"
   done
@@ -136,12 +144,11 @@ cc="$out/constant_corrupted/metrics.json"
   echo
   echo "| Variant | light acc ↑ | light acc-per-dim ↑ | light distance ↓ | heavy-visible acc ↑ | heavy-visible acc-per-dim ↑ | heavy-visible distance ↓ | heavy distance, clean masks ↓ | heavy distance, corrupted masks ↓ | severe frames, corrupted ↓ | train min | DFA weight entropy | dominant-angle entropy | κ vs mask orientation |"
   echo "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
-  printf '| *Constant (mean training pose)* | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %s | %s | | | | |\n' \
-    "$(jq .subsets.light.acc "$c")" "$(jq .subsets.light.acc_per_dim "$c")" "$(jq .subsets.light.l1 "$c")" \
-    "$(jq .subsets.heavy_visible.acc "$c")" "$(jq .subsets.heavy_visible.acc_per_dim "$c")" \
-    "$(jq .subsets.heavy_visible.l1 "$c")" "$(jq .subsets.heavy.l1 "$c")" \
-    "$( [[ -f "$cc" ]] && printf '%.3f' "$(jq .subsets.heavy.l1 "$cc")" || echo n/a)" \
-    "$( [[ -f "$cc" ]] && printf '%.3f' "$(jq '.subsets.severe_mask_failure.l1 // "nan"' "$cc")" || echo n/a)"
+  printf '| *Constant (mean training pose)* | %s | %s | %s | %s | %s | %s | %s | %s | %s | | | | |\n' \
+    "$(fmt "$c" .subsets.light.acc)" "$(fmt "$c" .subsets.light.acc_per_dim)" \
+    "$(fmt "$c" .subsets.light.l1)" "$(fmt "$c" .subsets.heavy_visible.acc)" \
+    "$(fmt "$c" .subsets.heavy_visible.acc_per_dim)" "$(fmt "$c" .subsets.heavy_visible.l1)" \
+    "$(fmt "$c" .subsets.heavy.l1)" "$(fmt "$cc" .subsets.heavy.l1)" "$(fmt "$cc" "$severe")"
   for name in "${names[@]}"; do
     awk -F'\t' -v n="$name" -v cl="$(jq .subsets.light.l1 "$c")" -v ch="$(jq .subsets.heavy_visible.l1 "$c")" '
       function cell(i, ratio,   m, s, k, d) {
