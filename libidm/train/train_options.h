@@ -36,7 +36,11 @@ struct TrainOptions {
   int warmup_steps = 100;      ///< linear warmup from 0, then cosine to min_lr_ratio * lr
   double min_lr_ratio = 0.05;
   /// Smooth-L1's beta: the error (in the units loss_scale sets) below which the loss is quadratic.
-  double smooth_l1_beta = 1.0;
+  /// Smooth-L1 beta (the error below which the loss is quadratic). 0.1 since issue 27: with
+  /// beta 1 on z-scored actions the 0.1 rad tolerance of acc lies deep in the quadratic part,
+  /// where the gradient vanishes (docs/RESULTS.md, "Levers": lower distance on every seed).
+  /// Runs recorded before keep their value in train.json.
+  double smooth_l1_beta = 0.1;
   /// What the action loss measures each dimension's error in, before Smooth-L1:
   /// "normalized" (the default, as before): the z-scored action (error / train std);
   /// "tolerance": the error in control units divided by that dimension's metric tolerance
