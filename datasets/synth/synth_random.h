@@ -10,17 +10,14 @@
 
 #include <cmath>
 #include <cstdint>
+
 #include <random>
+#include "common/split_mix.h"
 
 namespace idm::synth {
 
-/// SplitMix64 finaliser (Steele, Lea, Flood 2014): a bijective 64-bit mix.
-inline uint64_t SplitMix64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+/// SplitMix64 finaliser (common/split_mix.h).
+using idm::SplitMix64;
 
 /// Seed of stream `stream` of episode `episode` for the run seed `seed`.
 inline uint64_t StreamSeed(uint64_t seed, uint64_t episode, uint64_t stream) {

@@ -2,16 +2,12 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "common/split_mix.h"
+
 namespace idm {
 namespace {
 
-// SplitMix64 steps: the window pipeline's explicit, portable randomness.
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+uint64_t Mix(uint64_t x) { return SplitMix64(x); }
 
 struct Draws {
   uint64_t state;

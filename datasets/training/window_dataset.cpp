@@ -14,18 +14,13 @@
 
 #include "common/error.h"
 #include "common/parallel_for.h"
+#include "common/split_mix.h"
 #include "datasets/training/view_augment.h"
 
 namespace idm {
 namespace {
 
-// SplitMix64: explicit, portable randomness (std distributions differ between libraries).
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+uint64_t Mix(uint64_t x) { return SplitMix64(x); }
 
 class Rng {
  public:

@@ -25,6 +25,7 @@
 #include "common/file_hash.h"
 #include "common/io.h"
 #include "common/io_error.h"
+#include "common/split_mix.h"
 #include "datasets/synth/mask_augment.h"
 #include "datasets/training/view_augment.h"
 #include "libidm/models/baselines.h"
@@ -64,12 +65,7 @@ void AddViewInputs(const FeatureCacheSpec& s, json* inputs) {
                                {"max_blur", kCacheViewMaxBlur}};
 }
 
-uint64_t HashMix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+uint64_t HashMix(uint64_t x) { return SplitMix64(x); }
 
 uint64_t HashText(const std::string& s) {
   Checksum64 h(0x76696577ull);  // "view"

@@ -23,6 +23,7 @@
 #include "common/io_error.h"
 #include "common/output_lock.h"
 #include "common/parallel_for.h"
+#include "common/split_mix.h"
 #include "datasets/training/window_dataset.h"
 #include "libidm/models/idm_model.h"
 #include "libidm/models/model_factory.h"
@@ -60,12 +61,7 @@ json LogToJson(const TrainLogEntry& e, bool fk) {
   return j;
 }
 
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+uint64_t Mix(uint64_t x) { return SplitMix64(x); }
 
 uint64_t HashId(const std::string& s) {
   uint64_t h = 0xcbf29ce484222325ull;
