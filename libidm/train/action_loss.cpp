@@ -8,6 +8,15 @@
 
 namespace idm {
 
+void CheckLossWeights(const TrainOptions& options, int action_dim) {
+  if (!options.loss_weights.empty() &&
+      static_cast<int>(options.loss_weights.size()) != action_dim) {
+    ThrowInputError("train options", "loss_weights",
+                    std::to_string(action_dim) + " weights (the model's action_dim)",
+                    std::to_string(options.loss_weights.size()) + " weights");
+  }
+}
+
 ActionLoss::ActionLoss(const TrainOptions& options, const ActionNormalizer& normalizer,
                        torch::Device device, std::optional<TorchForwardKinematics> fk)
     : beta_(options.smooth_l1_beta),
@@ -27,12 +36,8 @@ ActionLoss::ActionLoss(const TrainOptions& options, const ActionNormalizer& norm
   } else {
     IDM_ASSERT(options.loss_scale == "normalized", "loss_scale " << options.loss_scale);
   }
+  CheckLossWeights(options, dim);
   if (!options.loss_weights.empty()) {
-    if (static_cast<int>(options.loss_weights.size()) != dim) {
-      ThrowInputError("train options", "loss_weights",
-                      std::to_string(dim) + " weights (the model's action_dim)",
-                      std::to_string(options.loss_weights.size()) + " weights");
-    }
     std::vector<float> w;
     for (double v : options.loss_weights) {
       w.push_back(static_cast<float>(v));

@@ -34,10 +34,15 @@ struct ActionLossTerms {
   torch::Tensor fk;      ///< scalar, weight included; undefined when fk_loss_weight is 0
 };
 
+/// Throws InputError("train options", "loss_weights", action_dim numbers, found) when
+/// options.loss_weights is neither empty nor action_dim long. Train calls it before decoding the
+/// data; ActionLoss with the normaliser's dimension.
+void CheckLossWeights(const TrainOptions& options, int action_dim);
+
 class ActionLoss {
  public:
-  /// Throws InputError("train options", "loss_weights", action_dim numbers, found) for weights of
-  /// another length than normalizer.dim(); the FK loss needs `fk` (fk_loss_weight > 0), built by
+  /// Throws CheckLossWeights' InputError for weights of another length than normalizer.dim();
+  /// the FK loss needs `fk` (fk_loss_weight > 0), built by
   /// the caller from the dataset (DatasetForwardKinematics), else InternalError.
   ActionLoss(const TrainOptions& options, const ActionNormalizer& normalizer, torch::Device device,
              std::optional<TorchForwardKinematics> fk = std::nullopt);

@@ -170,12 +170,7 @@ TrainResult Train(const ModelConfig& model_config, const TrainOptions& options,
                   const std::string& run_dir, bool resume, const TrainCallbacks& cb) {
   options.Check();
   model_config.Check();
-  if (!options.loss_weights.empty() &&
-      static_cast<int>(options.loss_weights.size()) != model_config.action_dim) {
-    ThrowInputError("train options", "loss_weights",
-                    std::to_string(model_config.action_dim) + " weights (the model's action_dim)",
-                    std::to_string(options.loss_weights.size()) + " weights");
-  }
+  CheckLossWeights(options, model_config.action_dim);
   // The robot of the FK loss, before anything is decoded or written.
   std::optional<TorchForwardKinematics> fk;
   if (options.fk_loss_weight > 0) fk = DatasetForwardKinematics(options.data, "fk_loss_weight");
